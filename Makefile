@@ -1,0 +1,46 @@
+# bindelta's two set-up commands: `make demo` (the main job) and `make test`.
+# Each creates .venv when missing, installs the project into it, and makes sure the
+# OSMesa library for offscreen rendering is present (installed from Debian's
+# packages when missing and run as root; otherwise the exact command is printed).
+
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.bindelta-installed
+
+.PHONY: demo test osmesa venv clean-venv
+
+demo: venv osmesa
+	@echo "== bindelta demo: offscreen render of the orientation test scene"
+	$(BIN)/bindelta info --sheet runs/demo/test_scene.png
+	@echo
+	@echo "Wrote runs/demo/test_scene.png: the orientation box (front red, right green, top white)"
+	@echo "at 8 viewpoints in the Pascal3D+ camera convention."
+	@echo "Not built yet: the CAD library, the Render-for-CNN data generator, the datasets, the"
+	@echo "trainer and the evaluation. The end-to-end demo (render -> train M_G+ and R_G -> eval)"
+	@echo "replaces this one when those stages land."
+
+test: venv osmesa
+	$(BIN)/python -m pytest
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || { echo "== creating $(VENV)"; $(PYTHON) -m venv $(VENV); }
+	@echo "== installing bindelta and its dependencies into $(VENV) (first time: about 2 minutes)"
+	$(BIN)/python -m pip install --disable-pip-version-check -q -e '.[dev]'
+	@touch $@
+
+osmesa:
+	@if { ldconfig -p 2>/dev/null || /sbin/ldconfig -p 2>/dev/null; } | grep -q 'libOSMesa\.so'; then :; \
+	elif [ "$$(id -u)" = "0" ] && command -v apt-get >/dev/null 2>&1; then \
+	  echo "== installing libosmesa6 (Debian) for offscreen rendering"; \
+	  { DEBIAN_FRONTEND=noninteractive apt-get install -y -q libosmesa6 >/dev/null 2>&1 || \
+	    { apt-get update -q >/dev/null 2>&1 && DEBIAN_FRONTEND=noninteractive apt-get install -y -q libosmesa6 >/dev/null; }; } || \
+	  { echo "error: apt-get could not install libosmesa6; install it by hand: apt-get install -y libosmesa6"; exit 1; }; \
+	else \
+	  echo "error: offscreen rendering needs the OSMesa library, which is missing; run: sudo apt-get install -y libosmesa6"; exit 1; \
+	fi
+
+clean-venv:
+	rm -rf $(VENV)

@@ -1,0 +1,17 @@
+"""bindelta: synthetic CAD renders and the bin & delta 3D pose estimators.
+
+Mahendran, Ali, Vidal, "A mixed classification-regression framework for 3D pose
+estimation from 2D images", BMVC 2018.
+
+Stages (one sub-package each; each reads only what the stage before it wrote):
+``bindelta.assets`` (CAD models) -> ``bindelta.render`` (synthetic images) ->
+``bindelta.data`` (datasets) -> ``bindelta.train`` (models) -> ``bindelta.evaluate``
+(metrics). ``bindelta.geometry`` holds the rotation and camera conventions they share.
+"""
+__version__ = "0.1.0"
+
+CATEGORIES = (
+    "aeroplane", "bicycle", "boat", "bottle", "bus", "car",
+    "chair", "diningtable", "motorbike", "sofa", "train", "tvmonitor",
+)
+"""The 12 Pascal3D+ rigid categories, in the paper's table order."""

@@ -1,0 +1,1 @@
+"""assets/: CAD models in the Pascal3D+ object frame (z up, front -y, centred, unit diagonal)."""
