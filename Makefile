@@ -16,9 +16,12 @@ demo: venv osmesa
 	@echo
 	@echo "Wrote runs/demo/test_scene.png: the orientation box (front red, right green, top white)"
 	@echo "at 8 viewpoints in the Pascal3D+ camera convention."
-	@echo "Not built yet: the CAD library, the Render-for-CNN data generator, the datasets, the"
-	@echo "trainer and the evaluation. The end-to-end demo (render -> train M_G+ and R_G -> eval)"
-	@echo "replaces this one when those stages land."
+	@echo "== the bundled procedural CAD library: every model at azimuth 30, elevation 15"
+	$(BIN)/bindelta assets sheet --out runs/demo/library_sheet.png --size 96
+	@echo
+	@echo "Not built yet: the Render-for-CNN data generator, the datasets, the trainer and the"
+	@echo "evaluation. The end-to-end demo (render -> train M_G+ and R_G -> eval) replaces this"
+	@echo "one when those stages land."
 
 test: venv osmesa
 	$(BIN)/python -m pytest

@@ -144,6 +144,145 @@ def _check_offscreen(backend: str, sheet: Optional[Path]) -> str:
     return line
 
 
+# --------------------------------------------------------------------------- #
+# assets
+# --------------------------------------------------------------------------- #
+assets_app = typer.Typer(help="The bundled procedural CAD library (12 categories) and loading real CAD files.",
+                         no_args_is_help=True)
+app.add_typer(assets_app, name="assets")
+
+_LIBRARY_OPT = typer.Option(None, help="Library folder (default: $BINDELTA_LIBRARY or assets/library).")
+
+
+def _library(library: Optional[Path], variants: int = 10) -> Path:
+    """The library folder, built first (with a progress line) when missing or stale."""
+    from bindelta.assets.library import LibraryError, ensure_library, is_current
+
+    if not is_current(library, variants):
+        typer.echo("building the procedural CAD library (first use or generator changed) ...", err=True)
+    try:
+        return ensure_library(library, variants=variants)
+    except LibraryError as exc:
+        _fail(str(exc))
+
+
+@assets_app.command("list")
+def assets_list(
+    category: Optional[str] = typer.Option(None, help="Only this category."),
+    split: Optional[str] = typer.Option(None, help="Only train or test models."),
+    library: Optional[Path] = _LIBRARY_OPT,
+    as_json: bool = typer.Option(False, "--json", help="One JSON object per model."),
+) -> None:
+    """List the library's models: id, category, split, faces, kind."""
+    import json as _json
+
+    from bindelta.assets.library import LibraryError, library_models, read_manifest
+
+    lib = _library(library)
+    variants = read_manifest(lib)["variants"]
+    try:
+        models = library_models(lib, category=category, split=split)
+    except LibraryError as exc:
+        _fail(str(exc))
+    if as_json:
+        for m in models:
+            typer.echo(_json.dumps({"id": m.id, "category": m.category, "split": m.split, "file": str(m.path),
+                                    "faces": m.faces, "params": m.params}))
+        return
+    typer.echo(f"{'id':<18}{'category':<13}{'split':<7}{'faces':>7}  kind")
+    for m in models:
+        kind = m.params.get("style") or m.params.get("kind") or m.params.get("shape") or ""
+        typer.echo(f"{m.id:<18}{m.category:<13}{m.split:<7}{m.faces:>7}  {kind}")
+    cats = sorted({m.category for m in models})
+    n_train = sum(m.split == "train" for m in models)
+    typer.echo(f"{len(models)} models in {len(cats)} categories ({n_train} train, {len(models) - n_train} test); "
+               f"{variants} per category in {lib}")
+
+
+@assets_app.command("build")
+def assets_build(
+    variants: int = typer.Option(10, help="Models per category (the first 10 are the same for any N)."),
+    out: Optional[Path] = typer.Option(None, help="Where to write it (default: the library folder)."),
+    check: bool = typer.Option(False, help="Rebuild in a temporary folder and compare bytes with the existing library."),
+) -> None:
+    """Regenerate the procedural library from code (deterministic, bit-for-bit)."""
+    import tempfile
+
+    from bindelta.assets.library import LibraryError, build_library, default_library_dir, read_manifest
+
+    target = out or default_library_dir()
+    try:
+        if check:
+            old = read_manifest(target)
+            with tempfile.TemporaryDirectory() as tmp:
+                new = read_manifest(build_library(Path(tmp) / "lib", variants=old["variants"]).parent)
+            a = {e["id"]: e["sha256"] for e in old["models"]}
+            b = {e["id"]: e["sha256"] for e in new["models"]}
+            differ = sorted(k for k in a.keys() | b.keys() if a.get(k) != b.get(k))
+            if differ:
+                _fail(f"{len(differ)} of {len(a)} models differ from a rebuild (e.g. {', '.join(differ[:5])}); "
+                      f"run: bindelta assets build")
+            typer.echo(f"{len(a)} models in {target}: bit-for-bit identical to a rebuild from code")
+            return
+        last = {"cat": None}
+
+        def progress(done, total, mid):
+            cat = mid.rsplit("_", 1)[0]
+            if cat != last["cat"]:
+                last["cat"] = cat
+                typer.echo(f"  [{done:>4}/{total}] {cat}")
+
+        manifest = build_library(target, variants=variants, progress=progress)
+    except LibraryError as exc:
+        _fail(str(exc))
+    m = read_manifest(manifest.parent)
+    typer.echo(f"wrote {len(m['models'])} models ({variants} per category) and {manifest}")
+
+
+@assets_app.command("sheet")
+def assets_sheet(
+    out: Path = typer.Option(..., help="PNG to write."),
+    category: Optional[str] = typer.Option(None, help="Only this category (library models)."),
+    views: str = typer.Option("default", help="Comma list of front, side, back, above, default (= 30:15) or AZ:EL[:THETA]."),
+    models: Optional[Path] = typer.Option(None, help="Draw these model files instead (a file or folder), e.g. to check a frame."),
+    frame: Optional[str] = typer.Option(None, help="Axes of --models files: pascal3d, shapenet or UP,FRONT (e.g. +y,+x)."),
+    size: int = typer.Option(112, help="Tile size in pixels."),
+    per_category: Optional[int] = typer.Option(None, help="Only the first N library models of each category."),
+    library: Optional[Path] = _LIBRARY_OPT,
+    backend: Optional[str] = typer.Option(None, help="osmesa or egl."),
+) -> None:
+    """A contact sheet of every model (default view: azimuth 30, elevation 15)."""
+    from bindelta.assets.library import LibraryError, library_models
+    from bindelta.assets.loaders import AssetError, list_models, load_model
+    from bindelta.render.backend import RenderBackendError
+    from bindelta.render.preview import models_sheet, parse_views
+
+    try:
+        view_list = parse_views(views)
+        if models is not None:
+            refs = list_models(models)
+            loaded = []
+            for ref in refs:
+                try:
+                    loaded.append(load_model(ref, frame=frame))
+                except AssetError as exc:
+                    typer.echo(f"skipped: {exc}", err=True)
+            for lm in loaded:
+                for w in lm.warnings:
+                    typer.echo(f"warning: {w}", err=True)
+            labels = [Path(lm.path).stem if "#" not in lm.path else Path(lm.path).name for lm in loaded]
+        else:
+            entries = library_models(_library(library), category=category, variants=per_category)
+            loaded = [load_model(e.path, frame="pascal3d") for e in entries]
+            labels = [f"{e.id}{' (test)' if e.split == 'test' else ''}" for e in entries]
+        if not loaded:
+            _fail("no usable models to draw")
+        path = models_sheet(loaded, labels, out, views=view_list, size=size, backend=backend)
+    except (ValueError, AssetError, LibraryError, RenderBackendError) as exc:
+        _fail(str(exc))
+    typer.echo(f"wrote {path} ({len(loaded)} models x {len(view_list)} views)")
+
+
 def main() -> None:
     """Entry point of the ``bindelta`` console script."""
     app()

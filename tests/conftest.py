@@ -16,3 +16,11 @@ def reference_dir():
     if not REFERENCE.is_dir():
         pytest.skip(f"reference data not found at {REFERENCE} (only present beside the development checkout)")
     return REFERENCE
+
+
+@pytest.fixture(scope="session")
+def library(tmp_path_factory):
+    """The procedural library, built once per test session into a temporary folder."""
+    from bindelta.assets.library import build_library
+
+    return build_library(tmp_path_factory.mktemp("library") / "lib").parent

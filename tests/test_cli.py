@@ -55,3 +55,33 @@ def test_info_fails_with_one_line_on_a_bad_backend():
     assert out.returncode != 0
     errors = [l for l in out.stderr.splitlines() if l.strip()]
     assert len(errors) == 1 and "use one of osmesa, egl" in errors[0]
+
+
+def test_assets_list_build_check_and_sheet(library, tmp_path):
+    env = dict(os.environ, BINDELTA_LIBRARY=str(library))
+    out = run([BINDELTA, "assets", "list"], env=env)
+    assert out.returncode == 0, out.stderr
+    rows = [l.split() for l in out.stdout.splitlines()[1:-1]]
+    from bindelta import CATEGORIES
+
+    for cat in CATEGORIES:
+        mine = [r for r in rows if r[1] == cat]
+        assert len(mine) >= 10 and {r[2] for r in mine} == {"train", "test"}
+    out = run([BINDELTA, "assets", "build", "--check"], env=env)
+    assert out.returncode == 0 and "bit-for-bit identical" in out.stdout, out.stdout + out.stderr
+    sheet = tmp_path / "sheet.png"
+    out = run([BINDELTA, "assets", "sheet", "--out", str(sheet), "--category", "bottle", "--views", "front,above",
+               "--size", "48"], env=env)
+    assert out.returncode == 0, out.stderr
+    from PIL import Image
+
+    w, h = Image.open(sheet).size
+    assert w > 8 * 48 and h > 48 * 2  # 10 bottles x 2 views
+
+
+def test_assets_errors_are_one_line(library):
+    env = dict(os.environ, BINDELTA_LIBRARY=str(library))
+    out = run([BINDELTA, "assets", "list", "--category", "horse"], env=env)
+    assert out.returncode == 1 and out.stderr.count("\n") == 1 and "valid: aeroplane" in out.stderr
+    out = run([BINDELTA, "assets", "sheet", "--out", "/tmp/x.png", "--models", "/nonexistent/model.obj"], env=env)
+    assert out.returncode == 1 and "no such file" in out.stderr

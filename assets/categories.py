@@ -1,0 +1,855 @@
+"""Shape generators of the 12 Pascal3D+ categories.
+
+Each category has ``sample_<category>(rng) -> params`` (a JSON-able dict of shape
+parameters, rounded so that the manifest alone rebuilds the model) and
+``build_<category>(params) -> Model``. Models are made in the Pascal3D+ object
+frame (z up, front toward -y, x to the object's right, ground at z = 0) and are
+mirror-symmetric about x = 0 (as CONVENTIONS.md's flip assumes), except where the
+real objects are not (a bus door, a motorbike exhaust). Symmetries the real objects
+have are kept: bottles are solids of revolution with no marking that would break
+it, dining tables are front-back symmetric, flat tv monitors nearly so.
+
+The library (``bindelta.assets.library``) normalises every model (centred, unit
+bounding-box diagonal) after building.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from bindelta.assets.shapes import (
+    Part, box, circle, cylinder, ellipsoid, lathe, loft, panel, rounded_rect_y, torus, tube, wheel,
+)
+
+
+@dataclass(frozen=True)
+class Material:
+    """An MTL-style material: diffuse colour (0-1 RGB), specular level, shininess (MTL Ns)."""
+
+    rgb: tuple[float, float, float]
+    specular: float = 0.1
+    shininess: float = 10.0
+
+
+#: shared finishes; a model's own colours are added per model (see Model.materials)
+FINISHES = {
+    "glass": Material((0.10, 0.13, 0.18), 0.8, 200.0),
+    "rubber": Material((0.05, 0.05, 0.05), 0.05, 5.0),
+    "metal": Material((0.62, 0.63, 0.66), 0.7, 120.0),
+    "darkmetal": Material((0.22, 0.22, 0.24), 0.5, 60.0),
+    "headlight": Material((0.97, 0.95, 0.85), 0.9, 200.0),
+    "taillight": Material((0.75, 0.05, 0.05), 0.6, 100.0),
+    "black": Material((0.03, 0.03, 0.03), 0.3, 40.0),
+    "screen": Material((0.02, 0.03, 0.05), 0.9, 250.0),
+    "white": Material((0.92, 0.92, 0.90), 0.3, 40.0),
+    "sail": Material((0.95, 0.94, 0.90), 0.05, 5.0),
+}
+
+PAINTS = [
+    (0.72, 0.07, 0.07), (0.10, 0.22, 0.60), (0.75, 0.76, 0.78), (0.92, 0.92, 0.92), (0.08, 0.08, 0.09),
+    (0.12, 0.42, 0.20), (0.90, 0.72, 0.10), (0.45, 0.48, 0.52), (0.55, 0.10, 0.35), (0.85, 0.40, 0.10),
+]
+WOODS = [(0.45, 0.28, 0.14), (0.62, 0.44, 0.26), (0.30, 0.18, 0.10), (0.75, 0.60, 0.42)]
+FABRICS = [(0.35, 0.37, 0.42), (0.55, 0.20, 0.18), (0.20, 0.30, 0.45), (0.70, 0.65, 0.55), (0.25, 0.40, 0.30),
+           (0.15, 0.15, 0.17), (0.60, 0.50, 0.35)]
+GLASS_TINTS = [(0.10, 0.35, 0.12), (0.35, 0.20, 0.06), (0.70, 0.80, 0.82), (0.15, 0.30, 0.55)]
+
+
+@dataclass
+class Model:
+    """A procedural model: its parts and the materials they name."""
+
+    category: str
+    params: dict
+    parts: list[Part] = field(default_factory=list)
+    materials: dict[str, Material] = field(default_factory=lambda: dict(FINISHES))
+
+    def add(self, *parts: Part | list) -> None:
+        for p in parts:
+            if isinstance(p, list):
+                self.add(*p)
+            else:
+                self.parts.append(p)
+
+    def add_pair(self, *parts: Part | list) -> None:
+        """Add parts made on the right (+x) side and their mirror images on the left."""
+        for p in parts:
+            if isinstance(p, list):
+                self.add_pair(*p)
+            else:
+                self.parts += [p, p.mirrored_x()]
+
+    def colour(self, name: str, rgb, specular: float = 0.3, shininess: float = 40.0) -> str:
+        self.materials[name] = Material(tuple(float(c) for c in rgb), specular, shininess)
+        return name
+
+
+def _r(x, nd: int = 4):
+    """Round a float (or list of floats) so the params survive a JSON round trip."""
+    if isinstance(x, (list, tuple)):
+        return [_r(v, nd) for v in x]
+    return round(float(x), nd)
+
+
+def _pick(rng, options):
+    return options[int(rng.integers(len(options)))]
+
+
+# --------------------------------------------------------------------------- #
+# car
+# --------------------------------------------------------------------------- #
+def sample_car(rng) -> dict:
+    style = _pick(rng, ["sedan", "hatchback", "suv", "wagon", "coupe"])
+    length = rng.uniform(3.8, 5.0) if style != "hatchback" else rng.uniform(3.5, 4.2)
+    height = {"suv": rng.uniform(1.6, 1.85), "coupe": rng.uniform(1.2, 1.35)}.get(style, rng.uniform(1.38, 1.52))
+    return {
+        "style": style,
+        "length": _r(length),
+        "width": _r(length * rng.uniform(0.40, 0.45)),
+        "height": _r(height),
+        "wheel_radius": _r(rng.uniform(0.30, 0.34) + (0.05 if style == "suv" else 0.0)),
+        "wheelbase_frac": _r(rng.uniform(0.57, 0.63)),
+        "clearance": _r(rng.uniform(0.14, 0.18) + (0.08 if style == "suv" else 0.0)),
+        "bonnet_frac": _r(rng.uniform(0.24, 0.32) if style != "suv" else rng.uniform(0.18, 0.24)),
+        "body_frac": _r(rng.uniform(0.52, 0.6)),
+        "paint": _r(list(_pick(rng, PAINTS))),
+    }
+
+
+def build_car(p) -> Model:
+    m = Model("car", p)
+    paint = m.colour("paint", p["paint"], 0.6, 80.0)
+    L, W, H = p["length"], p["width"], p["height"]
+    c, rw = p["clearance"], p["wheel_radius"]
+    zb = c + (H - c) * p["body_frac"]  # belt line
+    r = 0.08 * W
+    y0, y1 = -L / 2, L / 2
+    m.add(loft([
+        rounded_rect_y(y0, W * 0.88, c + 0.12, zb - 0.12, r),
+        rounded_rect_y(y0 + 0.12, W * 0.97, c + 0.02, zb - 0.03, r),
+        rounded_rect_y(y0 + 0.35, W, c, zb, r),
+        rounded_rect_y(y1 - 0.3, W, c, zb, r),
+        rounded_rect_y(y1 - 0.08, W * 0.97, c + 0.03, zb - 0.02, r),
+        rounded_rect_y(y1, W * 0.9, c + 0.1, zb - 0.08, r),
+    ], paint))
+    # greenhouse: windscreen, roof, rear window (glass), with a painted roof panel
+    style = p["style"]
+    ws0 = y0 + L * p["bonnet_frac"]
+    roof_top = H
+    rear_end = {"hatchback": y1 - 0.12, "suv": y1 - 0.12, "wagon": y1 - 0.15}.get(style, y1 - L * 0.2)
+    ws1 = ws0 + (0.75 if style != "suv" else 0.45) * (H - zb) / 0.55 * 0.5
+    rear_slope = {"hatchback": 0.25, "suv": 0.12, "wagon": 0.12, "coupe": 0.9}.get(style, 0.65)
+    rr0 = rear_end - rear_slope * (H - zb)
+    cw = W * 0.86
+    rings = [
+        rounded_rect_y(ws0, cw, zb - 0.05, zb + 0.01, 0.02),
+        rounded_rect_y(ws1, cw * 0.9, zb - 0.05, roof_top - 0.03, 0.06),
+        rounded_rect_y(rr0, cw * 0.9, zb - 0.05, roof_top - 0.03, 0.06),
+        rounded_rect_y(rear_end, cw, zb - 0.05, zb + 0.01 + (0.1 if style in ("hatchback", "suv", "wagon") else 0.0), 0.02),
+    ]
+    m.add(loft(rings, "glass"))
+    m.add(loft([
+        rounded_rect_y(ws1 + 0.05, cw * 0.91, roof_top - 0.05, roof_top, 0.02),
+        rounded_rect_y(rr0 - 0.05, cw * 0.91, roof_top - 0.05, roof_top, 0.02),
+    ], paint))
+    # pillars between windscreen and side windows, door line
+    for y_a, y_b in ((ws0 + 0.02, ws1 + 0.05), ((ws1 + rr0) / 2 - 0.05, (ws1 + rr0) / 2 + 0.05)):
+        m.add_pair(box([cw * 0.455, (y_a + y_b) / 2, (zb + roof_top) / 2], [0.03, y_b - y_a, roof_top - zb - 0.02], paint))
+    # wheels at the corners, slightly proud of the body
+    wb = L * p["wheelbase_frac"]
+    tyre_w = 0.2 + 0.03 * (style == "suv")
+    for y in (-wb / 2 - 0.05, wb / 2 - 0.05):
+        m.add_pair(wheel([W / 2 - tyre_w / 2 + 0.03, y, rw], rw, tyre_w, "rubber", "metal"))
+        # dark wheel arch under the body line
+        m.add_pair(box([W / 2 - 0.01, y, rw + 0.02], [0.04, 2 * rw + 0.18, 2 * rw * 0.8], "black"))
+    # lights, grille, bumpers, plate: break the front/back symmetry like a real car
+    zl = zb - 0.15
+    m.add_pair(box([W * 0.33, y0 + 0.04, zl], [W * 0.2, 0.1, 0.1], "headlight"))
+    m.add(box([0.0, y0 + 0.05, zl - 0.03], [W * 0.36, 0.1, 0.14], "black"))
+    m.add_pair(box([W * 0.36, y1 - 0.03, zl + 0.02], [W * 0.18, 0.08, 0.1], "taillight"))
+    m.add(box([0.0, y0 + 0.07, c + 0.1], [W * 0.92, 0.16, 0.14], "darkmetal"))
+    m.add(box([0.0, y1 - 0.05, c + 0.1], [W * 0.92, 0.12, 0.14], "darkmetal"))
+    m.add_pair(box([W / 2 + 0.05, ws0 + 0.2, zb + 0.05], [0.1, 0.08, 0.08], paint))  # mirrors
+    return m
+
+
+# --------------------------------------------------------------------------- #
+# bus
+# --------------------------------------------------------------------------- #
+def sample_bus(rng) -> dict:
+    decks = 2 if rng.uniform() < 0.2 else 1
+    return {
+        "length": _r(rng.uniform(9.0, 13.0)),
+        "width": _r(rng.uniform(2.45, 2.55)),
+        "height": _r(rng.uniform(4.1, 4.4) if decks == 2 else rng.uniform(2.9, 3.4)),
+        "decks": decks,
+        "wheel_radius": _r(rng.uniform(0.48, 0.54)),
+        "front_overhang": _r(rng.uniform(2.2, 2.8)),
+        "rear_overhang": _r(rng.uniform(2.6, 3.6)),
+        "tag_axle": bool(rng.uniform() < 0.25),
+        "paint": _r(list(_pick(rng, [(0.95, 0.75, 0.10), (0.75, 0.10, 0.10), (0.90, 0.90, 0.90),
+                                     (0.12, 0.30, 0.65), (0.15, 0.50, 0.25), (0.95, 0.50, 0.10)]))),
+        "stripe": _r(list(_pick(rng, PAINTS))),
+    }
+
+
+def build_bus(p) -> Model:
+    m = Model("bus", p)
+    paint = m.colour("paint", p["paint"], 0.5, 60.0)
+    stripe = m.colour("stripe", p["stripe"], 0.5, 60.0)
+    L, W, H, rw = p["length"], p["width"], p["height"], p["wheel_radius"]
+    c = 0.35
+    y0, y1 = -L / 2, L / 2
+    r = 0.18
+    m.add(loft([
+        rounded_rect_y(y0, W * 0.96, c + 0.05, H - 0.08, r),
+        rounded_rect_y(y0 + 0.1, W, c, H, r),
+        rounded_rect_y(y1 - 0.1, W, c, H, r),
+        rounded_rect_y(y1, W * 0.97, c + 0.05, H - 0.05, r),
+    ], paint))
+    deck_h = (H - c) / p["decks"]
+    for d in range(p["decks"]):
+        zw0, zw1 = c + d * deck_h + deck_h * 0.42, c + d * deck_h + deck_h * 0.9
+        ys0 = y0 + (1.6 if d == 0 else 0.4)
+        m.add_pair(box([W / 2 + 0.005, (ys0 + y1 - 0.5) / 2, (zw0 + zw1) / 2], [0.02, y1 - 0.5 - ys0, zw1 - zw0], "glass"))
+        for y in np.linspace(ys0 + 1.2, y1 - 0.9, 5):  # window pillars
+            m.add_pair(box([W / 2 + 0.012, y, (zw0 + zw1) / 2], [0.02, 0.12, zw1 - zw0], paint))
+    # big windscreen, destination sign, rear window
+    m.add(box([0.0, y0 - 0.005, c + deck_h * 0.72], [W * 0.9, 0.02, deck_h * 0.7], "glass"))
+    m.add(box([0.0, y0 - 0.01, H - 0.25 if p["decks"] == 1 else c + deck_h * 1.55], [W * 0.7, 0.03, 0.28], "black"))
+    m.add(box([0.0, y1 + 0.005, H - deck_h * 0.35], [W * 0.7, 0.02, deck_h * 0.3], "glass"))
+    m.add_pair(box([W / 2 + 0.01, 0.0, c + 0.5], [0.02, L - 0.4, 0.25], stripe))
+    # door on the right (kerb) side, behind the front wheels: buses are not mirror symmetric
+    m.add(box([W / 2 + 0.012, y0 + 1.1, c + deck_h * 0.5], [0.02, 1.1, deck_h * 0.85], "glass"))
+    m.add_pair(box([W * 0.38, y0 - 0.01, c + 0.35], [0.3, 0.03, 0.15], "headlight"))
+    m.add_pair(box([W * 0.4, y1 + 0.01, c + 0.5], [0.2, 0.03, 0.3], "taillight"))
+    m.add(box([0.0, y0 + 0.02, c + 0.1], [W * 0.98, 0.1, 0.3], "darkmetal"))
+    axles = [y0 + p["front_overhang"], y1 - p["rear_overhang"]]
+    if p["tag_axle"]:
+        axles.append(y1 - p["rear_overhang"] + 1.3)
+    for y in axles:
+        m.add_pair(wheel([W / 2 - 0.16, y, rw], rw, 0.3, "rubber", "metal"))
+        m.add_pair(box([W / 2 - 0.005, y, rw + 0.05], [0.03, 2 * rw + 0.25, 2 * rw * 0.9], "black"))
+    return m
+
+
+# --------------------------------------------------------------------------- #
+# train
+# --------------------------------------------------------------------------- #
+def sample_train(rng) -> dict:
+    nose = _pick(rng, ["blunt", "slanted", "bullet"])
+    return {
+        "nose": nose,
+        "car_length": _r(rng.uniform(16.0, 22.0)),
+        "width": _r(rng.uniform(2.9, 3.2)),
+        "height": _r(rng.uniform(3.6, 4.2)),
+        "nose_length": _r({"blunt": rng.uniform(0.6, 1.2), "slanted": rng.uniform(2.0, 3.0),
+                           "bullet": rng.uniform(4.0, 6.0)}[nose]),
+        "cars": 1 if rng.uniform() < 0.7 else 2,
+        "pantograph": bool(rng.uniform() < 0.6),
+        "paint": _r(list(_pick(rng, [(0.92, 0.92, 0.92), (0.75, 0.10, 0.10), (0.15, 0.30, 0.60),
+                                     (0.95, 0.75, 0.10), (0.20, 0.45, 0.25), (0.45, 0.48, 0.52)]))),
+        "stripe": _r(list(_pick(rng, PAINTS))),
+    }
+
+
+def build_train(p) -> Model:
+    m = Model("train", p)
+    paint = m.colour("paint", p["paint"], 0.5, 60.0)
+    stripe = m.colour("stripe", p["stripe"], 0.5, 60.0)
+    Lc, W, H, nl = p["car_length"], p["width"], p["height"], p["nose_length"]
+    c, gap = 1.0, 0.6
+    y_front = -(p["cars"] * Lc + (p["cars"] - 1) * gap) / 2
+    r = 0.35
+    for k in range(p["cars"]):
+        ya, yb = y_front + k * (Lc + gap), y_front + k * (Lc + gap) + Lc
+        if k == 0:  # the leading car has the nose, at -y
+            tip = {"blunt": (0.9, 0.85), "slanted": (0.7, 0.6), "bullet": (0.35, 0.3)}[p["nose"]]
+            mid_z = c + (H - c) * 0.35
+            rings = [
+                rounded_rect_y(ya, W * tip[0], c + 0.1, mid_z + (H - mid_z) * tip[1] * 0.6, 0.3),
+                rounded_rect_y(ya + nl * 0.35, W * (0.5 + tip[0]) / 1.5, c + 0.02, c + (H - c) * (0.55 + 0.3 * tip[1]), r),
+                rounded_rect_y(ya + nl, W, c, H, r),
+                rounded_rect_y(yb, W, c, H, r),
+            ]
+            # windscreen on the nose slope
+            zs0, zs1 = c + (H - c) * 0.5, c + (H - c) * 0.82
+            ys = ya + nl * (0.55 if p["nose"] != "blunt" else 0.0) - 0.02
+            m.add(box([0.0, ys, (zs0 + zs1) / 2], [W * 0.7, max(0.05, nl * 0.35), zs1 - zs0], "glass"))
+            m.add_pair(box([W * 0.3, ya + nl * 0.2, c + 0.35], [0.35, 0.08, 0.15], "headlight"))
+        else:
+            rings = [rounded_rect_y(ya, W * 0.95, c + 0.05, H - 0.05, r), rounded_rect_y(ya + 0.1, W, c, H, r),
+                     rounded_rect_y(yb, W, c, H, r)]
+        m.add(loft(rings, paint))
+        y_win0 = ya + (nl + 1.0 if k == 0 else 1.0)
+        zw0, zw1 = c + (H - c) * 0.5, c + (H - c) * 0.78
+        m.add_pair(box([W / 2 + 0.005, (y_win0 + yb - 1.0) / 2, (zw0 + zw1) / 2], [0.02, yb - 1.0 - y_win0, zw1 - zw0], "glass"))
+        for y in np.linspace(y_win0 + 1.5, yb - 2.5, 6):
+            m.add_pair(box([W / 2 + 0.012, y, (zw0 + zw1) / 2], [0.02, 0.15, zw1 - zw0], paint))
+        m.add_pair(box([W / 2 + 0.01, (ya + nl * (k == 0) + yb) / 2, c + 0.45], [0.02, yb - ya - nl * (k == 0) - 0.2, 0.25], stripe))
+        # two bogies of two axles
+        for yc in (ya + 0.18 * Lc + nl * 0.3 * (k == 0), yb - 0.18 * Lc):
+            m.add(box([0.0, yc, c * 0.55], [W * 0.7, 2.8, 0.5], "darkmetal"))
+            for dy in (-0.9, 0.9):
+                m.add_pair(cylinder([W * 0.36, yc + dy, 0.45], [W * 0.28, yc + dy, 0.45], 0.45, "darkmetal", 16))
+        m.add(box([0.0, (ya + yb) / 2, c * 0.6], [W * 0.5, Lc * 0.3, 0.6], "darkmetal"))  # underfloor
+        if p["pantograph"] and k == p["cars"] - 1:
+            yp = (ya + yb) / 2
+            m.add(box([0.0, yp, H + 0.1], [1.0, 1.2, 0.2], "darkmetal"))
+            m.add(tube([[0.0, yp - 0.5, H + 0.2], [0.0, yp + 0.3, H + 0.9], [0.0, yp - 0.2, H + 1.5]], 0.05, "metal"))
+            m.add(box([0.0, yp - 0.2, H + 1.5], [1.6, 0.1, 0.05], "metal"))
+    return m
+
+
+# --------------------------------------------------------------------------- #
+# aeroplane
+# --------------------------------------------------------------------------- #
+def sample_aeroplane(rng) -> dict:
+    kind = _pick(rng, ["airliner", "airliner", "jet", "propeller"])
+    return {
+        "kind": kind,
+        "fuselage_radius": _r(rng.uniform(0.045, 0.06) if kind != "jet" else rng.uniform(0.035, 0.045)),
+        "span": _r(rng.uniform(0.9, 1.2) if kind != "jet" else rng.uniform(0.6, 0.8)),
+        "sweep_deg": _r(rng.uniform(20, 35) if kind != "propeller" else rng.uniform(0, 8)),
+        "root_chord": _r(rng.uniform(0.18, 0.24) if kind != "jet" else rng.uniform(0.3, 0.4)),
+        "taper": _r(rng.uniform(0.25, 0.4)),
+        "wing_y": _r(rng.uniform(-0.08, 0.02)),
+        "high_wing": bool(kind == "propeller" and rng.uniform() < 0.6),
+        "engines": int(_pick(rng, [2, 2, 4]) if kind == "airliner" else (2 if kind == "propeller" else 0)),
+        "tail_colour": _r(list(_pick(rng, PAINTS))),
+        "body_colour": _r(list(_pick(rng, [(0.93, 0.93, 0.93), (0.90, 0.90, 0.92), (0.7, 0.72, 0.75)]))),
+    }
+
+
+def build_aeroplane(p) -> Model:
+    m = Model("aeroplane", p)
+    body = m.colour("body", p["body_colour"], 0.5, 80.0)
+    tail = m.colour("tail", p["tail_colour"], 0.5, 80.0)
+    rf = p["fuselage_radius"]
+    L = 1.0
+    # fuselage along y, nose at -y, tail cone raised
+    profile = [(-0.5, 0.05, 0.0), (-0.48, 0.45, -0.1), (-0.45, 0.75, -0.08), (-0.4, 0.95, 0.0), (-0.32, 1.0, 0.0),
+               (0.22, 1.0, 0.0), (0.35, 0.75, 0.25), (0.46, 0.4, 0.55), (0.5, 0.15, 0.7)]
+    rings = [circle([0.0, y * L, z * rf], [0.0, 1.0, 0.0], f * rf, 20) for y, f, z in profile]
+    m.add(loft(rings, body, smooth_along=True))
+    m.add(box([0.0, -0.445, rf * 0.35], [rf * 1.1, 0.03, rf * 0.3], "glass"))  # cockpit windows
+    m.add_pair(box([rf * 0.96, 0.0, rf * 0.3], [0.01, 0.5, rf * 0.12], "glass"))  # cabin window band
+    # wings: swept trapezoids on the right, mirrored to the left
+    s = p["span"] / 2
+    sweep = np.tan(np.radians(p["sweep_deg"]))
+    cr, ct = p["root_chord"], p["root_chord"] * p["taper"]
+    zw = rf * (0.7 if p["high_wing"] else -0.55)
+    yl = p["wing_y"]
+    dihedral = 0.06 * s if not p["high_wing"] else -0.02 * s
+    wing = [[0.0, yl + cr, zw], [0.0, yl, zw], [s, yl + s * sweep, zw + dihedral], [s, yl + s * sweep + ct, zw + dihedral]]
+    m.add_pair(panel(wing, 0.018, body))
+    # tail plane and fin
+    st, ht = s * 0.35, 0.16
+    ty = 0.38
+    tailplane = [[0.0, ty + 0.1, rf * 0.45], [0.0, ty, rf * 0.45], [st, ty + st * sweep + 0.05, rf * 0.5],
+                 [st, ty + st * sweep + 0.1, rf * 0.5]]
+    m.add_pair(panel(tailplane, 0.012, body))
+    fin = [[0.0, 0.5, rf * 0.7], [0.0, 0.47, rf * 0.7 + ht], [0.0, 0.41, rf * 0.7 + ht], [0.0, 0.3, rf * 0.7]]
+    m.add(panel(fin, 0.012, tail))
+    # engines under the wings (or propellers on a straight wing)
+    n_side = p["engines"] // 2
+    for k in range(n_side):
+        x = s * (0.33 + 0.3 * k)
+        y = yl + x * sweep - 0.05
+        z = zw + dihedral * x / s - rf * 0.55
+        if p["kind"] == "propeller":
+            z = zw + dihedral * x / s
+            m.add_pair(cylinder([x, y - 0.08, z], [x, y + 0.12, z], rf * 0.35, body, 16, rf * 0.25))
+            m.add_pair(box([x, y - 0.085, z], [0.16, 0.008, 0.02], "black"))
+            m.add_pair(box([x, y - 0.085, z], [0.02, 0.008, 0.16], "black"))
+        else:
+            m.add_pair(cylinder([x, y - 0.08, z], [x, y + 0.06, z], rf * 0.5, "darkmetal", 16, rf * 0.4))
+            m.add_pair(cylinder([x, y - 0.081, z], [x, y - 0.075, z], rf * 0.42, "black", 16))
+    if p["kind"] == "jet":  # a fighter-style jet: intakes and a canopy instead of engines on the wings
+        m.add(ellipsoid([0.0, -0.34, rf * 0.85], [rf * 0.6, 0.09, rf * 0.45], "glass"))
+        m.add_pair(cylinder([rf * 0.9, -0.2, -rf * 0.2], [rf * 0.9, 0.1, -rf * 0.2], rf * 0.45, "darkmetal", 14))
+    # landing gear
+    m.add(cylinder([0.0, -0.4, -rf * 0.9], [0.0, -0.4, -rf * 1.6], 0.004, "metal", 8))
+    m.add_pair(cylinder([rf * 0.8, yl + cr * 0.6, -rf * 0.9], [rf * 0.8, yl + cr * 0.6, -rf * 1.6], 0.005, "metal", 8))
+    return m
+
+
+# --------------------------------------------------------------------------- #
+# boat
+# --------------------------------------------------------------------------- #
+def _hull_ring(y, width, z_deck, z_keel, z_chine, sheer=0.0) -> np.ndarray:
+    """A pentagonal hull section at ``y``, counter-clockwise about +y."""
+    half = width / 2
+    pts = [[0.0, y, z_deck + sheer], [half, y, z_deck + sheer], [half * 0.85, y, z_chine],
+           [0.0, y, z_keel], [-half * 0.85, y, z_chine], [-half, y, z_deck + sheer]]
+    return np.asarray(pts)
+
+
+def sample_boat(rng) -> dict:
+    kind = _pick(rng, ["motorboat", "sailboat", "ship", "rowboat"])
+    beam = {"ship": rng.uniform(0.16, 0.2), "rowboat": rng.uniform(0.35, 0.42)}.get(kind, rng.uniform(0.28, 0.36))
+    return {
+        "kind": kind,
+        "beam": _r(beam),
+        "depth": _r(rng.uniform(0.12, 0.18) if kind != "ship" else rng.uniform(0.1, 0.14)),
+        "bow_frac": _r(rng.uniform(0.25, 0.4)),
+        "hull_colour": _r(list(_pick(rng, [(0.92, 0.92, 0.92), (0.70, 0.10, 0.10), (0.10, 0.20, 0.45),
+                                           (0.15, 0.15, 0.15), (0.20, 0.45, 0.30)]))),
+        "cabin_frac": _r(rng.uniform(0.25, 0.4)),
+        "wood": _r(list(_pick(rng, WOODS))),
+    }
+
+
+def build_boat(p) -> Model:
+    m = Model("boat", p)
+    hull = m.colour("hull", p["hull_colour"], 0.5, 60.0)
+    wood = m.colour("wood", p["wood"], 0.1, 10.0)
+    B, D = p["beam"], p["depth"]
+    L = 1.0
+    zk, zc, zd = 0.0, D * 0.45, D
+    yb = -L / 2 + L * p["bow_frac"]
+    rings = [
+        _hull_ring(-L / 2, 0.01, zd, zd * 0.55, zd * 0.8, sheer=D * 0.25),
+        _hull_ring(-L / 2 + L * p["bow_frac"] * 0.35, B * 0.6, zd, zk + D * 0.15, zc + D * 0.1, sheer=D * 0.12),
+        _hull_ring(yb, B, zd, zk, zc),
+        _hull_ring(L / 2 - 0.05, B * 0.95, zd, zk + D * 0.08, zc),
+        _hull_ring(L / 2, B * 0.9, zd, zk + D * 0.25, zc),
+    ]
+    m.add(loft(rings, hull))
+    m.add(box([0.0, 0.05, zd + 0.004], [B * 0.8, L * 0.7, 0.008], wood))  # deck
+    kind = p["kind"]
+    cab_l = L * p["cabin_frac"]
+    if kind == "motorboat":
+        yc = 0.02
+        m.add(box([0.0, yc, zd + D * 0.35], [B * 0.6, cab_l, D * 0.7], "white"))
+        m.add(panel([[B * 0.3, yc - cab_l / 2, zd + D * 0.7], [-B * 0.3, yc - cab_l / 2, zd + D * 0.7],
+                     [-B * 0.28, yc - cab_l / 2 + D * 0.5, zd + D * 1.1], [B * 0.28, yc - cab_l / 2 + D * 0.5, zd + D * 1.1]][::-1],
+                    0.008, "glass"))
+        m.add_pair(box([B * 0.3 + 0.002, yc, zd + D * 0.5], [0.004, cab_l * 0.7, D * 0.25], "glass"))
+        m.add(box([0.0, L / 2 + 0.02, zd * 0.7], [B * 0.3, 0.06, D * 0.5], "darkmetal"))  # outboard
+    elif kind == "sailboat":
+        ym = yb - 0.02
+        mast_h = L * 1.1
+        m.add(box([0.0, 0.1, zd + D * 0.25], [B * 0.5, cab_l, D * 0.5], "white"))
+        m.add(cylinder([0.0, ym, zd], [0.0, ym, zd + mast_h], 0.006, "metal", 10))
+        m.add(cylinder([0.0, ym, zd + 0.08], [0.0, ym + L * 0.45, zd + 0.08], 0.005, "metal", 10))  # boom
+        m.add(panel([[0.0, ym + 0.01, zd + 0.09], [0.0, ym + L * 0.44, zd + 0.09], [0.0, ym + 0.01, zd + mast_h * 0.95]],
+                    0.004, "sail"))
+        m.add(panel([[0.0, -L / 2 + 0.02, zd + D * 0.3], [0.0, ym - 0.01, zd + 0.05], [0.0, ym - 0.01, zd + mast_h * 0.8]],
+                    0.004, "sail"))
+        m.add(box([0.0, 0.05, -D * 0.6], [0.01, L * 0.2, D * 1.2], hull))  # keel fin
+    elif kind == "ship":
+        m.add(box([0.0, 0.15, zd + D * 0.4], [B * 0.75, L * 0.25, D * 0.8], "white"))
+        m.add(box([0.0, 0.12, zd + D * 1.0], [B * 0.65, L * 0.14, D * 0.45], "white"))
+        m.add(box([0.0, 0.06, zd + D * 1.0], [B * 0.66, 0.004, D * 0.15], "glass"))
+        m.add(cylinder([0.0, 0.25, zd + D * 0.8], [0.0, 0.25, zd + D * 1.9], B * 0.14, hull, 14))  # funnel
+        m.add_pair(box([B / 2 + 0.001, 0.15, zd + D * 0.5], [0.003, L * 0.22, D * 0.12], "glass"))
+        for y in (-0.25, -0.12):
+            m.add(box([0.0, y, zd + D * 0.25], [B * 0.5, 0.06, D * 0.5], "darkmetal"))  # cargo hatches
+    else:  # rowboat: thwarts and oars
+        for y in (-0.15, 0.05, 0.3):
+            m.add(box([0.0, y, zd * 0.75], [B * 0.85, 0.05, 0.01], wood))
+        m.add_pair(tube([[B * 0.45, 0.05, zd + 0.01], [B * 1.1, 0.1, zd - 0.02]], 0.005, wood))
+    return m
+
+
+# --------------------------------------------------------------------------- #
+# bicycle
+# --------------------------------------------------------------------------- #
+def sample_bicycle(rng) -> dict:
+    kind = _pick(rng, ["road", "city", "mountain"])
+    return {
+        "kind": kind,
+        "wheel_radius": _r(rng.uniform(0.33, 0.35) if kind != "mountain" else rng.uniform(0.31, 0.34)),
+        "wheelbase": _r(rng.uniform(0.98, 1.08)),
+        "frame_size": _r(rng.uniform(0.5, 0.6)),
+        "tube_radius": _r(rng.uniform(0.014, 0.018) if kind != "mountain" else rng.uniform(0.018, 0.024)),
+        "top_tube_drop": _r(rng.uniform(0.0, 0.05) if kind == "road" else rng.uniform(0.08, 0.25)),
+        "tyre_radius": _r(0.013 if kind == "road" else (0.02 if kind == "city" else 0.028)),
+        "frame_colour": _r(list(_pick(rng, PAINTS))),
+    }
+
+
+def build_bicycle(p) -> Model:
+    m = Model("bicycle", p)
+    frame = m.colour("frame", p["frame_colour"], 0.6, 80.0)
+    rw, wb, fs, tr = p["wheel_radius"], p["wheelbase"], p["frame_size"], p["tube_radius"]
+    front = np.array([0.0, -wb / 2, rw])
+    rear = np.array([0.0, wb / 2, rw])
+    bb = np.array([0.0, wb / 2 - 0.42, 0.29])
+    seat_top = bb + np.array([0.0, 0.2 * fs / 0.55, fs])
+    head_top = np.array([0.0, -wb / 2 + 0.17, fs + 0.3 - p["top_tube_drop"] * 0.2])
+    head_bot = head_top + np.array([0.0, -0.05, -0.16])
+    for centre in (front, rear):
+        m.add(torus(centre, [1, 0, 0], rw - p["tyre_radius"], p["tyre_radius"], "rubber", 36, 8))
+        m.add(torus(centre, [1, 0, 0], rw - 2.2 * p["tyre_radius"] - 0.01, 0.01, "metal", 36, 6))
+        m.add(cylinder(centre - [0.05, 0, 0], centre + [0.05, 0, 0], 0.02, "metal", 10))
+        for k in range(8):  # spokes
+            a = k * np.pi / 4
+            rim = centre + (rw - 2.2 * p["tyre_radius"] - 0.01) * np.array([0.0, np.cos(a), np.sin(a)])
+            m.add(cylinder(centre + [0.02 * (-1) ** k, 0, 0], rim, 0.002, "metal", 4))
+    top_mid = seat_top + np.array([0.0, 0.0, -p["top_tube_drop"]])
+    m.add(tube([top_mid, head_top], tr, frame))
+    m.add(tube([bb, head_bot], tr * 1.2, frame))
+    m.add(tube([bb, seat_top], tr, frame))
+    m.add(tube([head_bot, head_top], tr * 1.3, frame))
+    for side in (1.0, -1.0):
+        off = np.array([0.05 * side, 0.0, 0.0])
+        m.add(tube([bb + off * 0.4, rear + off], tr * 0.7, frame))  # chain stays
+        m.add(tube([seat_top - [0, 0, 0.04], rear + off], tr * 0.7, frame))  # seat stays
+        m.add(tube([head_bot + off * 0.5, front + off], tr * 0.8, frame))  # fork
+    post = seat_top + np.array([0.0, 0.03, 0.12])
+    m.add(cylinder(seat_top, post, tr * 0.7, "metal", 10))
+    m.add(ellipsoid(post + [0, 0.02, 0.02], [0.07, 0.13, 0.03], "black"))
+    stem = head_top + np.array([0.0, -0.08, 0.05])
+    m.add(tube([head_top, stem], tr * 0.8, "metal"))
+    if p["kind"] == "road":
+        m.add(cylinder(stem - [0.21, 0, 0], stem + [0.21, 0, 0], 0.012, "black", 10))
+        m.add_pair(tube([[0.2, stem[1], stem[2]], [0.2, stem[1] - 0.08, stem[2] - 0.04], [0.2, stem[1] - 0.02, stem[2] - 0.13]], 0.011, "black"))
+    else:
+        bar = stem + np.array([0.0, 0.06 if p["kind"] == "city" else 0.0, 0.04])
+        m.add(cylinder(bar - [0.3, 0, 0], bar + [0.3, 0, 0], 0.012, "metal", 10))
+        m.add_pair(cylinder(bar + [0.22, 0, 0], bar + [0.3, 0, 0], 0.018, "black", 10))
+    # drivetrain: chainring, cranks and pedals (on the right, as on a real bicycle)
+    m.add(torus(bb + [0.06, 0, 0], [1, 0, 0], 0.09, 0.008, "darkmetal", 24, 6))
+    m.add(cylinder(bb - [0.07, 0, 0], bb + [0.07, 0, 0], 0.025, "darkmetal", 10))
+    for side, ang in ((1.0, 0.4), (-1.0, 0.4 + np.pi)):
+        end = bb + np.array([0.08 * side, 0.17 * np.cos(ang), 0.17 * np.sin(ang)])
+        m.add(tube([bb + [0.07 * side, 0, 0], end], 0.01, "darkmetal"))
+        m.add(box(end + [0.04 * side, 0, 0], [0.08, 0.06, 0.02], "black"))
+    if p["kind"] == "city":  # mudguards
+        for centre in (front, rear):
+            arc = [centre + (rw + 0.03) * np.array([0.0, np.cos(a), np.sin(a)]) for a in np.linspace(0.3, 2.6, 7)]
+            m.add(tube(arc, 0.012, frame))
+    return m
+
+
+# --------------------------------------------------------------------------- #
+# motorbike
+# --------------------------------------------------------------------------- #
+def sample_motorbike(rng) -> dict:
+    kind = _pick(rng, ["sport", "cruiser", "naked", "scooter"])
+    return {
+        "kind": kind,
+        "wheel_radius": _r(rng.uniform(0.3, 0.34) if kind != "scooter" else rng.uniform(0.22, 0.26)),
+        "wheelbase": _r(rng.uniform(1.35, 1.5) if kind != "cruiser" else rng.uniform(1.55, 1.7)),
+        "tyre_radius": _r(rng.uniform(0.055, 0.07)),
+        "fork_rake_deg": _r(rng.uniform(22, 27) if kind != "cruiser" else rng.uniform(30, 36)),
+        "paint": _r(list(_pick(rng, PAINTS))),
+    }
+
+
+def build_motorbike(p) -> Model:
+    m = Model("motorbike", p)
+    paint = m.colour("paint", p["paint"], 0.7, 100.0)
+    rw, wb, tyr = p["wheel_radius"], p["wheelbase"], p["tyre_radius"]
+    front = np.array([0.0, -wb / 2, rw])
+    rear = np.array([0.0, wb / 2, rw])
+    for centre in (front, rear):
+        m.add(torus(centre, [1, 0, 0], rw - tyr, tyr, "rubber", 36, 10))
+        m.add(cylinder(centre - [0.04, 0, 0], centre + [0.04, 0, 0], rw - 1.5 * tyr, "darkmetal", 24))
+        m.add(cylinder(centre - [0.06, 0, 0], centre + [0.06, 0, 0], 0.05, "metal", 12))
+    rake = np.radians(p["fork_rake_deg"])
+    head = front + np.array([0.0, np.sin(rake), np.cos(rake)]) * (0.75 if p["kind"] != "scooter" else 0.7)
+    m.add_pair(tube([front + [0.08, 0, 0], head + [0.08, 0, 0]], 0.022, "metal"))
+    m.add(box(head + [0, 0.0, 0.02], [0.2, 0.08, 0.06], "darkmetal"))
+    bar_y = head[1] + 0.08
+    m.add(cylinder([-0.36, bar_y, head[2] + 0.08], [0.36, bar_y, head[2] + 0.08], 0.013, "metal", 10))
+    m.add_pair(cylinder([0.3, bar_y, head[2] + 0.08], [0.38, bar_y, head[2] + 0.08], 0.02, "black", 10))
+    m.add(cylinder(head + [0, -0.06, -0.02], head + [0, -0.12, -0.02], 0.08, "darkmetal", 16, 0.085))
+    m.add(cylinder(head + [0, -0.121, -0.02], head + [0, -0.125, -0.02], 0.075, "headlight", 16))
+    seat_h = rw + 0.5
+    kind = p["kind"]
+    if kind == "scooter":
+        m.add(loft([rounded_rect_y(front[1] + 0.2, 0.3, rw * 0.6, head[2] - 0.05, 0.1),
+                    rounded_rect_y(front[1] + 0.35, 0.34, rw * 0.6, head[2] - 0.15, 0.1)], paint))
+        m.add(box([0.0, 0.0, rw * 0.55], [0.3, 0.6, 0.06], "darkmetal"))  # floorboard
+        m.add(loft([rounded_rect_y(0.15, 0.34, rw * 0.5, seat_h - 0.1, 0.1),
+                    rounded_rect_y(rear[1] + 0.12, 0.26, rw * 0.9, seat_h - 0.15, 0.08)], paint))
+        m.add(ellipsoid([0.0, 0.38, seat_h - 0.05], [0.15, 0.3, 0.05], "black"))
+    else:
+        tank_y = head[1] + 0.3
+        m.add(ellipsoid([0.0, tank_y, seat_h + 0.08], [0.16, 0.26, 0.13], paint))
+        m.add(ellipsoid([0.0, tank_y + 0.42, seat_h + 0.02], [0.14, 0.28, 0.05], "black"))
+        m.add(box([0.0, tank_y + 0.05, rw + 0.1], [0.3, 0.4, 0.34], "darkmetal"))  # engine
+        for k in range(3):
+            m.add(box([0.0, tank_y + 0.05, rw + 0.06 + 0.1 * k], [0.34, 0.36, 0.02], "metal"))  # fins
+        m.add(tube([head + [0, 0.05, -0.05], [0.0, tank_y + 0.5, seat_h - 0.05], rear + [0, -0.05, 0.05]], 0.02, "darkmetal"))
+        m.add(box([0.0, rear[1] + 0.1, seat_h - 0.03], [0.18, 0.3, 0.06], paint))  # tail
+        m.add(box([0.0, rear[1] + 0.25, seat_h - 0.05], [0.12, 0.04, 0.04], "taillight"))
+        if kind == "sport":
+            m.add(ellipsoid(head + [0, 0.05, -0.08], [0.22, 0.28, 0.26], paint))
+            m.add(ellipsoid(head + [0, 0.03, 0.14], [0.14, 0.06, 0.1], "glass"))
+    # exhaust on the right side only, like most bikes; swingarm; fenders
+    m.add(tube([[0.12, rear[1] - 0.75, rw - 0.05], [0.17, rear[1] - 0.3, rw - 0.02], [0.17, rear[1] + 0.1, rw + 0.12]], 0.04, "metal"))
+    m.add_pair(tube([[0.09, 0.0, rw + 0.05], rear + [0.09, 0, 0]], 0.025, "darkmetal"))
+    arc = [front + (rw + 0.04) * np.array([0.0, -np.cos(a), np.sin(a)]) for a in np.linspace(0.6, 2.0, 6)]
+    m.add(tube(arc, 0.035, paint))
+    return m
+
+
+# --------------------------------------------------------------------------- #
+# bottle
+# --------------------------------------------------------------------------- #
+def sample_bottle(rng) -> dict:
+    kind = _pick(rng, ["wine", "beer", "water", "jar", "soda"])
+    base = {"wine": (0.26, 0.55, 0.1, 0.3), "beer": (0.28, 0.48, 0.11, 0.26), "water": (0.33, 0.58, 0.14, 0.14),
+            "jar": (0.42, 0.7, 0.3, 0.06), "soda": (0.3, 0.5, 0.12, 0.2)}[kind]
+    j = rng.uniform(0.9, 1.1, 4)
+    return {
+        "kind": kind,
+        "body_radius": _r(base[0] * j[0]),
+        "body_height": _r(base[1] * j[1]),
+        "neck_radius": _r(base[2] * j[2]),
+        "neck_height": _r(base[3] * j[3]),
+        "tint": _r(list(_pick(rng, GLASS_TINTS))),
+        "cap": _r(list(_pick(rng, [(0.85, 0.75, 0.20), (0.1, 0.1, 0.1), (0.75, 0.1, 0.1), (0.9, 0.9, 0.9), (0.2, 0.3, 0.7)]))),
+        "label": bool(rng.uniform() < 0.6),
+        "label_colour": _r(list(_pick(rng, [(0.95, 0.93, 0.85), (0.9, 0.85, 0.3), (0.8, 0.2, 0.2), (0.2, 0.2, 0.5)]))),
+    }
+
+
+def build_bottle(p) -> Model:
+    """A solid of revolution: no part breaks the rotational symmetry of a real bottle."""
+    m = Model("bottle", p)
+    glass = m.colour("bottle_glass", p["tint"], 0.9, 200.0)
+    cap = m.colour("cap", p["cap"], 0.5, 60.0)
+    rb, hb, rn, hn = p["body_radius"], p["body_height"], p["neck_radius"], p["neck_height"]
+    shoulder = 0.12 if p["kind"] != "jar" else 0.04
+    profile = [(rb * 0.85, 0.0), (rb, 0.02), (rb, hb), (rb * 0.8, hb + shoulder * 0.5), (rn * 1.15, hb + shoulder),
+               (rn, hb + shoulder + hn * 0.3), (rn, hb + shoulder + hn)]
+    if p["kind"] == "water":  # ridged plastic bottle
+        profile = [(rb * 0.85, 0.0), (rb, 0.02)] + [
+            (rb * (0.93 if k % 2 else 1.0), 0.02 + (hb - 0.02) * (k + 1) / 6) for k in range(6)
+        ] + profile[3:]
+    m.add(lathe(profile, glass, sections=32))
+    top = hb + shoulder + hn
+    m.add(lathe([(rn * 1.12, top - 0.01), (rn * 1.12, top + 0.05), (rn * 0.5, top + 0.055)], cap, sections=24))
+    if p["label"]:
+        label = m.colour("label", p["label_colour"], 0.1, 10.0)
+        m.add(lathe([(rb * 1.004, hb * 0.25), (rb * 1.004, hb * 0.8)], label, sections=32, smooth=False))
+    return m
+
+
+# --------------------------------------------------------------------------- #
+# chair
+# --------------------------------------------------------------------------- #
+def sample_chair(rng) -> dict:
+    kind = _pick(rng, ["dining", "dining", "armchair", "office", "stool_back"])
+    return {
+        "kind": kind,
+        "seat_width": _r(rng.uniform(0.42, 0.5) if kind != "armchair" else rng.uniform(0.5, 0.6)),
+        "seat_depth": _r(rng.uniform(0.4, 0.48)),
+        "seat_height": _r(rng.uniform(0.43, 0.48)),
+        "back_height": _r(rng.uniform(0.38, 0.5)),
+        "back_tilt": _r(rng.uniform(0.0, 0.08)),
+        "slats": int(rng.integers(0, 4)),
+        "leg_radius": _r(rng.uniform(0.015, 0.025)),
+        "wood": _r(list(_pick(rng, WOODS))),
+        "fabric": _r(list(_pick(rng, FABRICS))),
+    }
+
+
+def build_chair(p) -> Model:
+    """Seat faces -y (a sitter looks toward -y); the backrest is at +y."""
+    m = Model("chair", p)
+    wood = m.colour("wood", p["wood"], 0.15, 15.0)
+    fabric = m.colour("fabric", p["fabric"], 0.05, 5.0)
+    w, d, hs, hb = p["seat_width"], p["seat_depth"], p["seat_height"], p["back_height"]
+    lr = p["leg_radius"]
+    t = 0.05
+    kind = p["kind"]
+    frame = "darkmetal" if kind == "office" else wood
+    m.add(box([0.0, 0.0, hs - t / 2], [w, d, t], fabric if kind != "stool_back" else wood))
+    if kind == "office":
+        m.add(cylinder([0, 0, 0.1], [0, 0, hs - t], 0.03, "metal", 12))
+        for k in range(5):
+            a = k * 2 * np.pi / 5 + np.pi / 2
+            end = [0.3 * np.cos(a), 0.3 * np.sin(a), 0.07]
+            m.add(tube([[0, 0, 0.1], end], 0.02, "darkmetal"))
+            m.add(ellipsoid([end[0], end[1], 0.03], [0.03, 0.03, 0.03], "black"))
+        back_bottom = hs + 0.08
+        m.add(box([0.0, d / 2 - 0.02, hs], [0.05, 0.04, 0.12], "darkmetal"))
+        m.add(box([0.0, d / 2 + p["back_tilt"] * 0.5, back_bottom + hb / 2], [w * 0.95, 0.06, hb], fabric))
+    else:
+        for y in (-d / 2 + 0.03, d / 2 - 0.03):
+            m.add_pair(cylinder([w / 2 - 0.03, y, 0.0], [w / 2 - 0.03, y, hs - t], lr, frame, 10))
+        m.add_pair(box([w / 2 - 0.03, 0.0, 0.15], [0.02, d - 0.06, 0.02], frame))  # stretchers
+        tilt = p["back_tilt"]
+        for x in (w / 2 - 0.03, -(w / 2 - 0.03)):  # back posts rise from the rear legs
+            m.add(tube([[x, d / 2 - 0.03, hs - t], [x, d / 2 - 0.03 + tilt, hs + hb]], lr, frame, 10))
+        m.add(box([0.0, d / 2 - 0.03 + tilt, hs + hb - 0.06], [w - 0.04, 0.03, 0.12], frame))  # top rail
+        if p["slats"] == 0:
+            m.add(box([0.0, d / 2 - 0.03 + tilt * 0.6, hs + hb * 0.5], [w - 0.06, 0.025, hb * 0.6], fabric))
+        else:
+            for x in np.linspace(-(w / 2 - 0.03), w / 2 - 0.03, p["slats"] + 2)[1:-1]:
+                m.add(box([x, d / 2 - 0.03 + tilt * 0.5, hs + hb * 0.45], [0.03, 0.02, hb * 0.8], frame))
+    if kind == "armchair":
+        m.add_pair(box([w / 2 - 0.02, 0.0, hs + 0.22], [0.05, d * 0.9, 0.04], frame))
+        m.add_pair(cylinder([w / 2 - 0.02, -d / 2 + 0.06, hs - t], [w / 2 - 0.02, -d / 2 + 0.06, hs + 0.2], lr, frame, 10))
+    return m
+
+
+# --------------------------------------------------------------------------- #
+# dining table
+# --------------------------------------------------------------------------- #
+def sample_diningtable(rng) -> dict:
+    shape = _pick(rng, ["rect", "rect", "rect", "oval", "round"])
+    length = rng.uniform(1.2, 2.0) if shape != "round" else rng.uniform(0.9, 1.2)
+    return {
+        "shape": shape,
+        "length": _r(length),
+        "depth": _r(length if shape == "round" else rng.uniform(0.8, 1.0)),
+        "height": _r(rng.uniform(0.72, 0.77)),
+        "top_thickness": _r(rng.uniform(0.03, 0.05)),
+        "legs": _pick(rng, ["four", "four", "pedestal", "trestle"]) if shape != "rect" else _pick(rng, ["four", "four", "trestle"]),
+        "leg_size": _r(rng.uniform(0.04, 0.07)),
+        "wood": _r(list(_pick(rng, WOODS))),
+    }
+
+
+def build_diningtable(p) -> Model:
+    """Long side along x; front-back (and left-right) symmetric, with no marking that breaks it."""
+    m = Model("diningtable", p)
+    wood = m.colour("wood", p["wood"], 0.2, 20.0)
+    L, D, H, T, ls = p["length"], p["depth"], p["height"], p["top_thickness"], p["leg_size"]
+    if p["shape"] == "rect":
+        m.add(box([0.0, 0.0, H - T / 2], [L, D, T], wood))
+    else:
+        ring = circle([0.0, 0.0, H - T], [0, 0, 1], L / 2, 40, rz=D / 2)
+        m.add(loft([ring, ring + [0.0, 0.0, T]], wood))
+    apron = 0.1
+    ix, iy = L / 2 - ls - 0.05, D / 2 - ls - 0.05
+    if p["shape"] != "rect":
+        ix, iy = ix * 0.7, iy * 0.7
+    if p["legs"] == "four":
+        for y in (-iy, iy):
+            m.add_pair(box([ix, y, (H - T) / 2], [ls, ls, H - T], wood))
+        m.add(box([0.0, iy, H - T - apron / 2], [2 * ix, 0.02, apron], wood))
+        m.add(box([0.0, -iy, H - T - apron / 2], [2 * ix, 0.02, apron], wood))
+        m.add_pair(box([ix, 0.0, H - T - apron / 2], [0.02, 2 * iy, apron], wood))
+    elif p["legs"] == "pedestal":
+        m.add(cylinder([0, 0, 0.04], [0, 0, H - T], ls * 1.5, wood, 20))
+        m.add(cylinder([0, 0, 0.0], [0, 0, 0.04], min(L, D) * 0.3, wood, 24))
+    else:  # trestle: two end frames and a stretcher
+        for x in (ix, -ix):
+            m.add(box([x, 0.0, (H - T) / 2], [ls, ls * 1.5, H - T], wood))
+            m.add(box([x, 0.0, 0.03], [ls * 1.5, D * 0.8, 0.06], wood))
+            m.add(box([x, 0.0, H - T - 0.03], [ls * 1.5, D * 0.8, 0.06], wood))
+        m.add(box([0.0, 0.0, 0.25], [2 * ix, ls, ls], wood))
+    return m
+
+
+# --------------------------------------------------------------------------- #
+# sofa
+# --------------------------------------------------------------------------- #
+def sample_sofa(rng) -> dict:
+    seats = int(rng.integers(1, 4)) + 1
+    return {
+        "seats": seats,
+        "seat_width": _r(rng.uniform(0.55, 0.7)),
+        "depth": _r(rng.uniform(0.85, 1.0)),
+        "seat_height": _r(rng.uniform(0.4, 0.46)),
+        "back_height": _r(rng.uniform(0.75, 0.95)),
+        "arm_width": _r(rng.uniform(0.12, 0.25)),
+        "arm_height": _r(rng.uniform(0.55, 0.7)),
+        "rolled_arms": bool(rng.uniform() < 0.35),
+        "fabric": _r(list(_pick(rng, FABRICS))),
+        "wood": _r(list(_pick(rng, WOODS))),
+    }
+
+
+def build_sofa(p) -> Model:
+    """Seats face -y; the backrest is at +y and the arms at both ends in x."""
+    m = Model("sofa", p)
+    fabric = m.colour("fabric", p["fabric"], 0.05, 5.0)
+    cushion = m.colour("cushion", [min(1.0, c * 1.12) for c in p["fabric"]], 0.05, 5.0)
+    wood = m.colour("wood", p["wood"], 0.2, 20.0)
+    n, sw, D, hs, hb = p["seats"], p["seat_width"], p["depth"], p["seat_height"], p["back_height"]
+    aw, ah = p["arm_width"], p["arm_height"]
+    W = n * sw + 2 * aw
+    base_top = hs - 0.12
+    m.add(box([0.0, 0.0, (0.1 + base_top) / 2], [W, D, base_top - 0.1], fabric))
+    back_d = 0.2
+    m.add(box([0.0, D / 2 - back_d / 2, (base_top + hb) / 2], [W - 2 * aw + 0.02, back_d, hb - base_top], fabric))
+    for k in range(n):
+        x = -n * sw / 2 + sw * (k + 0.5)
+        m.add(box([x, -back_d / 2, hs - 0.06], [sw - 0.02, D - back_d - 0.02, 0.12], cushion))
+        m.add(box([x, D / 2 - back_d - 0.07, (hs + hb) / 2 + 0.02], [sw - 0.03, 0.14, hb - hs - 0.08], cushion))
+    xa = W / 2 - aw / 2
+    if p["rolled_arms"]:
+        m.add_pair(box([xa, 0.0, (0.1 + ah - aw / 2) / 2], [aw, D, ah - aw / 2 - 0.1], fabric))
+        m.add_pair(cylinder([xa, -D / 2, ah - aw / 2], [xa, D / 2, ah - aw / 2], aw / 2 + 0.01, fabric, 16))
+    else:
+        m.add_pair(box([xa, 0.0, (0.1 + ah) / 2], [aw, D, ah - 0.1], fabric))
+    for y in (-D / 2 + 0.06, D / 2 - 0.06):
+        m.add_pair(cylinder([W / 2 - 0.06, y, 0.0], [W / 2 - 0.06, y, 0.1], 0.025, wood, 10, 0.03))
+    return m
+
+
+# --------------------------------------------------------------------------- #
+# tv monitor
+# --------------------------------------------------------------------------- #
+def sample_tvmonitor(rng) -> dict:
+    kind = _pick(rng, ["flat", "flat", "flat", "monitor", "crt"])
+    aspect = _pick(rng, [16 / 9, 16 / 10]) if kind != "crt" else 4 / 3
+    width = {"flat": rng.uniform(0.8, 1.4), "monitor": rng.uniform(0.5, 0.7), "crt": rng.uniform(0.4, 0.6)}[kind]
+    return {
+        "kind": kind,
+        "width": _r(width),
+        "aspect": _r(aspect),
+        "depth": _r({"flat": rng.uniform(0.03, 0.06), "monitor": rng.uniform(0.03, 0.05), "crt": width * rng.uniform(0.8, 1.0)}[kind]),
+        "bezel": _r(rng.uniform(0.01, 0.03) if kind != "crt" else rng.uniform(0.04, 0.06)),
+        "stand": _pick(rng, ["feet", "pedestal"]) if kind == "flat" else "pedestal",
+        "casing": _r(list(_pick(rng, [(0.05, 0.05, 0.06), (0.12, 0.12, 0.13), (0.6, 0.6, 0.62), (0.85, 0.85, 0.83)]))),
+    }
+
+
+def build_tvmonitor(p) -> Model:
+    """Screen faces -y; a flat panel's back is plain casing, so front and back differ
+    only by the screen's finish (nearly mirror-symmetric, as real flat screens)."""
+    m = Model("tvmonitor", p)
+    casing = m.colour("casing", p["casing"], 0.4, 50.0)
+    W = p["width"]
+    Hs = W / p["aspect"]
+    dep, bz = p["depth"], p["bezel"]
+    kind = p["kind"]
+    stand_h = {"flat": 0.08, "monitor": 0.15, "crt": 0.02}[kind]
+    zc = stand_h + Hs / 2 + bz
+    if kind == "crt":
+        m.add(box([0.0, 0.0, zc], [W + 2 * bz, 0.12, Hs + 2 * bz], casing))
+        m.add(loft([rounded_rect_y(0.06, W * 0.9, zc - Hs * 0.45, zc + Hs * 0.45, 0.05),
+                    rounded_rect_y(dep, W * 0.5, zc - Hs * 0.3, zc + Hs * 0.25, 0.05)], casing))
+        m.add(box([0.0, -0.065, zc], [W, 0.01, Hs], "screen"))
+        m.add(box([0.0, dep * 0.4, 0.01], [W * 0.7, dep * 0.8, 0.02], casing))
+    else:
+        m.add(box([0.0, 0.0, zc], [W + 2 * bz, dep, Hs + 2 * bz], casing))
+        m.add(box([0.0, -dep / 2 - 0.002, zc], [W, 0.004, Hs], "screen"))
+        if p["stand"] == "feet":
+            m.add_pair(box([W * 0.4, 0.0, stand_h / 2], [0.04, 0.25, stand_h], casing))
+            m.add_pair(box([W * 0.4, 0.0, 0.005], [0.06, 0.3, 0.01], casing))
+        else:
+            neck_h = zc - Hs / 2
+            m.add(box([0.0, dep / 2 + 0.02, neck_h / 2 + 0.01], [0.08, 0.03, neck_h], casing))
+            m.add(box([0.0, 0.02, 0.01], [W * 0.35, 0.22, 0.02], casing))
+    return m
+
+
+# --------------------------------------------------------------------------- #
+GENERATORS: dict[str, tuple[Callable, Callable]] = {
+    "aeroplane": (sample_aeroplane, build_aeroplane),
+    "bicycle": (sample_bicycle, build_bicycle),
+    "boat": (sample_boat, build_boat),
+    "bottle": (sample_bottle, build_bottle),
+    "bus": (sample_bus, build_bus),
+    "car": (sample_car, build_car),
+    "chair": (sample_chair, build_chair),
+    "diningtable": (sample_diningtable, build_diningtable),
+    "motorbike": (sample_motorbike, build_motorbike),
+    "sofa": (sample_sofa, build_sofa),
+    "train": (sample_train, build_train),
+    "tvmonitor": (sample_tvmonitor, build_tvmonitor),
+}
+"""category -> (sample params from a numpy Generator, build a Model from params)"""

@@ -1,0 +1,240 @@
+"""The bundled procedural CAD library: build, manifest, lookup.
+
+``build_library(out, variants)`` draws ``variants`` models per category from the
+generators of :mod:`bindelta.assets.categories` and writes each as OBJ + MTL in the
+Pascal3D+ object frame (z up, front toward -y), centred on its bounding box and
+scaled to a unit bounding-box diagonal, plus ``manifest.json``:
+
+    {"library_version": ..., "generator_hash": ..., "variants": N, "seed": ...,
+     "models": [{"id": "car_003", "category": "car", "index": 3, "split": "train",
+                 "file": "car/car_003.obj", "sha256": ..., "faces": F, "parts": P,
+                 "params": {...generator parameters...}}, ...]}
+
+Model k of a category depends only on (LIBRARY_SEED, category, k), so a larger
+``variants`` extends the library without changing the first models, and the files
+are byte-for-byte the same on every build (the OBJ writer here fixes the float
+format; nothing depends on a mesh library's exporter).
+
+Split: within every block of ten models, indices 7, 8 and 9 are held out (``test``),
+the rest ``train``: 3 test models of the default 10 per category.
+
+The library lives in ``$BINDELTA_LIBRARY`` when set, else ``assets/library/`` of the
+checkout (ignored by git), and is (re)built on first use when missing or out of date
+with the generator code.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from bindelta import CATEGORIES
+from bindelta.assets.categories import GENERATORS, Model
+
+LIBRARY_VERSION = 1
+LIBRARY_SEED = 20181203  # BMVC 2018
+DEFAULT_VARIANTS = 10
+TEST_INDICES = (7, 8, 9)  # within each block of 10
+ENV_VAR = "BINDELTA_LIBRARY"
+_CODE_FILES = ("categories.py", "shapes.py", "library.py")
+
+
+class LibraryError(RuntimeError):
+    """The library cannot be built or read (message says why and what to do)."""
+
+
+@dataclass(frozen=True)
+class LibraryModel:
+    """One manifest entry: ``path`` is the absolute path of its OBJ file."""
+
+    id: str
+    category: str
+    index: int
+    split: str
+    path: Path
+    params: dict
+    faces: int
+
+
+def default_library_dir() -> Path:
+    env = os.environ.get(ENV_VAR, "").strip()
+    return Path(env).expanduser() if env else Path(__file__).resolve().parent / "library"
+
+
+def generator_hash() -> str:
+    """sha256 of the generator code: a library built by other code is rebuilt."""
+    h = hashlib.sha256(f"v{LIBRARY_VERSION}".encode())
+    here = Path(__file__).resolve().parent
+    for name in _CODE_FILES:
+        h.update((here / name).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def split_of(index: int) -> str:
+    return "test" if index % 10 in TEST_INDICES else "train"
+
+
+def model_rng(category: str, index: int) -> np.random.Generator:
+    return np.random.default_rng([LIBRARY_SEED, CATEGORIES.index(category), index])
+
+
+def generate(category: str, index: int) -> Model:
+    """Model ``index`` of ``category``, not yet normalised."""
+    if category not in GENERATORS:
+        raise LibraryError(f"unknown category {category!r}; valid: {', '.join(CATEGORIES)}")
+    sample, build = GENERATORS[category]
+    params = sample(model_rng(category, index))
+    # params go through JSON so that a manifest rebuilds exactly the same model
+    return build(json.loads(json.dumps(params)))
+
+
+def normalise(model: Model) -> tuple[float, np.ndarray]:
+    """Centre ``model`` on its bounding box and scale it to a unit diagonal, in place.
+
+    Returns (scale, offset): object = scale * (built - offset)."""
+    allv = np.concatenate([p.vertices for p in model.parts])
+    lo, hi = allv.min(0), allv.max(0)
+    offset = (lo + hi) / 2
+    scale = 1.0 / float(np.linalg.norm(hi - lo))
+    for p in model.parts:
+        p.vertices = (p.vertices - offset) * scale
+    return scale, offset
+
+
+def _fmt_rows(prefix: str, a: np.ndarray) -> str:
+    return "".join(f"{prefix} {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in a.tolist())
+
+
+def write_obj(model: Model, obj_path: Path) -> None:
+    """Write ``model`` as OBJ + MTL (same stem), one object group per part, with normals."""
+    obj_path = Path(obj_path)
+    mtl_path = obj_path.with_suffix(".mtl")
+    used = sorted({p.material for p in model.parts})
+    mtl = ["# bindelta procedural model materials\n"]
+    for name in used:
+        mat = model.materials[name]
+        r, g, b = mat.rgb
+        s = mat.specular
+        mtl.append(
+            f"newmtl {name}\nKa 0.000000 0.000000 0.000000\nKd {r:.6f} {g:.6f} {b:.6f}\n"
+            f"Ks {s:.6f} {s:.6f} {s:.6f}\nNs {mat.shininess:.6f}\nd 1.000000\nillum 2\n\n"
+        )
+    out = [f"# bindelta procedural {model.category}, Pascal3D+ object frame (z up, front -y)\n",
+           f"mtllib {mtl_path.name}\n"]
+    base = 1
+    for i, part in enumerate(model.parts):
+        out.append(f"o part_{i:03d}\nusemtl {part.material}\n")
+        out.append(_fmt_rows("v", part.vertices))
+        out.append(_fmt_rows("vn", part.normals))
+        f = part.faces + base
+        out.append("".join(f"f {a}//{a} {b}//{b} {c}//{c}\n" for a, b, c in f.tolist()))
+        base += len(part.vertices)
+    obj_path.parent.mkdir(parents=True, exist_ok=True)
+    mtl_path.write_text("".join(mtl))
+    obj_path.write_text("".join(out))
+
+
+def build_library(out: Path | str | None = None, variants: int = DEFAULT_VARIANTS,
+                  categories=CATEGORIES, progress=None) -> Path:
+    """Generate the library into ``out`` (atomically replaced) and return its manifest path.
+
+    progress: optional callable(done, total, model_id) for a progress display.
+    """
+    if variants < 1:
+        raise LibraryError(f"--variants must be at least 1 (got {variants})")
+    out = Path(out) if out is not None else default_library_dir()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".library-", dir=out.parent))
+    try:
+        entries = []
+        total = len(categories) * variants
+        width = max(3, len(str(variants - 1)))
+        for ci, cat in enumerate(categories):
+            for k in range(variants):
+                model = generate(cat, k)
+                scale, offset = normalise(model)
+                mid = f"{cat}_{k:0{width}d}"
+                rel = f"{cat}/{mid}.obj"
+                write_obj(model, tmp / rel)
+                digest = hashlib.sha256((tmp / rel).read_bytes() + (tmp / rel).with_suffix(".mtl").read_bytes())
+                entries.append({
+                    "id": mid, "category": cat, "index": k, "split": split_of(k), "file": rel,
+                    "sha256": digest.hexdigest(), "faces": int(sum(len(p.faces) for p in model.parts)),
+                    "parts": len(model.parts), "params": model.params,
+                    "normalisation": {"scale": round(scale, 9), "offset": [round(float(o), 9) for o in offset]},
+                })
+                if progress:
+                    progress(ci * variants + k + 1, total, mid)
+        manifest = {
+            "library_version": LIBRARY_VERSION, "generator_hash": generator_hash(), "seed": LIBRARY_SEED,
+            "variants": variants, "categories": list(categories),
+            "frame": "pascal3d: z up, front -y, x right; centred, unit bounding-box diagonal",
+            "split_rule": f"index % 10 in {list(TEST_INDICES)} -> test",
+            "models": entries,
+        }
+        (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+        if out.exists():
+            old = out.with_name(out.name + ".old")
+            shutil.rmtree(old, ignore_errors=True)
+            out.rename(old)
+            tmp.rename(out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out / "manifest.json"
+
+
+def read_manifest(library: Path | str | None = None) -> dict:
+    path = (Path(library) if library is not None else default_library_dir()) / "manifest.json"
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise LibraryError(f"no library at {path.parent}; build it with: bindelta assets build") from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise LibraryError(f"{path}: unreadable library manifest ({exc}); rebuild with: bindelta assets build") from None
+
+
+def is_current(library: Path | str | None = None, variants: int = DEFAULT_VARIANTS) -> bool:
+    """Whether ``library`` exists, was built by this code, and has >= ``variants`` models per category."""
+    try:
+        m = read_manifest(library)
+    except LibraryError:
+        return False
+    return (m.get("generator_hash") == generator_hash() and m.get("variants", 0) >= variants
+            and set(m.get("categories", [])) >= set(CATEGORIES))
+
+
+def ensure_library(library: Path | str | None = None, variants: int = DEFAULT_VARIANTS, progress=None) -> Path:
+    """The library folder, built first when missing or stale. Returns the folder."""
+    library = Path(library) if library is not None else default_library_dir()
+    if not is_current(library, variants):
+        build_library(library, variants=variants, progress=progress)
+    return library
+
+
+def library_models(library: Path | str | None = None, category: str | None = None,
+                   split: str | None = None, variants: int | None = None) -> list[LibraryModel]:
+    """Manifest entries (optionally one category / split / the first ``variants`` per category)."""
+    library = Path(library) if library is not None else default_library_dir()
+    if category is not None and category not in CATEGORIES:
+        raise LibraryError(f"unknown category {category!r}; valid: {', '.join(CATEGORIES)}")
+    if split not in (None, "train", "test"):
+        raise LibraryError(f"unknown split {split!r}; use train or test")
+    out = []
+    for e in read_manifest(library)["models"]:
+        if (category and e["category"] != category) or (split and e["split"] != split):
+            continue
+        if variants is not None and e["index"] >= variants:
+            continue
+        out.append(LibraryModel(e["id"], e["category"], e["index"], e["split"], library / e["file"],
+                                e["params"], e["faces"]))
+    return out

@@ -1,0 +1,274 @@
+"""Loading CAD models from the files users have, into the Pascal3D+ object frame.
+
+One function, :func:`load_model`, serves every source: OBJ (+ MTL and textures, as
+ShapeNet ships them), GLB / GLTF, PLY, STL, OFF (Pascal3D+ ``CAD/{cls}/NN.off``) and
+Pascal3D+'s ``CAD/{cls}.mat`` struct arrays (a model inside one is named
+``CAD/car.mat#3``, 1-based as Pascal3D+'s ``cad_index``). It returns the scene in
+the object frame (z up, front toward -y, x right), centred on its bounding box and
+scaled to a unit bounding-box diagonal, together with the 4x4 ``to_object``
+transform it applied to the file's coordinates, which the renderer records.
+
+Frames (``frame=``): ``pascal3d`` (z up, front -y: Pascal3D+ CAD models and the
+bundled library), ``shapenet`` (ShapeNetCore v1 as its files are: y up, front +x,
+brought in by (x, y, z) -> (-z, -x, y), i.e. +90 degrees about x then -90 about z),
+or any ``UP,FRONT`` pair of signed axes such as ``+y,+x`` (= shapenet), ``+z,-y``
+(= pascal3d) or ``+y,+z`` (y up, front +z).
+
+Why ``shapenet`` is front +x: the reference ShapeNetCore v1 chair (synset 03001627,
+the demo model of Render for CNN) has y up and its backrest toward -x, i.e. it faces
++x; Render for CNN's Blender script puts azimuth 0 on +x for the same reason.
+CONVENTIONS.md's "front toward +z, +90 degrees about x" would show that chair from
+the side at azimuth 0 (checked by rendering it); ``+y,+z`` keeps that reading
+available. Without ``frame``, a file in
+a ShapeNetCore tree (a folder named by an 8-digit synset id, or a
+``model_normalized.obj``) is read as ``shapenet``, everything else as ``pascal3d``.
+"""
+from __future__ import annotations
+
+import logging
+import re
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+MESH_SUFFIXES = (".obj", ".glb", ".gltf", ".ply", ".stl", ".off")
+NAMED_FRAMES = {"pascal3d": "+z,-y", "shapenet": "+y,+x"}
+_SYNSET = re.compile(r"^\d{8}$")
+
+
+class AssetError(RuntimeError):
+    """A model file cannot be used (message: one line naming the file and the reason)."""
+
+
+@dataclass
+class LoadedModel:
+    """A model in the object frame.
+
+    scene: trimesh.Scene in the object frame (centred, unit diagonal), materials and
+        textures kept.
+    to_object: (4, 4) float64 transform from the file's coordinates to the object frame.
+    path: the file (for .mat entries, ``file#index``); frame: the frame it was read in.
+    warnings: one line per recoverable problem (e.g. a missing texture).
+    """
+
+    scene: object
+    to_object: np.ndarray
+    path: str
+    frame: str
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def faces(self) -> int:
+        return int(sum(len(g.faces) for g in self.scene.geometry.values()))
+
+
+def _axis(spec: str) -> np.ndarray:
+    m = re.fullmatch(r"\s*([+-]?)([xyz])\s*", spec.lower())
+    if not m:
+        raise AssetError(f"bad axis {spec!r} in frame: use +x, -y, +z, ...")
+    v = np.zeros(3)
+    v["xyz".index(m.group(2))] = -1.0 if m.group(1) == "-" else 1.0
+    return v
+
+
+def frame_rotation(frame: str) -> np.ndarray:
+    """3x3 rotation taking a file's axes (``frame``) to the Pascal3D+ object frame.
+
+    ``frame`` is a name of :data:`NAMED_FRAMES` or 'UP,FRONT' (signed axes of the file):
+    the result maps UP to +z and FRONT to -y.
+    """
+    spec = NAMED_FRAMES.get(frame.strip().lower(), frame)
+    parts = spec.split(",")
+    if len(parts) != 2:
+        raise AssetError(f"unknown frame {frame!r}: use {', '.join(NAMED_FRAMES)} or UP,FRONT such as +y,+z")
+    up, front = _axis(parts[0]), _axis(parts[1])
+    if abs(up @ front) > 0.5:
+        raise AssetError(f"frame {frame!r}: the up and front axes must differ")
+    # columns of the inverse map: file axes expressed in object coordinates
+    src = np.stack([up, front, np.cross(up, front)])        # file: up, front, up x front
+    dst = np.stack([[0.0, 0, 1], [0, -1.0, 0], np.cross([0.0, 0, 1], [0, -1.0, 0])])
+    R = dst.T @ src
+    return R
+
+
+def default_frame(path: Path) -> str:
+    """``shapenet`` for files in a ShapeNetCore tree, else ``pascal3d``."""
+    if path.name == "model_normalized.obj" or any(_SYNSET.match(p) for p in path.parts):
+        return "shapenet"
+    return "pascal3d"
+
+
+def _split_mat_ref(path: str | Path) -> tuple[Path, int | None]:
+    s = str(path)
+    if "#" in s:
+        base, _, idx = s.rpartition("#")
+        if base.lower().endswith(".mat") and idx.isdigit():
+            return Path(base), int(idx)
+    return Path(s), None
+
+
+def read_pascal3d_mat(path: Path) -> list[tuple[np.ndarray, np.ndarray]]:
+    """All (vertices (V, 3), faces (F, 3) 0-based) of a Pascal3D+ ``CAD/{cls}.mat``.
+
+    The file holds one variable (named after the class) that is a 1xN struct array
+    with fields ``vertices`` and ``faces`` (1-based, MATLAB).
+    """
+    import scipy.io
+
+    try:
+        mat = scipy.io.loadmat(str(path), squeeze_me=False, struct_as_record=True)
+    except Exception as exc:  # noqa: BLE001 - scipy raises many kinds
+        raise AssetError(f"{path}: not a readable MATLAB .mat file ({type(exc).__name__}: {exc})") from None
+    arrays = [v for k, v in mat.items() if not k.startswith("__") and isinstance(v, np.ndarray)
+              and v.dtype.names and "vertices" in v.dtype.names and "faces" in v.dtype.names]
+    if not arrays:
+        raise AssetError(f"{path}: no struct array with 'vertices' and 'faces' (expected Pascal3D+ CAD/{{cls}}.mat)")
+    out = []
+    for entry in arrays[0].ravel():
+        v = np.asarray(entry["vertices"], dtype=np.float64).reshape(-1, 3)
+        f = np.asarray(entry["faces"], dtype=np.int64).reshape(-1, 3) - 1
+        out.append((v, f))
+    return out
+
+
+def list_models(path: str | Path) -> list[str]:
+    """Every model a path names: a mesh file, a ``.mat`` (one ref per entry), or a folder
+    searched recursively (ShapeNetCore synset folders and Pascal3D+ ``CAD/`` included).
+
+    In a ShapeNetCore model folder only its main mesh counts (``model_normalized.obj``
+    or ``model.obj``), not the extra files beside it.
+    """
+    p, idx = _split_mat_ref(path)
+    if idx is not None:
+        return [str(path)]
+    if not p.exists():
+        raise AssetError(f"{p}: no such file or folder")
+    if p.is_file():
+        if p.suffix.lower() == ".mat":
+            return [f"{p}#{i + 1}" for i in range(len(read_pascal3d_mat(p)))]
+        if p.suffix.lower() not in MESH_SUFFIXES:
+            raise AssetError(f"{p}: unsupported model format {p.suffix!r}; use one of {', '.join(MESH_SUFFIXES)} or .mat")
+        return [str(p)]
+    found: list[str] = []
+    for f in sorted(p.rglob("*")):
+        if not f.is_file():
+            continue
+        suf = f.suffix.lower()
+        if suf == ".mat":
+            found += list_models(f)
+        elif suf in MESH_SUFFIXES:
+            siblings = {s.name for s in f.parent.iterdir()}
+            main = "model_normalized.obj" if "model_normalized.obj" in siblings else (
+                "model.obj" if "model.obj" in siblings else None)
+            if main is not None and suf == ".obj" and f.name != main:
+                continue
+            found.append(str(f))
+    if not found:
+        raise AssetError(f"{p}: no model files found (looked for {', '.join(MESH_SUFFIXES)} and .mat)")
+    return found
+
+
+def _missing_textures(obj_path: Path) -> list[str]:
+    """Texture files an OBJ's MTL names but that do not exist, as warning lines."""
+    out = []
+    try:
+        text = obj_path.read_text(errors="replace")
+    except OSError:
+        return out
+    for mtl_name in re.findall(r"^\s*mtllib\s+(.+?)\s*$", text, re.M):
+        mtl = obj_path.parent / mtl_name
+        if not mtl.is_file():
+            out.append(f"{obj_path}: material library {mtl_name} not found; using plain grey")
+            continue
+        for tex in re.findall(r"^\s*map_Kd\s+(?:-\S+\s+\S+\s+)*(.+?)\s*$", mtl.read_text(errors="replace"), re.M):
+            if not (mtl.parent / tex).is_file():
+                out.append(f"{mtl}: texture {tex} not found; using its base colour")
+    return out
+
+
+def _load_trimesh_scene(path: Path):
+    import trimesh
+
+    # trimesh logs and warns about many harmless things in real files; bad files raise
+    logging.getLogger("trimesh").setLevel(logging.ERROR)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            loaded = trimesh.load(str(path), force="scene", process=False)
+        except Exception as exc:  # noqa: BLE001 - trimesh raises many kinds
+            msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise AssetError(f"{path}: cannot read mesh ({msg})") from None
+    return loaded
+
+
+def load_model(path: str | Path, frame: str | None = None, normalise: bool = True) -> LoadedModel:
+    """Load a model file into the Pascal3D+ object frame.
+
+    Args:
+        path: a mesh file, or ``CAD/{cls}.mat#k`` for the k-th (1-based) model of a
+            Pascal3D+ struct file (``CAD/{cls}.mat`` alone means #1).
+        frame: the file's axes (see the module docstring); None picks by source.
+        normalise: centre on the bounding box and scale to a unit diagonal.
+    Raises:
+        AssetError with one line naming the file: unreadable, empty or degenerate.
+    """
+    import trimesh
+
+    p, idx = _split_mat_ref(path)
+    if not p.is_file():
+        raise AssetError(f"{p}: no such file")
+    frame = frame or default_frame(p)
+    R = frame_rotation(frame)
+    notes: list[str] = []
+    if p.suffix.lower() == ".mat":
+        models = read_pascal3d_mat(p)
+        k = idx if idx is not None else 1
+        if not 1 <= k <= len(models):
+            raise AssetError(f"{p}: has {len(models)} models, no #{k}")
+        v, f = models[k - 1]
+        if len(f) and (f.min() < 0 or f.max() >= len(v)):
+            raise AssetError(f"{p}#{k}: face indices outside the {len(v)} vertices")
+        scene = trimesh.Scene(trimesh.Trimesh(v, f, process=False))
+        ref = f"{p}#{k}"
+    else:
+        if p.suffix.lower() not in MESH_SUFFIXES:
+            raise AssetError(f"{p}: unsupported model format {p.suffix!r}; use one of {', '.join(MESH_SUFFIXES)} or .mat")
+        if p.suffix.lower() == ".obj":
+            notes += _missing_textures(p)
+        scene = _load_trimesh_scene(p)
+        ref = str(p)
+    # bake the scene graph so every geometry is in the file's coordinates, then drop
+    # anything that is not a triangle mesh (points, paths)
+    meshes = {}
+    for name, g in scene.geometry.items():
+        if not isinstance(g, trimesh.Trimesh):
+            continue
+        meshes[name] = g
+    try:
+        flat = scene.dump(concatenate=False) if meshes else []
+    except Exception:  # noqa: BLE001
+        flat = list(meshes.values())
+    flat = [g for g in flat if isinstance(g, trimesh.Trimesh) and len(g.faces) > 0]
+    if not flat:
+        raise AssetError(f"{ref}: no triangles in the file (empty mesh)")
+    allv = np.concatenate([g.vertices for g in flat]) @ R.T
+    if not np.all(np.isfinite(allv)):
+        raise AssetError(f"{ref}: vertices contain NaN or infinity")
+    lo, hi = allv.min(0), allv.max(0)
+    diag = float(np.linalg.norm(hi - lo))
+    if diag <= 1e-12 or np.count_nonzero(hi - lo > 1e-9 * max(diag, 1e-30)) < 2:
+        raise AssetError(f"{ref}: degenerate mesh (its bounding box is a point or a line)")
+    to_object = np.eye(4)
+    to_object[:3, :3] = R
+    if normalise:
+        s = 1.0 / diag
+        centre = (lo + hi) / 2
+        to_object = np.diag([s, s, s, 1.0]) @ np.block([[np.eye(3), -centre[:, None]], [np.zeros((1, 3)), 1.0]]) @ to_object
+    out = trimesh.Scene()
+    for i, g in enumerate(flat):
+        g = g.copy()
+        g.apply_transform(to_object)
+        out.add_geometry(g, geom_name=f"part_{i:03d}")
+    return LoadedModel(scene=out, to_object=to_object, path=ref, frame=frame, warnings=notes)

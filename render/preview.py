@@ -1,0 +1,77 @@
+"""Contact sheets of CAD models: the library sheet and a check of any model's frame."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+#: named views for sheets: (azimuth, elevation, theta) in degrees
+VIEWS = {
+    "default": (30.0, 15.0, 0.0),
+    "front": (0.0, 10.0, 0.0),
+    "side": (90.0, 10.0, 0.0),
+    "back": (180.0, 10.0, 0.0),
+    "above": (30.0, 65.0, 0.0),
+}
+
+SHEET_DISTANCE = 1.6  # unit-diagonal models fit a 40-degree field of view from here
+SHEET_YFOV_DEG = 40.0
+
+
+def parse_views(spec: str) -> list[tuple[float, float, float]]:
+    """'front,side' or '30:15' or '30:15:5' (azimuth:elevation[:theta]) -> list of views."""
+    views = []
+    for token in spec.split(","):
+        token = token.strip()
+        if token in VIEWS:
+            views.append(VIEWS[token])
+            continue
+        try:
+            nums = [float(x) for x in token.split(":")]
+        except ValueError:
+            nums = []
+        if len(nums) not in (2, 3):
+            raise ValueError(f"bad view {token!r}: use {', '.join(VIEWS)} or AZIMUTH:ELEVATION[:THETA]")
+        views.append((nums[0], nums[1], nums[2] if len(nums) == 3 else 0.0))
+    return views
+
+
+def render_models(loaded_models: Sequence, views, size: int = 112, background=(236, 236, 236),
+                  backend: str | None = None) -> list[np.ndarray]:
+    """Render every model (LoadedModel) at every view: a flat list, model-major, (size, size, 3) uint8."""
+    from bindelta.render.offscreen import OffscreenRenderer
+    from bindelta.render.scene import add_default_lights, model_scene
+
+    bg = np.asarray(background, dtype=np.float32)
+    images = []
+    with OffscreenRenderer(size, size, backend=backend) as renderer:
+        for lm in loaded_models:
+            scene = model_scene(lm.scene, backend=backend)
+            add_default_lights(scene, backend=backend)
+            for a, e, t in views:
+                v = renderer.render(scene, a, e, t, SHEET_DISTANCE, SHEET_YFOV_DEG)
+                m = v.mask[..., None]
+                images.append(np.where(m, v.color, bg).astype(np.uint8))
+    return images
+
+
+def models_sheet(loaded_models: Sequence, labels: Sequence[str], out: str | Path, views=None,
+                 size: int = 112, columns: int | None = None, backend: str | None = None) -> Path:
+    """Save a labelled sheet of ``loaded_models`` at ``views`` (default: azimuth 30, elevation 15)."""
+    from bindelta.render.sheet import contact_sheet
+
+    views = list(views) if views else [VIEWS["default"]]
+    images = render_models(loaded_models, views, size=size, backend=backend)
+    if len(views) == 1:
+        tile_labels = list(labels)
+    else:
+        # the model's name under its first view, the angles under every view
+        tile_labels = [f"{lab}" if i == 0 else f"a{a:g} e{e:g}" + (f" t{t:g}" if t else "")
+                       for lab in labels for i, (a, e, t) in enumerate(views)]
+    if columns is None:
+        columns = 10 if len(views) == 1 else len(views) * max(1, 8 // len(views))
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    contact_sheet(images, tile_labels, columns=columns).save(out)
+    return out

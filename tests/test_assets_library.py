@@ -1,0 +1,110 @@
+"""The procedural library: reproducible, normalised, in the object frame, honest to symmetries."""
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from bindelta import CATEGORIES
+from bindelta.assets.library import build_library, generate, library_models, read_manifest
+from bindelta.assets.loaders import load_model
+
+
+def tree_digest(root: Path) -> dict:
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def test_manifest_lists_at_least_ten_models_per_category_with_split(library):
+    m = read_manifest(library)
+    assert m["variants"] >= 10
+    for cat in CATEGORIES:
+        entries = [e for e in m["models"] if e["category"] == cat]
+        assert len(entries) >= 10
+        assert sum(e["split"] == "test" for e in entries) == 3
+        for e in entries:
+            assert {"id", "category", "split", "file", "params", "sha256", "faces"} <= e.keys()
+            assert (library / e["file"]).is_file() and (library / e["file"]).with_suffix(".mtl").is_file()
+            assert 20 < e["faces"] < 20000
+        # models differ from each other (the generators really draw shapes)
+        assert len({json.dumps(e["params"], sort_keys=True) for e in entries}) == len(entries)
+
+
+def test_build_is_bit_for_bit_reproducible_and_extends(library, tmp_path):
+    again = build_library(tmp_path / "again").parent
+    assert tree_digest(again) == tree_digest(library)
+    bigger = read_manifest(build_library(tmp_path / "bigger", variants=12).parent)
+    small = {e["id"]: e["sha256"] for e in read_manifest(library)["models"]}
+    big = {e["id"]: e["sha256"] for e in bigger["models"]}
+    assert all(big[k] == v for k, v in small.items())
+    assert sum(e["category"] == "car" for e in bigger["models"]) == 12
+
+
+def test_models_are_centred_with_unit_diagonal(library):
+    for e in library_models(library)[::7]:
+        lm = load_model(e.path)
+        v = np.concatenate([g.vertices for g in lm.scene.geometry.values()])
+        lo, hi = v.min(0), v.max(0)
+        np.testing.assert_allclose((lo + hi) / 2, 0, atol=2e-6)
+        assert np.linalg.norm(hi - lo) == pytest.approx(1.0, abs=1e-5)
+        np.testing.assert_allclose(lm.to_object, np.eye(4), atol=1e-5)  # already normalised
+
+
+def verts(model, material=None):
+    return np.concatenate([p.vertices for p in model.parts if material is None or p.material == material])
+
+
+def centre(model):
+    v = verts(model)
+    return (v.min(0) + v.max(0)) / 2
+
+
+@pytest.mark.parametrize("category,material", [("car", "headlight"), ("bus", "headlight"),
+                                               ("train", "headlight"), ("motorbike", "headlight"),
+                                               ("tvmonitor", "screen")])
+def test_fronts_face_minus_y(category, material):
+    for k in range(10):
+        m = generate(category, k)
+        assert verts(m, material)[:, 1].mean() < centre(m)[1], (category, k)
+
+
+@pytest.mark.parametrize("category", ["chair", "sofa"])
+def test_backrests_are_at_plus_y(category):
+    for k in range(10):
+        m = generate(category, k)
+        v = verts(m)
+        top = v[v[:, 2] > v[:, 2].min() + 0.8 * np.ptp(v[:, 2])]
+        assert top[:, 1].mean() > centre(m)[1], (category, k)
+
+
+def test_aeroplane_nose_at_minus_y_and_tail_fin_at_plus_y():
+    for k in range(10):
+        m = generate("aeroplane", k)
+        assert verts(m, "tail")[:, 1].mean() > centre(m)[1] + 0.3
+
+
+def symmetric_under(points, transform, tol):
+    return cKDTree(points).query(transform(points))[0].max() < tol
+
+
+@pytest.mark.parametrize("category", [c for c in CATEGORIES if c not in ("bus", "motorbike", "bicycle")])
+def test_mirror_symmetric_left_right(category):
+    for k in range(10):
+        v = verts(generate(category, k))
+        assert symmetric_under(v, lambda p: p * [-1, 1, 1], 1e-6 * np.ptp(v)), (category, k)
+
+
+def test_bottles_are_solids_of_revolution():
+    for k in range(10):
+        v = verts(generate("bottle", k))
+        a = np.pi / 4  # a multiple of every lathe's angular step (24 and 32 sections)
+        R = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+        assert symmetric_under(v, lambda p: p @ R.T, 1e-6), k
+
+
+def test_dining_tables_are_front_back_symmetric():
+    for k in range(10):
+        v = verts(generate("diningtable", k))
+        assert symmetric_under(v, lambda p: p * [1, -1, 1], 1e-6), k
