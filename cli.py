@@ -283,6 +283,58 @@ def assets_sheet(
     typer.echo(f"wrote {path} ({len(loaded)} models x {len(view_list)} views)")
 
 
+# --------------------------------------------------------------------------- #
+# render
+# --------------------------------------------------------------------------- #
+@app.command()
+def render(
+    category: str = typer.Option(..., help="A Pascal3D+ category, or all."),
+    n: int = typer.Option(..., help="Samples per category."),
+    out: Path = typer.Option(..., help="Data folder: writes OUT/{category}/shard-*.tar and manifest.json."),
+    models: Optional[Path] = typer.Option(None, help="Mesh file, folder, ShapeNetCore synset folder or Pascal3D+ CAD/ "
+                                                     "(default: the bundled library). With --category all: a folder "
+                                                     "holding {category}/, {synset}/ or {category}.mat."),
+    frame: Optional[str] = typer.Option(None, help="Axes of --models files: pascal3d, shapenet or UP,FRONT (default by source)."),
+    backgrounds: Optional[Path] = typer.Option(None, help="SUN397-style folder of photos (default: procedural clutter)."),
+    size: int = typer.Option(224, help="Output image side in pixels."),
+    seed: int = typer.Option(0, help="Seed: sample i depends only on (seed, category, i)."),
+    workers: int = typer.Option(1, help="Local render processes (one GL context each)."),
+    ray: Optional[str] = typer.Option(None, help="Run the shard tasks on a Ray cluster at this address ('local' starts one)."),
+    shard_size: int = typer.Option(1000, help="Samples per shard."),
+    save_masks: bool = typer.Option(False, help="Also write {key}.mask.png."),
+    viewpoints: str = typer.Option("prior", help="prior (built-in), kde (fitted to --pascal3d) or uniform (SO(3))."),
+    pascal3d: Optional[Path] = typer.Option(None, help="Pascal3D+ root: fit the viewpoint and truncation KDEs to VOC train."),
+    preview: Optional[Path] = typer.Option(None, help="Write a labelled contact sheet of the first 64 samples (PNG)."),
+    image_format: str = typer.Option("jpg", "--format", help="jpg or png."),
+    supersample: int = typer.Option(1, help="Render at k x size and average (anti-aliasing)."),
+    backend: Optional[str] = typer.Option(None, help="osmesa (CPU) or egl (GPU)."),
+) -> None:
+    """Render Render-for-CNN-style training images of CAD models, resumably, in shards."""
+    from bindelta import CATEGORIES
+    from bindelta.assets.library import LibraryError
+    from bindelta.render.job import RenderConfig, RenderJobError, run_render_job
+
+    cats = list(CATEGORIES) if category == "all" else [category]
+    config = RenderConfig(
+        categories=cats, n=n, out=out, models=str(models) if models else None, frame=frame,
+        backgrounds=str(backgrounds) if backgrounds else None, size=size, seed=seed, workers=workers,
+        ray_address=ray, shard_size=shard_size, save_masks=save_masks, viewpoints=viewpoints,
+        pascal3d=str(pascal3d) if pascal3d else None, image_format=image_format, supersample=supersample,
+        backend=backend,
+    )
+    try:
+        manifests = run_render_job(config)
+    except (RenderJobError, LibraryError) as exc:
+        _fail(str(exc))
+    for c, m in manifests.items():
+        typer.echo(f"{c}: {m['n']} samples in {len(m['shards'])} shards, {len(m['models'])} models -> {out / c}")
+    if preview is not None:
+        from bindelta.render.preview import dataset_preview
+
+        path = dataset_preview(out / cats[0], preview)
+        typer.echo(f"preview of the first 64 {cats[0]} samples: {path}")
+
+
 def main() -> None:
     """Entry point of the ``bindelta`` console script."""
     app()

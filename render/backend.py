@@ -65,11 +65,38 @@ def import_pyrender(backend: str | None = None):
         raise RenderBackendError(problem)
     if name == "osmesa":
         _preload_triton()
+    if "OpenGL" not in sys.modules:
+        import OpenGL
+
+        # PyOpenGL checks glGetError after every call; that Python overhead is a large
+        # share of a small frame. BINDELTA_GL_ERROR_CHECKING=1 turns it back on for debugging.
+        OpenGL.ERROR_CHECKING = os.environ.get("BINDELTA_GL_ERROR_CHECKING", "0") == "1"
     try:
         import pyrender
     except ImportError as exc:
         raise RenderBackendError(f"cannot import pyrender ({exc}); reinstall with: pip install -e .") from exc
+    if name == "osmesa":
+        _hashable_osmesa_context()
     return pyrender
+
+
+def _hashable_osmesa_context() -> None:
+    """Make PyOpenGL's OSMesa ``GetCurrentContext`` return the context's address (an int).
+
+    PyOpenGL 3.1's OSMesa platform declares the result as a ctypes pointer type, so
+    every call returns a new, identity-hashed object. pyrender keys its shader cache
+    on it (``ShaderProgramCache.get_program``) and PyOpenGL its per-context storage:
+    measured here, every frame recompiled every shader (about 40% of the frame) and
+    grew that storage without bound. EGL already returns ``c_void_p``; this does
+    the same for OSMesa.
+    """
+    import ctypes
+
+    from OpenGL import platform as gl_platform
+
+    function = gl_platform.PLATFORM.GetCurrentContext
+    if function.restype is not ctypes.c_void_p:
+        function.restype = ctypes.c_void_p
 
 
 def _preload_triton() -> None:

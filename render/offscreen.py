@@ -98,6 +98,23 @@ class OffscreenRenderer:
         depth = np.array(depth, dtype=np.float32, copy=True)
         return View(color=color, mask=depth > 0, depth=depth)
 
+    def render_intrinsics(self, scene, pose: np.ndarray, fx: float, fy: float, cx: float, cy: float,
+                          znear: float, zfar: float):
+        """Render ``scene`` through a pinhole camera with focal lengths and principal
+        point in pixels of this renderer's image (x right, y down, pixel i spanning
+        [i, i + 1)), placed at the 4x4 camera-to-object ``pose`` (OpenGL axes).
+
+        Returns (color (H, W, 3) uint8, depth (H, W) float32, 0 where empty).
+        """
+        pyrender = self._pyrender
+        camera = pyrender.IntrinsicsCamera(fx=fx, fy=fy, cx=cx, cy=cy, znear=znear, zfar=zfar)
+        node = scene.add(camera, pose=pose)
+        try:
+            color, depth = self._renderer.render(scene)
+        finally:
+            scene.remove_node(node)
+        return color, depth
+
     def close(self) -> None:
         """Free the OpenGL context (also done at garbage collection)."""
         if getattr(self, "_renderer", None) is not None:

@@ -75,3 +75,35 @@ def models_sheet(loaded_models: Sequence, labels: Sequence[str], out: str | Path
     out.parent.mkdir(parents=True, exist_ok=True)
     contact_sheet(images, tile_labels, columns=columns).save(out)
     return out
+
+
+def dataset_preview(folder: str | Path, out: str | Path, n: int = 64, columns: int = 8) -> Path:
+    """A labelled contact sheet of the first ``n`` samples of a rendered category folder."""
+    import io
+    import json
+
+    from PIL import Image
+
+    from bindelta.render.shards import read_manifest, read_member
+    from bindelta.render.sheet import contact_sheet
+
+    folder = Path(folder)
+    manifest = read_manifest(folder)
+    if manifest is None:
+        raise ValueError(f"{folder}: no manifest.json (not a rendered category folder)")
+    fmt = manifest["generation"]["image_format"]
+    images, labels = [], []
+    for shard in manifest["shards"]:
+        for name, _, _ in shard["members"]:
+            if not name.endswith(".json") or len(images) >= n:
+                continue
+            key = name[: -len(".json")]
+            label = json.loads(read_member(folder, shard, name))
+            images.append(np.asarray(Image.open(io.BytesIO(read_member(folder, shard, f"{key}.{fmt}"))).convert("RGB")))
+            labels.append(f"{label['model_id'][-6:]} a{label['azimuth']:.0f} e{label['elevation']:.0f} t{label['theta']:.0f}")
+        if len(images) >= n:
+            break
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    contact_sheet(images, labels, columns=columns).save(out)
+    return out

@@ -1,0 +1,249 @@
+"""Rendering one sample: camera, lights, truncation crop, background, encoding, label.
+
+The camera is the Pascal3D+ camera of ``geometry.py`` looking at the object centre
+from (azimuth, elevation, distance) and rolled by theta. Render for CNN renders a
+960x540 image at a fixed 49-degree field of view, crops the object's (truncated) box
+and resizes it to the network's input; bindelta renders that crop window directly at
+``--size`` (same camera centre and rotation, a pinhole with the crop's focal lengths
+and principal point): the same image without rendering and throwing away the
+pixels outside the crop. The "full render" the crop box refers to is a square
+virtual image of side 2 * size whose field of view holds the model's bounding
+sphere with a 10% margin.
+
+A crop is resized to the square output without keeping its aspect ratio, as box
+crops of Pascal3D+ are resized in the paper; the label's intrinsics K (fx != fy)
+record it exactly.
+"""
+from __future__ import annotations
+
+import io
+import json
+import math
+import time
+from collections import defaultdict
+from dataclasses import dataclass
+
+import numpy as np
+from PIL import Image
+
+from bindelta import CATEGORIES
+from bindelta.geometry import camera_centre, camera_pose, extrinsics, so3_log, viewpoint_to_rotation
+from bindelta.render.backend import import_pyrender
+from bindelta.render.backgrounds import ProceduralBackgrounds, grey_background
+from bindelta.render.recipe import SampleSpec
+
+#: MAX point lights pyrender compiles into its shader (its default 4 < Render for CNN's 6)
+MAX_POINT_LIGHTS = 8
+FULL_RENDER_MARGIN = 1.1
+BOUNDING_RADIUS = 0.5  # unit bounding-box diagonal, centred: the box's circumscribed sphere
+
+
+@dataclass
+class RenderModel:
+    """A model ready to render: its id, the object-frame trimesh scene, and its vertices (V, 3)."""
+
+    model_id: str
+    scene: object  # trimesh.Scene in the object frame
+    vertices: np.ndarray
+
+
+@dataclass
+class RenderedSample:
+    """Encoded files of one sample: ``files`` maps extension ('jpg', 'json', 'mask.png') to bytes."""
+
+    key: str
+    files: dict[str, bytes]
+    label: dict
+    image: np.ndarray  # (size, size, 3) uint8, as saved (before encoding)
+
+
+def _r(x, nd=6):
+    return np.round(np.asarray(x, dtype=np.float64), nd).tolist()
+
+
+def full_render_camera(distance: float, size: int) -> tuple[float, float, int]:
+    """(focal f0, principal point c0, side W0) of the virtual full render (pixels, edge convention)."""
+    w0 = 2 * size
+    half = math.asin(min(BOUNDING_RADIUS / distance, 0.999))
+    f0 = (w0 / 2) / (math.tan(half) * FULL_RENDER_MARGIN)
+    return f0, w0 / 2, w0
+
+
+def tight_box(vertices: np.ndarray, R: np.ndarray, C: np.ndarray, f0: float, c0: float) -> np.ndarray:
+    """Tight box [x1, y1, x2, y2] of the projected vertices in the full render (edge-convention pixels)."""
+    P = (vertices - C) @ R.T
+    depth = np.maximum(-P[:, 2], 1e-6)
+    u = c0 + f0 * P[:, 0] / depth
+    v = c0 - f0 * P[:, 1] / depth
+    return np.array([u.min(), v.min(), u.max(), v.max()])
+
+
+def crop_box(box: np.ndarray, offsets: np.ndarray, w0: int) -> np.ndarray:
+    """Move each side of ``box`` outward by offset * box size, clip to the full render."""
+    w, h = box[2] - box[0], box[3] - box[1]
+    left, right, top, bottom = offsets
+    crop = np.array([box[0] - left * w, box[1] - top * h, box[2] + right * w, box[3] + bottom * h])
+    crop = np.clip(crop, 0.0, float(w0))
+    # never collapse: keep at least a pixel-wide window on the object
+    if crop[2] - crop[0] < 1.0:
+        crop[[0, 2]] = np.clip([(box[0] + box[2]) / 2 - 0.5, (box[0] + box[2]) / 2 + 0.5], 0, w0)
+    if crop[3] - crop[1] < 1.0:
+        crop[[1, 3]] = np.clip([(box[1] + box[3]) / 2 - 0.5, (box[1] + box[3]) / 2 + 0.5], 0, w0)
+    return crop
+
+
+class SampleRenderer:
+    """One GL context and the pyrender scenes of a category's models; renders samples.
+
+    Args:
+        models: the models, indexed by ``SampleSpec.model``.
+        size: output side in pixels. supersample: render at size * k and average k x k
+            blocks (anti-aliasing; 1 = off, the fastest).
+        photos: a :class:`~bindelta.render.backgrounds.PhotoBackgrounds` or None.
+        image_format: 'jpg' (quality ``jpeg_quality``) or 'png'. save_masks: also
+            encode ``{key}.mask.png`` (8-bit alpha).
+    """
+
+    def __init__(self, models: list[RenderModel], size: int = 224, supersample: int = 1, photos=None,
+                 image_format: str = "jpg", jpeg_quality: int = 90, save_masks: bool = False,
+                 backend: str | None = None):
+        pyrender = import_pyrender(backend)
+        import pyrender.renderer as _pr
+
+        _pr.MAX_N_LIGHTS = max(_pr.MAX_N_LIGHTS, MAX_POINT_LIGHTS)
+        from bindelta.render.offscreen import OffscreenRenderer
+
+        from bindelta.render.scene import deterministic_scene, model_meshes
+
+        self._pyrender = pyrender
+        self.models = models
+        self.size, self.ss = int(size), int(supersample)
+        self.photos = photos
+        self._procedural: dict[tuple, ProceduralBackgrounds] = {}
+        self.image_format, self.jpeg_quality, self.save_masks = image_format, int(jpeg_quality), save_masks
+        self.renderer = OffscreenRenderer(self.size * self.ss, self.size * self.ss, backend=backend)
+        # One scene holds every model; a sample shows only its own. (Switching pyrender
+        # scenes re-uploads meshes and recompiles shaders on every switch.)
+        self.scene = deterministic_scene(pyrender.Scene(bg_color=np.zeros(4)))
+        self._meshes = []
+        for m in models:
+            meshes = model_meshes(m.scene, backend)
+            for mesh in meshes:
+                mesh.is_visible = False
+                self.scene.add(mesh)
+            self._meshes.append(meshes)
+        self._shown: int | None = None
+        self._light_nodes: list = []
+        #: seconds spent per stage since construction (for benchmarks)
+        self.timings: dict[str, float] = defaultdict(float)
+
+    def _show(self, k: int) -> None:
+        if self._shown == k:
+            return
+        for i in (self._shown, k):
+            if i is not None:
+                for mesh in self._meshes[i]:
+                    mesh.is_visible = i == k
+        self._shown = k
+
+    def _set_lights(self, spec: SampleSpec) -> list[dict]:
+        pyrender, scene = self._pyrender, self.scene
+        for node in self._light_nodes:
+            scene.remove_node(node)
+        self._light_nodes = []
+        scene.ambient_light = np.full(3, spec.lights.ambient)
+        out = []
+        for p in spec.lights.points:
+            pos = camera_centre(p.azimuth, p.elevation, p.distance)
+            pose = np.eye(4)
+            pose[:3, 3] = pos
+            # Blender's point-lamp energy at the object ~ pyrender's intensity / distance^2
+            light = pyrender.PointLight(color=np.ones(3), intensity=p.energy * p.distance ** 2)
+            self._light_nodes.append(scene.add(light, pose=pose))
+            out.append({"azimuth": p.azimuth, "elevation": p.elevation, "distance": p.distance, "energy": p.energy,
+                        "position": _r(pos)})
+        return out
+
+    def _background(self, spec: SampleSpec) -> tuple[np.ndarray, dict]:
+        size = (self.size, self.size)
+        if spec.background_kind == "grey":
+            return grey_background(spec.grey, size)
+        if spec.background_kind == "photo" and self.photos is not None:
+            return self.photos.window(spec.background_choice, spec.background_window, size)
+        key = (spec.seed, spec.category)
+        if key not in self._procedural:
+            self._procedural[key] = ProceduralBackgrounds(spec.seed, CATEGORIES.index(spec.category), 2 * self.size)
+        return self._procedural[key].window(spec.background_choice, spec.background_window, size)
+
+    def render(self, spec: SampleSpec, key: str) -> RenderedSample:
+        clock = time.perf_counter
+        t_start = clock()
+        model = self.models[spec.model]
+        self._show(spec.model)
+        scene = self.scene
+        a, e, t, d = spec.azimuth, spec.elevation, spec.theta, spec.distance
+        R = viewpoint_to_rotation(a, e, t)
+        C = camera_centre(a, e, d)
+        f0, c0, w0 = full_render_camera(d, self.size)
+        box = tight_box(model.vertices, R, C, f0, c0)
+        crop = crop_box(box, spec.truncation, w0)
+        sx, sy = self.size / (crop[2] - crop[0]), self.size / (crop[3] - crop[1])
+        fx, fy = f0 * sx, f0 * sy
+        cx, cy = (c0 - crop[0]) * sx, (c0 - crop[1]) * sy
+        lights = self._set_lights(spec)
+        k = self.ss
+        t_gl = clock()
+        color, depth = self.renderer.render_intrinsics(
+            scene, camera_pose(a, e, t, d), fx * k, fy * k, cx * k, cy * k,
+            znear=max(d - 0.6, 0.02), zfar=d + 0.6)
+        t_composite = clock()
+        color = color[..., :3].astype(np.float32)
+        alpha = (depth > 0).astype(np.float32)
+        if k > 1:
+            n = self.size
+            color = color.reshape(n, k, n, k, 3).mean((1, 3))
+            alpha = alpha.reshape(n, k, n, k).mean((1, 3))
+            # colours were averaged with black where empty: un-premultiply
+            color = color / np.maximum(alpha, 1e-6)[..., None]
+        bg, bg_info = self._background(spec)
+        image = color * alpha[..., None] + bg.astype(np.float32) * (1.0 - alpha[..., None])
+        image = np.clip(np.round(image), 0, 255).astype(np.uint8)
+        t_encode = clock()
+
+        R_cv, t_cv = extrinsics(a, e, t, d)
+        K = np.array([[fx, 0.0, cx - 0.5], [0.0, fy, cy - 0.5], [0.0, 0.0, 1.0]])  # OpenCV: pixel centres at integers
+        label = {
+            "key": key, "category": spec.category, "model_id": model.model_id, "index": spec.index,
+            "azimuth": round(a % 360.0, 6), "elevation": round(e, 6), "theta": round(t, 6), "distance": round(d, 6),
+            "rotation": _r(R), "axis_angle": _r(so3_log(R)),
+            "K": _r(K), "R_cv": _r(R_cv), "t_cv": _r(t_cv), "size": [self.size, self.size],
+            "crop": _r(crop, 4), "tight_box": _r(box, 4), "truncation": _r(spec.truncation),
+            "full_render": {"width": w0, "height": w0, "K": _r([[f0, 0, c0 - 0.5], [0, f0, c0 - 0.5], [0, 0, 1]])},
+            "lights": {"ambient": round(spec.lights.ambient, 6), "points": lights},
+            "background": bg_info, "seed": spec.seed, "supersample": k,
+            "pixel_convention": "OpenCV: x right, y down, pixel centres at integer coordinates",
+        }
+        files = {self.image_format: _encode(image, self.image_format, self.jpeg_quality)}
+        files["json"] = (json.dumps(label, sort_keys=True) + "\n").encode()
+        if self.save_masks:
+            files["mask.png"] = _encode(np.clip(np.round(alpha * 255), 0, 255).astype(np.uint8), "png")
+        t_end = clock()
+        self.timings["camera+lights"] += t_gl - t_start
+        self.timings["gl render"] += t_composite - t_gl
+        self.timings["composite"] += t_encode - t_composite
+        self.timings["labels+encode"] += t_end - t_encode
+        self.timings["samples"] += 1
+        return RenderedSample(key=key, files=files, label=label, image=image)
+
+    def close(self):
+        self.renderer.close()
+
+
+def _encode(array: np.ndarray, fmt: str, quality: int = 90) -> bytes:
+    buf = io.BytesIO()
+    im = Image.fromarray(array)
+    if fmt == "jpg":
+        im.save(buf, format="JPEG", quality=quality, optimize=False)
+    else:
+        im.save(buf, format="PNG", compress_level=6)
+    return buf.getvalue()

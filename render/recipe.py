@@ -1,0 +1,267 @@
+"""The random choices of one Render-for-CNN-style sample, drawn from (seed, category, index).
+
+Numbers from Render for CNN's public configuration (shared/design/RENDER_FOR_CNN.md);
+where bindelta departs it says so here and offers the original as an option.
+
+* Viewpoint (azimuth, elevation, theta, distance), degrees and model units
+  (models have a unit bounding-box diagonal):
+
+  - ``prior`` (default without Pascal3D+): a built-in per-category prior with Render
+    for CNN's character: azimuth spread over the circle with more weight on the
+    views photographers take (front/back and three-quarter views for vehicles,
+    near-uniform for bottles and tables), elevation mostly slightly above
+    (category mean 5-25 degrees), theta near 0, distance 2-6 (the unit-diagonal model spans 10-30 degrees).
+  - ``kde``: a 4-D kernel density estimate per category fitted to Pascal3D+'s
+    PASCAL VOC 2012 train objects with a fine viewpoint (``--pascal3d ROOT``),
+    bandwidth 1.06 std n^(-1/5) per dimension; azimuth wrapped mod 360,
+    elevation and theta folded into [-90, 90); distances outside [1, 29] resampled.
+  - ``uniform``: rotations uniform on SO(3) (azimuth and theta uniform, elevation
+    with density cos e), distance as the prior: for ablations.
+
+  In ``prior`` and ``kde``, 20% outliers replace the draws: azimuth U(0, 360),
+  elevation N(mean over all classes, 20) clipped to +-85, theta N(mean over all
+  classes, 20) clipped to +-45.
+
+* Lights: ambient ("environment") energy U(0, 1); 0-6 point lights, each at azimuth
+  U(0, 360), elevation U(-90, 90), distance U(8, 20), energy N(2, 2) (negative
+  energies darken, as Blender's lamps do).
+
+* Truncation: crop = the object's tight box, each side moved outward by
+  offset * box size (negative offsets cut into the object). Without Pascal3D+ each
+  (left, right, top, bottom) offset ~ N(0.03, 0.04) (a tight box with a small margin,
+  like Pascal3D+ ground-truth boxes around projected CAD models); with ``--pascal3d``
+  they come from the same KDE recipe fitted to how the real boxes deviate from
+  projected CAD boxes. 20% outliers: N(0, 0.1) clipped to +-0.5, as Render for CNN.
+
+* Background: 80% a random photo of ``--backgrounds`` (a random window of it), 20%
+  uniform grey rand * 255; without ``--backgrounds``, procedural clutter images.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from bindelta import CATEGORIES
+
+VIEWPOINT_MODES = ("prior", "kde", "uniform")
+OUTLIER_FRACTION = 0.2
+DISTANCE_RANGE = (1.0, 29.0)  # Render for CNN resamples KDE distances outside this range
+
+
+@dataclass(frozen=True)
+class CategoryPrior:
+    """Built-in viewpoint prior of one category.
+
+    azimuth: mixture over ``modes`` (degrees) with von Mises spread ``kappa`` plus a
+    uniform share ``uniform``; elevation ~ N(elev_mean, elev_std); theta ~ N(0,
+    theta_std); distance ~ U(*distance).
+    """
+
+    modes: tuple[float, ...] = (0.0, 180.0, 45.0, 135.0, 225.0, 315.0, 90.0, 270.0)
+    weights: tuple[float, ...] = (0.16, 0.10, 0.14, 0.12, 0.12, 0.14, 0.11, 0.11)
+    kappa: float = 8.0
+    uniform: float = 0.3
+    elev_mean: float = 10.0
+    elev_std: float = 8.0
+    theta_std: float = 4.0
+    distance: tuple[float, float] = (2.0, 6.0)
+
+
+_ROUND = CategoryPrior(modes=(0.0,), weights=(1.0,), kappa=0.0, uniform=1.0)
+PRIORS = {
+    "aeroplane": CategoryPrior(elev_mean=8.0, elev_std=15.0, theta_std=8.0),
+    "bicycle": CategoryPrior(elev_mean=7.0, elev_std=6.0),
+    "boat": CategoryPrior(elev_mean=10.0, elev_std=8.0, uniform=0.4),
+    "bottle": CategoryPrior(modes=_ROUND.modes, weights=_ROUND.weights, kappa=0.0, uniform=1.0,
+                            elev_mean=12.0, elev_std=10.0),
+    "bus": CategoryPrior(elev_mean=8.0, elev_std=6.0),
+    "car": CategoryPrior(elev_mean=8.0, elev_std=6.0),
+    "chair": CategoryPrior(elev_mean=18.0, elev_std=10.0, uniform=0.35),
+    "diningtable": CategoryPrior(modes=(0.0, 180.0, 90.0, 270.0), weights=(0.3, 0.3, 0.2, 0.2), kappa=4.0,
+                                 uniform=0.4, elev_mean=25.0, elev_std=10.0),
+    "motorbike": CategoryPrior(elev_mean=7.0, elev_std=6.0),
+    "sofa": CategoryPrior(modes=(0.0, 30.0, 330.0, 90.0, 270.0), weights=(0.35, 0.2, 0.2, 0.125, 0.125),
+                          uniform=0.25, elev_mean=15.0, elev_std=8.0),
+    "train": CategoryPrior(modes=(0.0, 30.0, 330.0, 90.0, 270.0, 180.0), weights=(0.3, 0.2, 0.2, 0.1, 0.1, 0.1),
+                           elev_mean=8.0, elev_std=7.0),
+    "tvmonitor": CategoryPrior(modes=(0.0, 20.0, 340.0, 45.0, 315.0), weights=(0.3, 0.2, 0.2, 0.15, 0.15),
+                               kappa=6.0, uniform=0.2, elev_mean=10.0, elev_std=8.0),
+}
+ALL_CLASS_ELEV_MEAN = float(np.mean([p.elev_mean for p in PRIORS.values()]))
+ALL_CLASS_THETA_MEAN = 0.0
+
+
+@dataclass
+class ViewpointKDE:
+    """A product-Gaussian KDE over (azimuth, elevation, theta, distance) samples (n, 4)."""
+
+    data: np.ndarray
+    bandwidth: np.ndarray
+    elev_mean_all: float = ALL_CLASS_ELEV_MEAN
+    theta_mean_all: float = ALL_CLASS_THETA_MEAN
+
+    @classmethod
+    def fit(cls, samples: np.ndarray, **kw) -> "ViewpointKDE":
+        """Silverman-style bandwidth 1.06 std n^(-1/5) per dimension (as Render for CNN)."""
+        x = np.asarray(samples, dtype=np.float64)
+        if x.ndim != 2 or len(x) < 2:
+            raise ValueError("a KDE needs at least two samples")
+        bw = 1.06 * x.std(0) * len(x) ** (-0.2)
+        return cls(x, np.maximum(bw, 1e-6), **kw)
+
+    def sample(self, rng: np.random.Generator) -> np.ndarray:
+        return self.data[rng.integers(len(self.data))] + rng.normal(size=self.data.shape[1]) * self.bandwidth
+
+    def to_json(self) -> dict:
+        return {"n": len(self.data), "bandwidth": self.bandwidth.round(6).tolist(),
+                "mean": self.data.mean(0).round(6).tolist()}
+
+
+def _fold(x: float) -> float:
+    """Fold an angle into [-90, 90) as Render for CNN does for elevation and tilt."""
+    return float((x + 90.0) % 180.0 - 90.0)
+
+
+def _prior_azimuth(rng, prior: CategoryPrior) -> float:
+    if rng.uniform() < prior.uniform or prior.kappa <= 0:
+        return float(rng.uniform(0.0, 360.0))
+    k = rng.choice(len(prior.modes), p=np.asarray(prior.weights) / np.sum(prior.weights))
+    return float((prior.modes[k] + np.degrees(rng.vonmises(0.0, prior.kappa))) % 360.0)
+
+
+def sample_viewpoint(rng: np.random.Generator, category: str, mode: str = "prior",
+                     kde: ViewpointKDE | None = None) -> tuple[float, float, float, float]:
+    """(azimuth [0, 360), elevation, theta, distance) for one sample."""
+    prior = PRIORS[category]
+    if mode == "uniform":
+        a = rng.uniform(0.0, 360.0)
+        e = np.degrees(np.arcsin(rng.uniform(-1.0, 1.0)))
+        t = rng.uniform(-180.0, 180.0)
+        return float(a), float(e), float(t), float(rng.uniform(*prior.distance))
+    if mode == "kde":
+        if kde is None:
+            raise ValueError("viewpoints 'kde' need a Pascal3D+ root (--pascal3d ROOT)")
+        while True:
+            a, e, t, d = kde.sample(rng)
+            if DISTANCE_RANGE[0] <= d <= DISTANCE_RANGE[1]:
+                break
+        a, e, t, d = float(a % 360.0), _fold(e), _fold(t), float(d)
+        elev_all, theta_all = kde.elev_mean_all, kde.theta_mean_all
+    elif mode == "prior":
+        a = _prior_azimuth(rng, prior)
+        e = float(np.clip(rng.normal(prior.elev_mean, prior.elev_std), -85.0, 85.0))
+        t = float(rng.normal(0.0, prior.theta_std))
+        d = float(rng.uniform(*prior.distance))
+        elev_all, theta_all = ALL_CLASS_ELEV_MEAN, ALL_CLASS_THETA_MEAN
+    else:
+        raise ValueError(f"unknown viewpoints {mode!r}: use one of {', '.join(VIEWPOINT_MODES)}")
+    if rng.uniform() < OUTLIER_FRACTION:
+        a = float(rng.uniform(0.0, 360.0))
+        e = float(np.clip(rng.normal(elev_all, 20.0), -85.0, 85.0))
+        t = float(np.clip(rng.normal(theta_all, 20.0), -45.0, 45.0))
+    return a, e, t, d
+
+
+@dataclass
+class TruncationKDE:
+    """KDE over (left, right, top, bottom) box offsets, as fractions of the box size."""
+
+    data: np.ndarray
+    bandwidth: np.ndarray
+
+    @classmethod
+    def fit(cls, offsets: np.ndarray) -> "TruncationKDE":
+        x = np.asarray(offsets, dtype=np.float64)
+        bw = 1.06 * x.std(0) * len(x) ** (-0.2)
+        return cls(x, np.maximum(bw, 1e-6))
+
+    def to_json(self) -> dict:
+        return {"n": len(self.data), "bandwidth": self.bandwidth.round(6).tolist(),
+                "mean": self.data.mean(0).round(6).tolist()}
+
+
+def _outlier_offsets(rng) -> np.ndarray:
+    return np.clip(rng.normal(0.0, 0.1, 4), -0.5, 0.5)
+
+
+def sample_truncation(rng: np.random.Generator, kde: TruncationKDE | None = None) -> np.ndarray:
+    """(left, right, top, bottom) offsets; positive adds margin, negative truncates."""
+    if rng.uniform() < OUTLIER_FRACTION:
+        return _outlier_offsets(rng)
+    if kde is None:
+        return rng.normal(0.03, 0.04, 4)
+    x = kde.data[rng.integers(len(kde.data))] + rng.normal(size=4) * kde.bandwidth
+    # Render for CNN: a draw whose opposite offsets cut away more than the whole box is replaced
+    if -(x[0] + x[1]) > 1 or -(x[2] + x[3]) > 1:
+        return _outlier_offsets(rng)
+    return x
+
+
+@dataclass
+class PointLightSpec:
+    azimuth: float
+    elevation: float
+    distance: float
+    energy: float
+
+
+@dataclass
+class LightSpec:
+    ambient: float
+    points: list[PointLightSpec] = field(default_factory=list)
+
+
+def sample_lights(rng: np.random.Generator) -> LightSpec:
+    """Render for CNN's lighting: environment U(0, 1) and 0-6 point lights."""
+    ambient = float(rng.uniform(0.0, 1.0))
+    n = int(rng.integers(0, 7))
+    pts = [PointLightSpec(float(rng.uniform(0, 360)), float(rng.uniform(-90, 90)), float(rng.uniform(8, 20)),
+                          float(rng.normal(2.0, 2.0))) for _ in range(n)]
+    return LightSpec(ambient, pts)
+
+
+@dataclass
+class SampleSpec:
+    """Everything random about one sample; ``index`` is its number within the category."""
+
+    category: str
+    index: int
+    model: int
+    azimuth: float
+    elevation: float
+    theta: float
+    distance: float
+    lights: LightSpec
+    truncation: np.ndarray
+    background_kind: str  # "photo" | "grey" | "procedural"
+    background_choice: float  # U(0, 1): which photo (or procedural pattern)
+    background_window: tuple[float, float, float]  # U(0,1)^3: window scale and position
+    grey: float
+    seed: int
+
+    def lights_json(self) -> dict:
+        return asdict(self.lights)
+
+
+def sample_rng(seed: int, category: str, index: int) -> np.random.Generator:
+    """The generator of sample ``index``: depends only on (seed, category, index)."""
+    return np.random.default_rng([int(seed), CATEGORIES.index(category), int(index)])
+
+
+def draw_sample(seed: int, category: str, index: int, n_models: int, viewpoints: str = "prior",
+                viewpoint_kde: ViewpointKDE | None = None, truncation_kde: TruncationKDE | None = None,
+                have_photos: bool = False) -> SampleSpec:
+    """All random choices of sample ``index`` (model ``index % n_models``: each model gets an equal share)."""
+    rng = sample_rng(seed, category, index)
+    a, e, t, d = sample_viewpoint(rng, category, viewpoints, viewpoint_kde)
+    lights = sample_lights(rng)
+    trunc = sample_truncation(rng, truncation_kde)
+    u = rng.uniform()
+    kind = "grey" if u < 0.2 else ("photo" if have_photos else "procedural")
+    return SampleSpec(
+        category=category, index=int(index), model=int(index % n_models), azimuth=a, elevation=e, theta=t,
+        distance=d, lights=lights, truncation=trunc, background_kind=kind,
+        background_choice=float(rng.uniform()), background_window=tuple(float(x) for x in rng.uniform(size=3)),
+        grey=float(rng.uniform() * 255.0), seed=int(seed),
+    )

@@ -1,0 +1,264 @@
+"""`bindelta render`: labels that project onto the masks, determinism, resume after kill -9,
+workers and Ray giving the same bytes, bad input in one line."""
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import tarfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+from PIL import Image
+
+from bindelta import CATEGORIES
+from bindelta import geometry as g
+from bindelta.render.job import RenderConfig, RenderJobError, run_render_job
+from bindelta.render.shards import read_manifest, read_member
+
+BINDELTA = str(Path(sys.executable).parent / "bindelta")
+
+
+def job(out, library, **kw):
+    kw.setdefault("categories", ["car"])
+    kw.setdefault("n", 12)
+    kw.setdefault("size", 64)
+    kw.setdefault("shard_size", 5)
+    return run_render_job(RenderConfig(out=Path(out), library=str(library), **kw), progress_bar=False)
+
+
+def samples(folder):
+    """{key: {ext: bytes}} of every shard in a category folder (read by tarfile, not the index)."""
+    out = {}
+    for tar_path in sorted(Path(folder).glob("shard-*.tar")):
+        with tarfile.open(tar_path) as tar:
+            for m in tar.getmembers():
+                key, ext = m.name.split(".", 1)
+                out.setdefault(key, {})[ext] = tar.extractfile(m).read()
+    return out
+
+
+def tree_bytes(folder):
+    return {p.name: p.read_bytes() for p in sorted(Path(folder).glob("shard-*.tar"))}
+
+
+def object_mesh(manifest, model_id):
+    """The mesh of a manifest's model, read from its file and moved by its to_object."""
+    entry = manifest["models"][model_id]
+    raw = trimesh.load(entry["path"].split("#")[0], force="mesh", process=False)
+    T = np.asarray(entry["to_object"])
+    return raw.vertices @ T[:3, :3].T + T[:3, 3], np.asarray(raw.faces)
+
+
+def silhouette(uv, faces, shape):
+    """Our own rasterisation of the projected triangles. ``uv`` in OpenCV pixels (centres at
+    integers); PIL's polygon coordinates put pixel centres at +0.5, and it fills boundary pixels."""
+    from PIL import ImageDraw
+
+    im = Image.new("L", (shape[1], shape[0]), 0)
+    draw = ImageDraw.Draw(im)
+    for tri in uv[faces] + 0.5:
+        draw.polygon([tuple(p) for p in tri], fill=1)
+    return np.asarray(im) > 0
+
+
+def erode(m):
+    out = m.copy()
+    out[1:] &= m[:-1]; out[:-1] &= m[1:]; out[:, 1:] &= m[:, :-1]; out[:, :-1] &= m[:, 1:]
+    return out
+
+
+def check_projection(folder, max_outside=0.01, max_beyond=0.05):
+    """Project each sample's mesh with its label's K, R_cv, t_cv: the silhouette must be the saved mask."""
+    manifest = read_manifest(folder)
+    meshes = {}
+    n = 0
+    for key, files in samples(folder).items():
+        label = json.loads(files["json"])
+        mask = np.asarray(Image.open(io.BytesIO(files["mask.png"]))) > 127
+        V, F = meshes.setdefault(label["model_id"], object_mesh(manifest, label["model_id"]))
+        K, R, t = (np.asarray(label[k]) for k in ("K", "R_cv", "t_cv"))
+        cam = V @ R.T + t
+        assert np.all(cam[:, 2] > 0)
+        uv = cam @ K.T
+        uv = uv[:, :2] / uv[:, 2:]
+        ours = silhouette(uv, F, mask.shape)
+        # both ways, up to PIL filling boundary pixels: the mask lies inside the projected
+        # silhouette, and the silhouette shrunk by two pixels (thin parts such as spokes,
+        # which the GL rasteriser may skip, vanish then) lies inside the mask. A label
+        # off by one pixel leaves 3-5% of the mask outside.
+        outside = (mask & ~ours).sum() / mask.sum()
+        beyond = (erode(erode(ours)) & ~mask).sum() / mask.sum()
+        assert mask.sum() > 20 and outside <= max_outside and beyond <= max_beyond, (key, outside, beyond)
+        # the label's rotation is the Pascal3D+ R of its angles
+        np.testing.assert_allclose(label["rotation"], g.viewpoint_to_rotation(label["azimuth"], label["elevation"],
+                                                                              label["theta"]), atol=1e-5)
+        np.testing.assert_allclose(g.so3_exp(np.asarray(label["axis_angle"])), label["rotation"], atol=1e-5)
+        n += 1
+    return n
+
+
+def test_labels_project_onto_masks_for_every_category(library, tmp_path):
+    job(tmp_path, library, categories=list(CATEGORIES), n=10, save_masks=True, size=96)
+    for cat in CATEGORIES:
+        # a bicycle is all thin tubes and tyres, where PIL's inclusive fill overcovers by a
+        # pixel each side (the mask still lies inside the projection, the strict test)
+        assert check_projection(tmp_path / cat, max_beyond=0.12 if cat == "bicycle" else 0.05) == 10
+
+
+def test_reference_shapenet_chair_labels_project(reference_dir, library, tmp_path):
+    job(tmp_path, library, categories=["chair"], n=8, save_masks=True,
+        models=str(reference_dir / "shapenet_chair" / "model.obj"), frame="shapenet")
+    m = read_manifest(tmp_path / "chair")
+    (entry,) = m["models"].values()
+    assert entry["frame"] == "shapenet" and np.asarray(entry["to_object"]).shape == (4, 4)
+    assert check_projection(tmp_path / "chair") == 8
+
+
+def test_label_fields_and_random_access(library, tmp_path):
+    job(tmp_path, library, n=7, save_masks=True)
+    m = read_manifest(tmp_path / "car")
+    assert m["n"] == 7 and [s["count"] for s in m["shards"]] == [5, 2]
+    assert set(m["models"]) and all(v["split"] in ("train", "test") for v in m["models"].values())
+    s = m["shards"][1]
+    label = json.loads(read_member(tmp_path / "car", s, "car_00000006.json"))
+    for field in ("category", "model_id", "azimuth", "elevation", "theta", "distance", "rotation", "axis_angle",
+                  "K", "R_cv", "t_cv", "crop", "size", "lights", "background", "seed"):
+        assert field in label
+    assert label["size"] == [64, 64] and 0 <= label["azimuth"] < 360
+    img = Image.open(io.BytesIO(read_member(tmp_path / "car", s, "car_00000006.jpg")))
+    assert img.size == (64, 64)
+
+
+def test_same_command_gives_identical_bytes(library, tmp_path):
+    job(tmp_path / "a", library, n=12)
+    job(tmp_path / "b", library, n=12)
+    assert tree_bytes(tmp_path / "a" / "car") == tree_bytes(tmp_path / "b" / "car")
+    job(tmp_path / "c", library, n=12, seed=1)
+    assert tree_bytes(tmp_path / "c" / "car") != tree_bytes(tmp_path / "a" / "car")
+
+
+def test_extend_and_workers_give_the_same_samples(library, tmp_path):
+    job(tmp_path / "ref", library, n=23)
+    job(tmp_path / "ext", library, n=8)
+    job(tmp_path / "ext", library, n=23)  # extends: shard 1 grows from 3 to 5, shards 2-4 are new
+    assert tree_bytes(tmp_path / "ext" / "car") == tree_bytes(tmp_path / "ref" / "car")
+    job(tmp_path / "w2", library, n=23, workers=2)
+    assert tree_bytes(tmp_path / "w2" / "car") == tree_bytes(tmp_path / "ref" / "car")
+    job(tmp_path / "ref", library, n=10)  # asking for fewer keeps what is there
+    assert read_manifest(tmp_path / "ref" / "car")["n"] == 23
+
+
+def test_kill_minus_9_then_resume_finishes_only_what_is_missing(library, tmp_path):
+    env = dict(os.environ, BINDELTA_LIBRARY=str(library))
+    args = [BINDELTA, "render", "--category", "car", "--n", "60", "--size", "64", "--shard-size", "4",
+            "--out", str(tmp_path / "k")]
+    proc = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((tmp_path / "k" / "car").glob("shard-*.tar"))) < 3:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = read_manifest(tmp_path / "k" / "car")
+    assert before is not None and 0 < before["n"] < 60
+    out = subprocess.run(args, env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "resuming" in out.stderr
+    assert not list((tmp_path / "k" / "car").glob("*.tmp"))
+    keys = samples(tmp_path / "k" / "car")
+    assert sorted(keys) == [f"car_{i:08d}" for i in range(60)]
+    job(tmp_path / "ref", library, n=60, shard_size=4)
+    assert tree_bytes(tmp_path / "k" / "car") == tree_bytes(tmp_path / "ref" / "car")
+
+
+def test_ray_local_cluster_gives_the_same_bytes(library, tmp_path):
+    pytest.importorskip("ray", reason="Ray is the optional extra bindelta[ray]")
+    job(tmp_path / "ray", library, n=10, ray_address="local")
+    job(tmp_path / "ref", library, n=10)
+    assert tree_bytes(tmp_path / "ray" / "car") == tree_bytes(tmp_path / "ref" / "car")
+
+
+def test_other_settings_in_the_same_folder_are_refused(library, tmp_path):
+    job(tmp_path, library, n=5)
+    with pytest.raises(RenderJobError, match="rendered with other settings .*size"):
+        job(tmp_path, library, n=5, size=32)
+
+
+@pytest.mark.parametrize("kw,match", [
+    ({"categories": ["horse"]}, "unknown category 'horse'; valid: aeroplane"),
+    ({"n": 0}, "--n must be positive"),
+    ({"viewpoints": "random"}, "unknown --viewpoints"),
+    ({"viewpoints": "kde"}, "needs --pascal3d"),
+    ({"backgrounds": "/nonexistent"}, "no such folder"),
+])
+def test_bad_input_is_one_line(library, tmp_path, kw, match):
+    with pytest.raises(RenderJobError, match=match) as info:
+        job(tmp_path, library, **kw)
+    assert "\n" not in str(info.value)
+
+
+def test_bad_models_and_backgrounds_are_skipped_by_name(library, tmp_path, reference_dir):
+    models = tmp_path / "models"
+    models.mkdir()
+    trimesh.creation.box().export(models / "good.obj")
+    (models / "broken.glb").write_bytes(b"not a mesh")
+    (models / "flat.obj").write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n")
+    bg = tmp_path / "bg"
+    bg.mkdir()
+    for p in sorted((reference_dir / "backgrounds").glob("*.jpg"))[:3]:
+        (bg / p.name).write_bytes(p.read_bytes())
+    (bg / "zz_broken.jpg").write_bytes(b"\xff\xd8 broken")
+    warnings = []
+    run_render_job(RenderConfig(categories=["car"], n=30, out=tmp_path / "out", size=48, shard_size=30,
+                                models=str(models), backgrounds=str(bg)), progress_bar=False, warn=warnings.append)
+    assert any("broken.glb" in w for w in warnings) and any("flat.obj" in w and "degenerate" in w for w in warnings)
+    m = read_manifest(tmp_path / "out" / "car")
+    assert list(m["models"]) == ["good"] and m["n"] == 30
+    kinds = {json.loads(f["json"])["background"]["kind"] for f in samples(tmp_path / "out" / "car").values()}
+    assert kinds <= {"photo", "grey"} and "photo" in kinds
+    (models / "good.obj").unlink()
+    with pytest.raises(RenderJobError, match="no usable car model"):
+        run_render_job(RenderConfig(categories=["car"], n=3, out=tmp_path / "out2", models=str(models)),
+                       progress_bar=False, warn=warnings.append)
+
+
+def test_unreadable_background_is_named_once(tmp_path, reference_dir):
+    from bindelta.render.backgrounds import PhotoBackgrounds
+
+    good = reference_dir / "backgrounds" / sorted(os.listdir(reference_dir / "backgrounds"))[0]
+    bad = tmp_path / "bad.jpg"
+    bad.write_bytes(b"nope")
+    said = []
+    pb = PhotoBackgrounds([bad, good], warn=said.append)
+    for _ in range(3):
+        img, info = pb.window(0.0, (0.5, 0.5, 0.5), (32, 24))
+        assert img.shape == (24, 32, 3) and info["file"] == str(good)
+    assert len(said) == 1 and "bad.jpg" in said[0]
+
+
+def test_missing_osmesa_names_the_install_command(monkeypatch):
+    import ctypes.util
+
+    from bindelta.render.backend import backend_library_problem
+
+    monkeypatch.setattr(ctypes.util, "find_library", lambda name: None)
+    assert "apt-get install -y libosmesa6" in backend_library_problem("osmesa")
+
+
+def test_cli_render_progress_preview_and_no_torch(library, tmp_path):
+    env = dict(os.environ, BINDELTA_LIBRARY=str(library))
+    code = (
+        "import sys, runpy; sys.argv = ['bindelta', 'render', '--category', 'bottle', '--n', '6', '--size', '48', "
+        f"'--out', {str(tmp_path / 'd')!r}, '--preview', {str(tmp_path / 'p.png')!r}]\n"
+        "from bindelta import cli\n"
+        "try:\n    cli.main()\nexcept SystemExit as e:\n    assert not e.code, e.code\n"
+        "assert 'torch' not in sys.modules, 'bindelta render imported torch'\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "img/s" in out.stderr  # the progress bar
+    assert (tmp_path / "p.png").is_file() and "bottle: 6 samples" in out.stdout
