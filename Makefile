@@ -14,14 +14,18 @@ demo: venv osmesa
 	@echo "== bindelta demo: offscreen render of the orientation test scene"
 	$(BIN)/bindelta info --sheet runs/demo/test_scene.png
 	@echo
-	@echo "Wrote runs/demo/test_scene.png: the orientation box (front red, right green, top white)"
-	@echo "at 8 viewpoints in the Pascal3D+ camera convention."
+	@echo "(runs/demo/test_scene.png: the orientation box, front red, right green, top white,"
+	@echo "at 8 viewpoints in the Pascal3D+ camera convention)"
 	@echo "== the bundled procedural CAD library: every model at azimuth 30, elevation 15"
 	$(BIN)/bindelta assets sheet --out runs/demo/library_sheet.png --size 96
+	@echo "== Render-for-CNN-style training images of every category (resumable: a second run reuses them)"
+	$(BIN)/bindelta render --category all --n 32 --size 128 --shard-size 32 --out runs/demo/data \
+	  --preview runs/demo/render_preview.png
 	@echo
-	@echo "Not built yet: the Render-for-CNN data generator, the datasets, the trainer and the"
-	@echo "evaluation. The end-to-end demo (render -> train M_G+ and R_G -> eval) replaces this"
-	@echo "one when those stages land."
+	@echo "Wrote runs/demo/test_scene.png, runs/demo/library_sheet.png, runs/demo/render_preview.png"
+	@echo "and runs/demo/data/{category}/shard-*.tar with manifest.json."
+	@echo "Not built yet: the datasets, the trainer and the evaluation. The end-to-end demo"
+	@echo "(render -> train M_G+ and R_G -> eval) replaces this one when those stages land."
 
 test: venv osmesa
 	$(BIN)/python -m pytest

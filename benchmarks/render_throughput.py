@@ -24,6 +24,9 @@ import textwrap
 BASELINE = textwrap.dedent('''
     import os, sys, time, json
     os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+    if os.environ.get("FIXED") == "1":  # the same loop with bindelta's OSMesa fixes applied
+        from bindelta.render.backend import import_pyrender
+        import_pyrender()
     import numpy as np, trimesh, pyrender
     from PIL import Image
     from bindelta.assets.library import ensure_library, library_models
@@ -71,8 +74,9 @@ STAGES = textwrap.dedent('''
 ''')
 
 
-def run(code: str, *args) -> dict:
-    out = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True, text=True, check=True)
+def run(code: str, *args, env=None) -> dict:
+    out = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True, text=True, check=True,
+                         env=dict(os.environ, **(env or {})))
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -88,12 +92,16 @@ def main():
         # (see render/backend.py): 2000 frames were killed for memory here, so cap it
         nb = min(n, 400)
         base = nb / run(BASELINE, nb, size, f"{tmp}/base")["seconds"]
+        os.makedirs(f"{tmp}/fixed")
+        fixed = n / run(BASELINE, n, size, f"{tmp}/fixed", env={"FIXED": "1"})["seconds"]
         one = n / run(OURS, n, size, f"{tmp}/one", 1)["seconds"]
         two = n / run(OURS, n, size, f"{tmp}/two", 2)["seconds"]
         stages = run(STAGES, min(n, 200), size, f"{tmp}/stages")
     print(f"render throughput, {n} images of the bundled car models at {size} px ({os.cpu_count()} cores)")
     print(f"  baseline: plain pyrender loop + PNG      {base:8.1f} img/s   ({nb} images)")
-    print(f"  bindelta render, 1 worker                {one:8.1f} img/s   {one / base:5.2f}x baseline (target >= 2)")
+    print(f"  the same loop with bindelta's OSMesa fixes {fixed:6.1f} img/s   (not a target: shows the fixes' share)")
+    print(f"  bindelta render, 1 worker                {one:8.1f} img/s   {one / base:5.2f}x baseline (target >= 2), "
+          f"{one / fixed:.2f}x the fixed loop")
     print(f"  bindelta render, 2 workers               {two:8.1f} img/s   {two / one:5.2f}x 1 worker (target >= 1.7)")
     print("  ms per image by stage (1 worker, in process):")
     for name, ms in stages.items():

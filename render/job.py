@@ -86,6 +86,10 @@ def _model_id(ref: str, root: Path) -> str:
     return p.stem + suffix
 
 
+def _has_category_entry(root: Path, category: str) -> bool:
+    return any(c.exists() for c in (root / category, root / SHAPENET_SYNSETS[category], root / f"{category}.mat"))
+
+
 def category_model_files(root: Path, category: str) -> Path:
     """Where a user's models of ``category`` are under ``root`` for ``--category all``:
     ROOT/{category}/, ROOT/{shapenet synset}/, ROOT/{category}.mat or ROOT/{category}/."""
@@ -115,7 +119,12 @@ def resolve_models(config: RenderConfig, category: str, warn) -> tuple[list[Mode
         root = Path(config.models).expanduser()
         if not root.exists():
             raise RenderJobError(f"--models {root}: no such file or folder")
-        where = root if (len(config.categories) == 1 or root.is_file()) else category_model_files(root, category)
+        # a folder of categories (Pascal3D+ CAD/, a ShapeNetCore root, {category}/ folders)
+        # gives each category its own part; otherwise a single category takes the whole path
+        if root.is_dir() and (len(config.categories) > 1 or _has_category_entry(root, category)):
+            where = category_model_files(root, category)
+        else:
+            where = root
         try:
             files = list_models(where)
         except AssetError as exc:
@@ -234,9 +243,12 @@ def _kdes(config: RenderConfig, category: str):
         return None, None
     if not config.pascal3d:
         raise RenderJobError("--viewpoints kde needs --pascal3d ROOT (a Pascal3D+ release 1.1 folder)")
-    from bindelta.render.pascal3d_fit import fit_kdes
+    from bindelta.render.pascal3d_fit import Pascal3DFitError, fit_kdes
 
-    vkde, tkde = fit_kdes(config.pascal3d, category)
+    try:
+        vkde, tkde = fit_kdes(config.pascal3d, category)
+    except Pascal3DFitError as exc:
+        raise RenderJobError(str(exc)) from None
     return (vkde if config.viewpoints == "kde" else None), tkde
 
 

@@ -100,7 +100,7 @@ def dataset_preview(folder: str | Path, out: str | Path, n: int = 64, columns: i
             key = name[: -len(".json")]
             label = json.loads(read_member(folder, shard, name))
             images.append(np.asarray(Image.open(io.BytesIO(read_member(folder, shard, f"{key}.{fmt}"))).convert("RGB")))
-            labels.append(f"{label['model_id'][-6:]} a{label['azimuth']:.0f} e{label['elevation']:.0f} t{label['theta']:.0f}")
+            labels.append(f"{label['model_id']} a{label['azimuth']:.0f} e{label['elevation']:.0f} t{label['theta']:.0f}")
         if len(images) >= n:
             break
     out = Path(out)

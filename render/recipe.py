@@ -38,7 +38,7 @@ where bindelta departs it says so here and offers the original as an option.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -239,9 +239,6 @@ class SampleSpec:
     background_window: tuple[float, float, float]  # U(0,1)^3: window scale and position
     grey: float
     seed: int
-
-    def lights_json(self) -> dict:
-        return asdict(self.lights)
 
 
 def sample_rng(seed: int, category: str, index: int) -> np.random.Generator:

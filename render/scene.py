@@ -64,13 +64,14 @@ def look_at_origin(direction) -> np.ndarray:
 
 
 def model_meshes(trimesh_scene, backend: str | None = None) -> list:
-    """pyrender Meshes of every geometry of ``trimesh_scene``.
+    """The model as pyrender Meshes: one Mesh holding a primitive per geometry.
 
     Textures and materials come through pyrender's own trimesh conversion; meshes
-    keep their vertex normals (smooth shading, creases where the file has them).
+    keep their vertex normals (smooth shading, creases where the file has them). One
+    Mesh (one scene node) per model keeps pyrender's per-node work per frame small.
     """
     pyrender = import_pyrender(backend)
-    return [pyrender.Mesh.from_trimesh(geom, smooth=True) for geom in trimesh_scene.geometry.values()]
+    return [pyrender.Mesh.from_trimesh(list(trimesh_scene.geometry.values()), smooth=True)]
 
 
 def model_scene(trimesh_scene, ambient: float = 0.35, backend: str | None = None):

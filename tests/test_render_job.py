@@ -262,3 +262,19 @@ def test_cli_render_progress_preview_and_no_torch(library, tmp_path):
     assert out.returncode == 0, out.stderr
     assert "img/s" in out.stderr  # the progress bar
     assert (tmp_path / "p.png").is_file() and "bottle: 6 samples" in out.stdout
+
+
+def test_models_folder_of_categories(library, tmp_path):
+    """A Pascal3D+-style CAD/ folder: --category car takes CAD/car/, --category all each category's part."""
+    cad = tmp_path / "CAD"
+    (cad / "car").mkdir(parents=True)
+    trimesh.creation.box(extents=(0.8, 2.0, 0.6)).export(cad / "car" / "01.off")
+    trimesh.creation.box(extents=(0.9, 2.2, 0.7)).export(cad / "car" / "02.off")
+    (cad / "bottle").mkdir()
+    trimesh.creation.cylinder(radius=0.2, height=1.0).export(cad / "bottle" / "01.off")
+    m = job(tmp_path / "one", library, models=str(cad), n=4)["car"]
+    assert sorted(m["models"]) == ["01", "02"] and all(v["frame"] == "pascal3d" for v in m["models"].values())
+    ms = job(tmp_path / "two", library, models=str(cad), categories=["car", "bottle"], n=2)
+    assert list(ms["bottle"]["models"]) == ["01"]
+    with pytest.raises(RenderJobError, match="no models for chair"):
+        job(tmp_path / "three", library, models=str(cad), categories=["car", "chair"], n=2)
