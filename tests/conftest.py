@@ -7,12 +7,12 @@ import pytest
 os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
 REPO = Path(__file__).resolve().parents[1]
-REFERENCE = REPO.parent / "shared" / "reference"
+REFERENCE = Path(os.environ.get("BINDELTA_REFERENCE", REPO.parent / "shared" / "reference"))
 
 
 @pytest.fixture(scope="session")
 def reference_dir():
-    """../shared/reference (real files made elsewhere); skip when this checkout has none beside it."""
+    """../shared/reference (real files made elsewhere; or $BINDELTA_REFERENCE); skip when absent."""
     if not REFERENCE.is_dir():
         pytest.skip(f"reference data not found at {REFERENCE} (only present beside the development checkout)")
     return REFERENCE
