@@ -335,6 +335,130 @@ def render(
         typer.echo(f"preview of the first 64 {cats[0]} samples: {path}")
 
 
+# --------------------------------------------------------------------------- #
+# data
+# --------------------------------------------------------------------------- #
+data_app = typer.Typer(help="Datasets: Pascal3D+ splits as released and rendered data.", no_args_is_help=True)
+app.add_typer(data_app, name="data")
+_SPLIT_OPT = typer.Option(..., help="imagenet-train, imagenet-val, pascal-train, pascal-val, train "
+                                    "(= imagenet-train + imagenet-val + pascal-train), or rendered.")
+_ROOT_OPT = typer.Option(None, help="Pascal3D+ root (default $BINDELTA_PASCAL3D), or the DATA folder for --split rendered.")
+_CATEGORY_OPT = typer.Option(None, help="Only this category.")
+_KEEP_DIFFICULT_OPT = typer.Option(False, help="Keep difficult objects in pascal-val (the paper's own code did).")
+_STRICT_OPT = typer.Option(False, help="Fail on the first unreadable annotation or missing image.")
+_MODELS_OPT = typer.Option(None, help="--split rendered: only samples of train or test models.")
+
+
+def _load_data_split(split, root, category, keep_difficult, strict, models):
+    """(samples as JSON dicts, skipped lines) of a Pascal3D+ split or of rendered data; skipped
+    files are named on stderr."""
+    cats = [category] if category else None
+    if split == "rendered":
+        from bindelta.data.rendered import RenderedDataError, load_rendered
+
+        if root is None:
+            _fail("--split rendered needs --root DATA (the folder bindelta render wrote)")
+        try:
+            return [s.to_json() for s in load_rendered(root, cats, models)], []
+        except RenderedDataError as exc:
+            _fail(str(exc))
+    from bindelta.data.pascal3d import Pascal3DError, load_split
+
+    try:
+        result = load_split(root, split, cats, keep_difficult=keep_difficult, strict=strict)
+    except Pascal3DError as exc:
+        _fail(str(exc))
+    for line in result.skipped:
+        typer.echo(f"skipped: {line}", err=True)
+    return [s.to_json() for s in result.samples], result.skipped
+
+
+@data_app.command("summary")
+def data_summary(
+    split: str = _SPLIT_OPT,
+    root: Optional[Path] = _ROOT_OPT,
+    category: Optional[str] = _CATEGORY_OPT,
+    keep_difficult: bool = _KEEP_DIFFICULT_OPT,
+    strict: bool = _STRICT_OPT,
+    models: Optional[str] = _MODELS_OPT,
+    as_json: bool = typer.Option(False, "--json", help="Print {split, counts, total, skipped} as JSON."),
+) -> None:
+    """Objects per category and in total (pascal-val: beside the full release's standard counts)."""
+    import json as _json
+
+    from bindelta import CATEGORIES
+    from bindelta.data.pascal3d import PASCAL_VAL_COUNTS
+
+    samples, skipped = _load_data_split(split, root, category, keep_difficult, strict, models)
+    counts = {c: 0 for c in ([category] if category else CATEGORIES)}
+    for s in samples:
+        counts[s["category"]] = counts.get(s["category"], 0) + 1
+    if as_json:
+        typer.echo(_json.dumps({"split": split, "counts": counts, "total": sum(counts.values()), "skipped": len(skipped)}))
+        return
+    standard = split == "pascal-val" and not keep_difficult
+    typer.echo(f"{'category':<13}{'objects':>8}" + (f"{'release 1.1':>13}" if standard else ""))
+    for c, n in counts.items():
+        typer.echo(f"{c:<13}{n:>8}" + (f"{PASCAL_VAL_COUNTS[c]:>13}" if standard else ""))
+    total = sum(counts.values())
+    ref = sum(PASCAL_VAL_COUNTS[c] for c in counts)
+    typer.echo(f"{'total':<13}{total:>8}" + (f"{ref:>13}" if standard else "") + f"   ({len(skipped)} skipped)")
+
+
+@data_app.command("list")
+def data_list(
+    split: str = _SPLIT_OPT,
+    root: Optional[Path] = _ROOT_OPT,
+    category: Optional[str] = _CATEGORY_OPT,
+    keep_difficult: bool = _KEEP_DIFFICULT_OPT,
+    strict: bool = _STRICT_OPT,
+    models: Optional[str] = _MODELS_OPT,
+    as_json: bool = typer.Option(False, "--json", help="One JSON object per line."),
+) -> None:
+    """One line per object: id, category, image, box and viewpoint (--json adds the rotation)."""
+    import json as _json
+
+    samples, _ = _load_data_split(split, root, category, keep_difficult, strict, models)
+    for s in samples:
+        if as_json:
+            typer.echo(_json.dumps(s))
+        else:
+            box = ",".join(f"{v:g}" for v in s["bbox"])
+            typer.echo(f"{s['id']}  {s['category']}  a={s['azimuth']:.1f} e={s['elevation']:.1f} "
+                       f"t={s['theta']:.1f} d={s['distance']:.2f}  box={box}  {s['image']}")
+
+
+@data_app.command("jitter")
+def data_jitter(
+    split: str = typer.Option("train", help="A Pascal3D+ training split."),
+    root: Optional[Path] = _ROOT_OPT,
+    out: Path = typer.Option(..., help="Folder to write OUT/{category}/shard-*.tar (read back as --split rendered)."),
+    variants: str = typer.Option("paper", help="paper (the authors' 90 per object) or a number of continuous draws."),
+    category: Optional[str] = typer.Option(None, help="Only this category."),
+    size: int = typer.Option(224, help="Crop side in pixels."),
+    seed: int = typer.Option(0, help="Seed of the continuous draws."),
+) -> None:
+    """Offline 3D pose jitter: write each object's variants like the authors' released code."""
+    from tqdm import tqdm
+
+    from bindelta.data.offline import write_jitter_variants
+    from bindelta.data.pascal3d import Pascal3DError, load_split
+
+    if variants != "paper" and not variants.isdigit():
+        _fail(f"--variants must be paper or a positive number (got {variants!r})")
+    try:
+        result = load_split(root, split, [category] if category else None)
+    except Pascal3DError as exc:
+        _fail(str(exc))
+    for line in result.skipped:
+        typer.echo(f"skipped: {line}", err=True)
+    with tqdm(total=len(result.samples), unit="obj", file=sys.stderr) as bar:
+        written = write_jitter_variants(result.samples, out, variants if variants == "paper" else int(variants),
+                                        size=size, seed=seed, progress=bar.update)
+    for c, n in written.items():
+        typer.echo(f"{c}: {n} variants -> {out / c}")
+
+
 def main() -> None:
     """Entry point of the ``bindelta`` console script."""
     app()

@@ -155,3 +155,140 @@ def image_ids(root: str | os.PathLike, category: str, source: str, split: str) -
 
 def annotation_path(root: str | os.PathLike, category: str, source: str, image_id: str) -> Path:
     return Path(root) / "Annotations" / f"{category}_{source}" / f"{image_id}.mat"
+
+
+# --------------------------------------------------------------------------- #
+# splits, filters, samples
+# --------------------------------------------------------------------------- #
+#: split name -> the (source, image list) parts it is made of
+SPLITS = {
+    "imagenet-train": (("imagenet", "train"),),
+    "imagenet-val": (("imagenet", "val"),),
+    "pascal-train": (("pascal", "train"),),
+    "pascal-val": (("pascal", "val"),),
+    "train": (("imagenet", "train"), ("imagenet", "val"), ("pascal", "train")),  # the paper's training set
+}
+TEST_SPLITS = ("pascal-val",)
+
+#: objects in the standard test set (pascal-val, filters of CONVENTIONS.md), full release 1.1
+PASCAL_VAL_COUNTS = {
+    "aeroplane": 275, "bicycle": 118, "boat": 232, "bottle": 251, "bus": 154, "car": 308, "chair": 244,
+    "diningtable": 21, "motorbike": 136, "sofa": 39, "train": 113, "tvmonitor": 222,
+}
+IMAGE_SUFFIX = {"pascal": ".jpg", "imagenet": ".JPEG"}
+
+
+@dataclasses.dataclass
+class Pascal3DSample:
+    """One object crop of a real photo.
+
+    id: '{cls}_{source}/{image_id}#{k}' (k: the object's 0-based index in its record).
+    bbox: [x1, y1, x2, y2] 1-based inclusive pixels, clipped to the image.
+    rotation: (3, 3) object-to-camera R = Rz(theta) Rx(e - pi/2) Rz(-a).
+    camera: focal, viewport, px, py (pixels of the full image, as annotated).
+    """
+
+    id: str
+    category: str
+    image: Path
+    imgsize: tuple[int, int]
+    bbox: np.ndarray
+    azimuth: float
+    elevation: float
+    theta: float
+    distance: float
+    rotation: np.ndarray
+    camera: dict
+    difficult: bool = False
+
+    def to_json(self) -> dict:
+        return {"id": self.id, "category": self.category, "image": str(self.image), "imgsize": list(self.imgsize),
+                "bbox": [round(float(v), 3) for v in self.bbox], "azimuth": self.azimuth,
+                "elevation": self.elevation, "theta": self.theta, "distance": self.distance,
+                "rotation": np.round(self.rotation, 8).tolist(), "camera": self.camera, "difficult": self.difficult}
+
+
+@dataclasses.dataclass
+class SplitResult:
+    samples: list[Pascal3DSample]
+    skipped: list[str]  # one line per unreadable annotation or missing image
+
+
+def check_root(root) -> Path:
+    """The root, or Pascal3DError naming the folders expected and where the data comes from."""
+    resolved = resolve_root(root)
+    if resolved is None:
+        raise Pascal3DError(f"no Pascal3D+ root given: pass --root or set {ENV_VAR}. {DOWNLOAD_HINT}")
+    missing = [k for k, ok in check_layout(resolved).items() if not ok and k != "CAD"]
+    if not resolved.is_dir() or missing:
+        what = "no such folder" if not resolved.is_dir() else "missing " + ", ".join(missing)
+        raise Pascal3DError(f"{resolved}: not a Pascal3D+ release 1.1 root ({what}; expected "
+                            f"{', '.join(LAYOUT)}). {DOWNLOAD_HINT}")
+    return resolved
+
+
+def keep_object(obj: Pascal3DObject, category: str, test: bool, keep_difficult: bool = False) -> bool:
+    """The paper's filters: the split's class only, not occluded, not truncated, a fine
+    viewpoint; at test time also not difficult (unless keep_difficult)."""
+    if obj.cls != category or obj.occluded or obj.truncated or not obj.fine_viewpoint:
+        return False
+    return not (test and obj.difficult and not keep_difficult)
+
+
+def load_split(root, split: str, categories=None, keep_difficult: bool = False, strict: bool = False) -> SplitResult:
+    """Every kept object of ``split`` for ``categories`` (default all 12).
+
+    Unreadable annotations and missing images are named in ``skipped`` and left out,
+    or raise Pascal3DError under ``strict``.
+    """
+    from bindelta import CATEGORIES
+    from bindelta.geometry import viewpoint_to_rotation
+
+    if split not in SPLITS:
+        raise Pascal3DError(f"unknown split {split!r}; use one of {', '.join(SPLITS)}")
+    root = check_root(root)
+    cats = list(categories) if categories else list(CATEGORIES)
+    test = split in TEST_SPLITS
+    samples, skipped = [], []
+    for cat in cats:
+        if cat not in CATEGORIES:
+            raise Pascal3DError(f"unknown category {cat!r}; valid: {', '.join(CATEGORIES)}")
+        for source, part in SPLITS[split]:
+            try:
+                ids = image_ids(root, cat, source, part)
+            except Pascal3DError as exc:  # a partial copy: this category's list is missing
+                if strict:
+                    raise
+                skipped.append(str(exc).split(" (is ")[0])
+                continue
+            for image_id in ids:
+                path = annotation_path(root, cat, source, image_id)
+                try:
+                    rec = read_annotation(path)
+                except Pascal3DError as exc:
+                    if strict:
+                        raise
+                    skipped.append(str(exc))
+                    continue
+                image = root / "Images" / f"{cat}_{source}" / f"{image_id}{IMAGE_SUFFIX[source]}"
+                kept = [(k, o) for k, o in enumerate(rec.objects) if keep_object(o, cat, test, keep_difficult)]
+                if kept and not image.is_file():
+                    msg = f"{image}: image missing"
+                    if strict:
+                        raise Pascal3DError(msg)
+                    skipped.append(msg)
+                    continue
+                w, h = (rec.imgsize[0], rec.imgsize[1]) if len(rec.imgsize) >= 2 else (0, 0)
+                for k, o in kept:
+                    v = o.viewpoint
+                    x1, y1, x2, y2 = o.bbox
+                    if w and h:
+                        x1, y1, x2, y2 = max(1.0, x1), max(1.0, y1), min(float(w), x2), min(float(h), y2)
+                    samples.append(Pascal3DSample(
+                        id=f"{cat}_{source}/{image_id}#{k}", category=cat, image=image, imgsize=(w, h),
+                        bbox=np.array([x1, y1, x2, y2]), azimuth=v["azimuth"], elevation=v["elevation"],
+                        theta=v["theta"], distance=v["distance"],
+                        rotation=viewpoint_to_rotation(v["azimuth"], v["elevation"], v["theta"]),
+                        camera={"focal": v["focal"], "viewport": v.get("viewport", 3000.0), "px": v["px"], "py": v["py"]},
+                        difficult=o.difficult))
+    return SplitResult(samples, skipped)

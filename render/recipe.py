@@ -28,7 +28,7 @@ where bindelta departs it says so here and offers the original as an option.
 
 * Truncation: crop = the object's tight box, each side moved outward by
   offset * box size (negative offsets cut into the object). Without Pascal3D+ each
-  (left, right, top, bottom) offset ~ N(0.03, 0.04) (a tight box with a small margin,
+  (left, right, top, bottom) offset ~ N(0.04, 0.03) (a tight box with a small margin,
   like Pascal3D+ ground-truth boxes around projected CAD models); with ``--pascal3d``
   they come from the same KDE recipe fitted to how the real boxes deviate from
   projected CAD boxes. 20% outliers: N(0, 0.1) clipped to +-0.5, as Render for CNN.
@@ -190,7 +190,7 @@ def sample_truncation(rng: np.random.Generator, kde: TruncationKDE | None = None
     if rng.uniform() < OUTLIER_FRACTION:
         return _outlier_offsets(rng)
     if kde is None:
-        return rng.normal(0.03, 0.04, 4)
+        return rng.normal(0.04, 0.03, 4)
     x = kde.data[rng.integers(len(kde.data))] + rng.normal(size=4) * kde.bandwidth
     # Render for CNN: a draw whose opposite offsets cut away more than the whole box is replaced
     if -(x[0] + x[1]) > 1 or -(x[2] + x[3]) > 1:

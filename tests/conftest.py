@@ -90,3 +90,75 @@ def pascal3d_root(tmp_path):
     """A small Pascal3D+ root (cars) made by write_pascal3d_root; returns (root, objects)."""
     root = tmp_path / "PASCAL3D+_release1.1"
     return root, write_pascal3d_root(root)
+
+
+def write_pascal3d_release(root):
+    """A Pascal3D+ tree covering the protocol's cases, with photos; returns the expected counts.
+
+    car, pascal-val: image v1 holds a kept car, an occluded car, a truncated car and a chair;
+    v2 a difficult car and a coarse-only car; v3 a car whose box runs past the image (clipped);
+    v4 is a corrupt .mat. car, pascal-train: t1 and t2 each a kept car and an occluded one
+    (t2's car is difficult: kept in training). car, imagenet-train: n1, n2 one car each;
+    imagenet-val: n3 a car and a truncated car. chair, pascal-val: v1 again (its chair kept).
+    """
+    import numpy as np
+    import scipy.io
+    from PIL import Image
+
+    dt = [("class", "O"), ("bbox", "O"), ("truncated", "O"), ("occluded", "O"), ("difficult", "O"),
+          ("cad_index", "O"), ("viewpoint", "O")]
+
+    def vp(a, e, t, d=5.0):
+        return {"azimuth": float(a), "elevation": float(e), "theta": float(t), "distance": float(d), "focal": 1.0,
+                "px": 32.0, "py": 24.0, "viewport": 3000.0, "azimuth_coarse": float(a), "elevation_coarse": float(e)}
+
+    def obj(cls, box=(10, 8, 40, 30), trunc=0, occ=0, diff=0, view=None):
+        return (cls, np.array(box, float), trunc, occ, diff, 1, view if view is not None else vp(30, 10, 0))
+
+    records = {
+        ("car", "pascal", "v1"): [obj("car", view=vp(30, 10, 5)), obj("car", occ=1), obj("car", trunc=1), obj("chair", view=vp(200, 20, -3))],
+        ("car", "pascal", "v2"): [obj("car", diff=1, view=vp(90, 5, 0)), obj("car", view=vp(45, 5, 0, d=0.0))],
+        ("car", "pascal", "v3"): [obj("car", box=(-5, 2, 70, 30), view=vp(300, 15, 2))],
+        ("car", "pascal", "t1"): [obj("car"), obj("car", occ=1)],
+        ("car", "pascal", "t2"): [obj("car", diff=1), obj("car", occ=1)],
+        ("car", "imagenet", "n1"): [obj("car")],
+        ("car", "imagenet", "n2"): [obj("car")],
+        ("car", "imagenet", "n3"): [obj("car"), obj("car", trunc=1)],
+        ("chair", "pascal", "v1"): [obj("car", view=vp(30, 10, 5)), obj("car", occ=1), obj("car", trunc=1), obj("chair", view=vp(200, 20, -3))],
+    }
+    rng = np.random.default_rng(0)
+    for (cls, source, image_id), objs in records.items():
+        ann = root / "Annotations" / f"{cls}_{source}"
+        img = root / "Images" / f"{cls}_{source}"
+        ann.mkdir(parents=True, exist_ok=True)
+        img.mkdir(parents=True, exist_ok=True)
+        arr = np.empty((1, len(objs)), dtype=dt)
+        for j, o in enumerate(objs):
+            arr[0, j] = o
+        scipy.io.savemat(ann / f"{image_id}.mat", {"record": {"filename": f"{image_id}.jpg",
+                                                               "imgsize": np.array([64.0, 48.0, 3.0]), "objects": arr}})
+        suffix = ".jpg" if source == "pascal" else ".JPEG"
+        Image.fromarray(rng.integers(0, 255, (48, 64, 3), dtype=np.uint8)).save(img / f"{image_id}{suffix}", format="JPEG")
+    (root / "Annotations" / "car_pascal" / "v4.mat").write_bytes(b"corrupt")
+    main = root / "PASCAL/VOCdevkit/VOC2012/ImageSets/Main"
+    main.mkdir(parents=True, exist_ok=True)
+    (main / "car_val.txt").write_text("v1  1\nv2  1\nv3  1\nv4  1\nx9 -1\n")
+    (main / "car_train.txt").write_text("t1  1\nt2  1\nt9  0\n")
+    (main / "chair_val.txt").write_text("v1  1\n")
+    (main / "chair_train.txt").write_text("")
+    sets = root / "Image_sets"
+    sets.mkdir(exist_ok=True)
+    (sets / "car_imagenet_train.txt").write_text("n1\nn2\n")
+    (sets / "car_imagenet_val.txt").write_text("n3\n")
+    (sets / "chair_imagenet_train.txt").write_text("")
+    (sets / "chair_imagenet_val.txt").write_text("")
+    (root / "CAD").mkdir(exist_ok=True)
+    return {"pascal-val": {"car": 2, "chair": 1}, "pascal-val-difficult": {"car": 3, "chair": 1},
+            "pascal-train": {"car": 2, "chair": 0}, "imagenet-train": {"car": 2, "chair": 0},
+            "imagenet-val": {"car": 1, "chair": 0}, "train": {"car": 5, "chair": 0}}
+
+
+@pytest.fixture
+def pascal3d_release(tmp_path):
+    root = tmp_path / "P3D"
+    return root, write_pascal3d_release(root)

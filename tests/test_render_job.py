@@ -54,16 +54,19 @@ def object_mesh(manifest, model_id):
     return raw.vertices @ T[:3, :3].T + T[:3, 3], np.asarray(raw.faces)
 
 
-def silhouette(uv, faces, shape):
-    """Our own rasterisation of the projected triangles. ``uv`` in OpenCV pixels (centres at
-    integers); PIL's polygon coordinates put pixel centres at +0.5, and it fills boundary pixels."""
+def silhouette(uv, faces, shape, scale=4):
+    """Our own rasterisation of the projected triangles: a pixel is in when any of its
+    scale x scale sub-pixels is (GL takes a pixel when its centre is inside, so the GL
+    mask must lie inside this). ``uv`` in OpenCV pixels (centres at integers); PIL's
+    polygon coordinates are pixel edges."""
     from PIL import ImageDraw
 
-    im = Image.new("L", (shape[1], shape[0]), 0)
+    h, w = shape
+    im = Image.new("L", (w * scale, h * scale), 0)
     draw = ImageDraw.Draw(im)
-    for tri in uv[faces] + 0.5:
+    for tri in (uv[faces] + 0.5) * scale:
         draw.polygon([tuple(p) for p in tri], fill=1)
-    return np.asarray(im) > 0
+    return np.asarray(im).reshape(h, scale, w, scale).any(axis=(1, 3))
 
 
 def erode(m):
@@ -72,11 +75,17 @@ def erode(m):
     return out
 
 
-def check_projection(folder, max_outside=0.01, max_beyond=0.05):
-    """Project each sample's mesh with its label's K, R_cv, t_cv: the silhouette must be the saved mask."""
+def check_projection(folder, max_outside=0.002, max_beyond=0.05):
+    """Project each sample's mesh with its label's K, R_cv, t_cv: the silhouette must be the saved mask.
+
+    Both ways: the mask lies inside the projected silhouette (any-coverage, so exactly
+    up to rounding), and the silhouette shrunk by two pixels lies inside the mask (thin
+    parts such as spokes, which the GL rasteriser may skip, vanish then). The same check
+    with the projection moved by one pixel must fail: the test can tell.
+    """
     manifest = read_manifest(folder)
     meshes = {}
-    n = 0
+    n, shifted = 0, []
     for key, files in samples(folder).items():
         label = json.loads(files["json"])
         mask = np.asarray(Image.open(io.BytesIO(files["mask.png"]))) > 127
@@ -87,26 +96,24 @@ def check_projection(folder, max_outside=0.01, max_beyond=0.05):
         uv = cam @ K.T
         uv = uv[:, :2] / uv[:, 2:]
         ours = silhouette(uv, F, mask.shape)
-        # both ways, up to PIL filling boundary pixels: the mask lies inside the projected
-        # silhouette, and the silhouette shrunk by two pixels (thin parts such as spokes,
-        # which the GL rasteriser may skip, vanish then) lies inside the mask. A label
-        # off by one pixel leaves 3-5% of the mask outside.
         outside = (mask & ~ours).sum() / mask.sum()
         beyond = (erode(erode(ours)) & ~mask).sum() / mask.sum()
         assert mask.sum() > 20 and outside <= max_outside and beyond <= max_beyond, (key, outside, beyond)
+        shifted.append((mask & ~silhouette(uv + [1.0, 1.0], F, mask.shape)).sum() / mask.sum())
         # the label's rotation is the Pascal3D+ R of its angles
         np.testing.assert_allclose(label["rotation"], g.viewpoint_to_rotation(label["azimuth"], label["elevation"],
                                                                               label["theta"]), atol=1e-5)
         np.testing.assert_allclose(g.so3_exp(np.asarray(label["axis_angle"])), label["rotation"], atol=1e-5)
         n += 1
+    assert np.mean(shifted) > 3 * max_outside, np.mean(shifted)
     return n
 
 
 def test_labels_project_onto_masks_for_every_category(library, tmp_path):
     job(tmp_path, library, categories=list(CATEGORIES), n=10, save_masks=True, size=96)
     for cat in CATEGORIES:
-        # a bicycle is all thin tubes and tyres, where PIL's inclusive fill overcovers by a
-        # pixel each side (the mask still lies inside the projection, the strict test)
+        # a bicycle is all thin tubes and tyres, which the any-coverage silhouette widens
+        # (the mask still lies inside the projection, the strict half of the test)
         assert check_projection(tmp_path / cat, max_beyond=0.12 if cat == "bicycle" else 0.05) == 10
 
 

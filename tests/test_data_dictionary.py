@@ -1,0 +1,74 @@
+"""The K-Means pose dictionary: centres, hard and soft labels, residuals, saving."""
+import io
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial.transform import Rotation
+
+from bindelta import geometry as g
+from bindelta.data.dictionary import PoseDictionary, fit_dictionaries
+
+
+def clustered_poses(n_per=200, k=5, spread=0.02, seed=0):
+    rng = np.random.default_rng(seed)
+    centres = Rotation.random(k, random_state=seed).as_rotvec() * 0.7  # away from the pi boundary
+    y = np.concatenate([c + rng.normal(0, spread, (n_per, 3)) for c in centres])
+    return y, centres
+
+
+def test_kmeans_recovers_the_key_poses_and_labels():
+    y, centres = clustered_poses()
+    d = PoseDictionary.fit(y, K=5, seed=0)
+    match = ((d.centres[:, None] - centres[None]) ** 2).sum(-1).argmin(0)
+    np.testing.assert_allclose(d.centres[match], centres, atol=0.01)
+    labels = d.assign(y)
+    assert len(np.unique(labels)) == 5
+    np.testing.assert_allclose(d.residual(y, labels) + d.centres[labels], y)
+    assert np.all(np.linalg.norm(d.residual(y), axis=1) < 0.1)
+
+
+def test_riemannian_residual_composes_back():
+    y, _ = clustered_poses()
+    d = PoseDictionary.fit(y, K=5, seed=0)
+    R = g.so3_exp(y)
+    labels = d.assign(y)
+    r = d.riemannian_residual(R, labels)
+    np.testing.assert_allclose(d.key_rotations[labels] @ g.so3_exp(r), R, atol=1e-10)
+
+
+def test_soft_assignment():
+    y, _ = clustered_poses()
+    d = PoseDictionary.fit(y, K=5, seed=0, gamma=10.0)
+    p = d.soft(y)
+    np.testing.assert_allclose(p.sum(1), 1.0)
+    assert np.all(p.argmax(1) == d.assign(y))
+    assert p.max(1).mean() > p.max(1).min()  # sharper near the centres
+    far = d.soft(y[:1] * 100.0, gamma=1e4)  # huge distances: no NaN
+    assert np.all(np.isfinite(far)) and far.sum() == pytest.approx(1.0)
+
+
+def test_deterministic_minibatch_and_checkpoint_round_trip():
+    y, _ = clustered_poses(n_per=3000, k=16, spread=0.05)
+    a = PoseDictionary.fit(y, K=16, seed=3, minibatch_above=10000)
+    b = PoseDictionary.fit(y, K=16, seed=3, minibatch_above=10000)
+    np.testing.assert_array_equal(a.centres, b.centres)
+    buf = io.BytesIO()
+    torch.save({"dictionary": {k: torch.as_tensor(v) if isinstance(v, np.ndarray) else v
+                               for k, v in a.state_dict().items()}}, buf)
+    buf.seek(0)
+    state = torch.load(buf, weights_only=True)["dictionary"]
+    c = PoseDictionary.from_state_dict({k: v.numpy() if torch.is_tensor(v) else v for k, v in state.items()})
+    np.testing.assert_array_equal(c.centres, a.centres)
+    assert c.gamma == a.gamma and c.K == 16
+    with pytest.raises(ValueError, match="needs at least 100 poses"):
+        PoseDictionary.fit(y[:50], K=100)
+
+
+def test_pooled_or_per_category():
+    y, _ = clustered_poses(n_per=100, k=4)
+    cats = np.repeat([0, 5], 200)
+    pooled = fit_dictionaries(y, cats, K=8)
+    assert list(pooled) == ["all"] and pooled["all"].K == 8
+    per = fit_dictionaries(y, cats, K=4, per_category=True)
+    assert sorted(per) == [0, 5]
