@@ -235,6 +235,20 @@ def keep_object(obj: Pascal3DObject, category: str, test: bool, keep_difficult: 
     return not (test and obj.difficult and not keep_difficult)
 
 
+def _image_problem(path: Path) -> str | None:
+    """One line when the photo is missing or its header is unreadable, else None (cheap: no decode)."""
+    if not path.is_file():
+        return f"{path}: image missing"
+    from PIL import Image
+
+    try:
+        with Image.open(path) as im:
+            im.size  # noqa: B018 - parses the header
+    except Exception as exc:  # noqa: BLE001 - PIL raises many kinds for bad files
+        return f"{path}: unreadable image ({type(exc).__name__})"
+    return None
+
+
 def load_split(root, split: str, categories=None, keep_difficult: bool = False, strict: bool = False) -> SplitResult:
     """Every kept object of ``split`` for ``categories`` (default all 12).
 
@@ -272,11 +286,11 @@ def load_split(root, split: str, categories=None, keep_difficult: bool = False, 
                     continue
                 image = root / "Images" / f"{cat}_{source}" / f"{image_id}{IMAGE_SUFFIX[source]}"
                 kept = [(k, o) for k, o in enumerate(rec.objects) if keep_object(o, cat, test, keep_difficult)]
-                if kept and not image.is_file():
-                    msg = f"{image}: image missing"
+                problem = _image_problem(image) if kept else None
+                if problem:
                     if strict:
-                        raise Pascal3DError(msg)
-                    skipped.append(msg)
+                        raise Pascal3DError(problem)
+                    skipped.append(problem)
                     continue
                 w, h = (rec.imgsize[0], rec.imgsize[1]) if len(rec.imgsize) >= 2 else (0, 0)
                 for k, o in kept:

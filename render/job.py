@@ -101,15 +101,15 @@ def category_model_files(root: Path, category: str) -> Path:
         f"and {category}.mat)")
 
 
-def resolve_models(config: RenderConfig, category: str, warn) -> tuple[list[ModelRef], list]:
-    """The category's usable models (refs for the manifest) and their loaded scenes.
+def resolve_models(config: RenderConfig, category: str, warn) -> list[ModelRef]:
+    """The category's usable models (refs for the manifest and the render tasks).
 
-    Unusable files are skipped with one warning each; no usable model is an error.
+    Every file is loaded once here to check it: unusable files are skipped with one
+    warning each; no usable model is an error.
     """
     from bindelta.assets.loaders import AssetError, list_models, load_model
 
     refs: list[ModelRef] = []
-    loaded = []
     if config.models is None:
         from bindelta.assets.library import ensure_library, library_models
 
@@ -148,10 +148,9 @@ def resolve_models(config: RenderConfig, category: str, warn) -> tuple[list[Mode
         for w in lm.warnings:
             warn(w)
         refs.append(ModelRef(mid, ref, lm.frame, split, np.round(lm.to_object, 12).tolist(), lm.faces))
-        loaded.append(lm)
     if not refs:
         raise RenderJobError(f"no usable {category} model (every file was skipped; see the warnings above)")
-    return refs, loaded
+    return refs
 
 
 # --------------------------------------------------------------------------- #
@@ -284,7 +283,7 @@ def plan_category(config: RenderConfig, category: str, warn) -> tuple[dict, list
     if config.n <= 0:
         raise RenderJobError(f"--n must be positive (got {config.n})")
     folder = Path(config.out) / category
-    refs, _ = resolve_models(config, category, warn)
+    refs = resolve_models(config, category, warn)
     photos = _photos(config)
     vkde, tkde = _kdes(config, category)
     gen = _generation_config(config, category, refs, photos, vkde, tkde)
@@ -332,7 +331,17 @@ def plan_category(config: RenderConfig, category: str, warn) -> tuple[dict, list
     return manifest, tasks
 
 
-def _record_shard(folder: Path, manifest: dict, result: dict) -> None:
+MANIFEST_EVERY_S = 10.0  # a killed job re-renders at most this much work that its manifest missed
+
+
+def _record_shard(folder: Path, manifest: dict, result: dict, last_write: dict) -> None:
+    """Write a finished shard (atomically) and list it in the manifest.
+
+    The manifest (which holds every shard's member index) is rewritten after the first
+    shard and then at most every MANIFEST_EVERY_S seconds, not after every shard, so a
+    large job does not rewrite a growing file thousands of times; run_render_job writes
+    it once more at the end.
+    """
     name = sh.shard_name(result["shard"])
     sh.write_atomic(folder / name, result["data"])
     shards = [s for s in manifest["shards"] if s["shard"] != result["shard"]]
@@ -340,7 +349,10 @@ def _record_shard(folder: Path, manifest: dict, result: dict) -> None:
                    "first": result["shard"] * manifest["generation"]["shard_size"], "members": result["members"]})
     manifest["shards"] = sorted(shards, key=lambda s: s["shard"])
     manifest["n"] = sum(s["count"] for s in manifest["shards"])
-    sh.write_manifest(folder, manifest)
+    now = time.monotonic()
+    if now - last_write.get(str(folder), -1e9) >= MANIFEST_EVERY_S:
+        sh.write_manifest(folder, manifest)
+        last_write[str(folder)] = now
 
 
 def run_render_job(config: RenderConfig, progress_bar: bool = True, warn=None) -> dict:
@@ -383,25 +395,26 @@ def run_render_job(config: RenderConfig, progress_bar: bool = True, warn=None) -
     all_tasks = [t for _, tasks in plans.values() for t in tasks]
     folder_of = {c: Path(config.out) / c for c in config.categories}
 
+    last_write: dict = {}
+
     def finish(result, category):
-        _record_shard(folder_of[category], plans[category][0], result)
+        _record_shard(folder_of[category], plans[category][0], result, last_write)
 
     try:
-        if not all_tasks:
-            pass
-        elif config.ray_address:
+        if config.ray_address and all_tasks:
             _run_ray(config, all_tasks, finish, bar)
-        elif config.workers == 1:
+        elif config.workers == 1 or len(all_tasks) <= 1:
             for task in all_tasks:
                 finish(render_shard(task, progress=bar.update), task["category"])
         else:
             _run_processes(config, all_tasks, finish, bar)
     finally:
         bar.close()
-    elapsed = time.perf_counter() - t0
-    for c, (manifest, _) in plans.items():
-        manifest["last_run"] = {"rendered": sum(t["count"] for t in plans[c][1]), "seconds": round(elapsed, 2)}
-        sh.write_manifest(folder_of[c], manifest)
+        # also on an error or Ctrl-C: list every shard that reached the disk
+        elapsed = time.perf_counter() - t0
+        for c, (manifest, tasks) in plans.items():
+            manifest["last_run"] = {"planned": sum(t["count"] for t in tasks), "seconds": round(elapsed, 2)}
+            sh.write_manifest(folder_of[c], manifest)
     return {c: m for c, (m, _) in plans.items()}
 
 
