@@ -459,6 +459,59 @@ def data_jitter(
         typer.echo(f"{c}: {n} variants -> {out / c}")
 
 
+# --------------------------------------------------------------------------- #
+# train
+# --------------------------------------------------------------------------- #
+@app.command()
+def train(
+    model: Optional[str] = typer.Argument(None, help="One of the 11 models (bindelta train --list)."),
+    list_models: bool = typer.Option(False, "--list", help="Print the 11 models, one line each."),
+    rendered: Optional[Path] = typer.Option(None, help="Rendered data (bindelta render's --out); train models only."),
+    pascal3d: Optional[Path] = typer.Option(None, help="Pascal3D+ root for the real training crops (split train)."),
+    out: Optional[Path] = typer.Option(None, help="Run folder."),
+    preset: str = typer.Option("quick", help="paper (ResNet-50, 224 px, for a GPU) or quick (a 2-core CPU, minutes)."),
+    epochs: Optional[int] = typer.Option(None, help="Epochs (the learning rate drops by --lr-decay each epoch)."),
+    steps_per_epoch: Optional[int] = typer.Option(None, help="Batches per epoch (default: the shorter data source's)."),
+    alpha: Optional[float] = typer.Option(None, help="Weight of the regression term (default: the paper's per model)."),
+    kmeans: Optional[int] = typer.Option(None, help="K of the pose dictionary (default 100, or 16 for the + models)."),
+    trials: int = typer.Option(1, help="Independent runs (seeds seed, seed+1, ...) into OUT/trial-k."),
+    resume: bool = typer.Option(False, help="Continue the run in OUT (after a kill: the same result as uninterrupted)."),
+    backbone: Optional[str] = typer.Option(None, help="torchvision feature network (resnet18, resnet50, ...)."),
+    weights: Optional[Path] = typer.Option(None, help="ImageNet weights of the backbone (a torchvision state_dict)."),
+    size: Optional[int] = typer.Option(None, help="Input image side."),
+    lr: Optional[float] = typer.Option(None, help="Adam learning rate."),
+    lr_decay: Optional[float] = typer.Option(None, help="Learning-rate factor per epoch."),
+    real_per_category: Optional[int] = typer.Option(None, help="Real images per category per batch."),
+    rendered_per_category: Optional[int] = typer.Option(None, help="Rendered images per category per batch."),
+    workers: Optional[int] = typer.Option(None, help="DataLoader workers."),
+    seed: int = typer.Option(0, help="Seed."),
+    device: Optional[str] = typer.Option(None, help="cpu, cuda, cuda:1 (default: CUDA when present)."),
+) -> None:
+    """Train one of the paper's models (on one CPU/GPU, or many under torchrun)."""
+    from bindelta.train.models import MODELS
+
+    if list_models:
+        for name, spec in MODELS.items():
+            typer.echo(f"{name:<5} {spec.summary}")
+        return
+    if model is None or out is None:
+        _fail("give a MODEL and --out RUN (bindelta train --list shows the models)")
+    from bindelta.train.trainer import TrainConfig, TrainingError, train_trials
+
+    try:
+        cfg = TrainConfig.resolve(
+            model, str(out), preset, rendered=str(rendered) if rendered else None,
+            pascal3d=str(pascal3d) if pascal3d else None, epochs=epochs, steps_per_epoch=steps_per_epoch, alpha=alpha,
+            kmeans=kmeans, backbone=backbone, weights=str(weights) if weights else None, size=size, lr=lr,
+            lr_decay=lr_decay, real_per_category=real_per_category, rendered_per_category=rendered_per_category,
+            workers=workers, seed=seed, device=device)
+        paths = train_trials(cfg, trials=trials, resume=resume)
+    except (TrainingError, KeyError, ValueError) as exc:
+        _fail(str(exc).strip("'\""))
+    for p in paths:
+        typer.echo(f"checkpoint: {p}")
+
+
 def main() -> None:
     """Entry point of the ``bindelta`` console script."""
     app()

@@ -60,16 +60,19 @@ class Pascal3DCrops(Dataset):
     def __len__(self):
         return len(self.samples)
 
-    def spec(self, index: int) -> JitterSpec:
-        """The variant of sample ``index`` this epoch (none at test)."""
+    def spec(self, index: int, epoch: int | None = None) -> JitterSpec:
+        """The variant of sample ``index`` in ``epoch`` (default: the set epoch); none at test."""
         if not self.train:
             return JitterSpec()
-        rng = np.random.default_rng([self.seed, self.epoch, index])
+        rng = np.random.default_rng([self.seed, self.epoch if epoch is None else epoch, index])
         if self.jitter is None:
             return JitterSpec(flip=bool(self.flip and rng.uniform() < 0.5))
         return sample_jitter(rng, self.jitter, flip_probability=0.5 if self.flip else 0.0)
 
     def __getitem__(self, index: int) -> dict:
+        return self.get(index, self.epoch)
+
+    def get(self, index: int, epoch: int) -> dict:
         s = self.samples[index]
         try:
             with Image.open(s.image) as im:
@@ -77,7 +80,7 @@ class Pascal3DCrops(Dataset):
         except Exception as exc:  # noqa: BLE001 - PIL raises many kinds for bad files
             raise RuntimeError(f"{s.image}: unreadable image ({type(exc).__name__})") from None
         box = pascal3d_box_edges(s.bbox)
-        spec = self.spec(index)
+        spec = self.spec(index, epoch)
         if spec == JitterSpec():
             crop = image.resize((self.size, self.size), Image.BILINEAR, box=tuple(box))
             return _item(crop, s.rotation, s.category, True, index)
@@ -96,6 +99,9 @@ class RenderedImages(Dataset):
         return len(self.samples)
 
     def __getitem__(self, index: int) -> dict:
+        return self.get(index, 0)
+
+    def get(self, index: int, epoch: int) -> dict:
         s = self.samples[index]
         image = Image.open(io.BytesIO(s.read_image_bytes())).convert("RGB")
         if image.size != (self.size, self.size):
@@ -103,10 +109,36 @@ class RenderedImages(Dataset):
         return _item(image, s.rotation, s.category, False, index)
 
 
+class TrainingSet(Dataset):
+    """Real and rendered samples as one dataset indexed by ``epoch * len + i``.
+
+    The epoch travels inside the index (see CategoryBalancedBatchSampler's
+    ``encode_epoch``), so DataLoader workers, which hold copies of the datasets, draw
+    each epoch's own augmentation even when they persist between epochs. Index i < len(real)
+    is real sample i, otherwise rendered sample i - len(real).
+    """
+
+    def __init__(self, real: Pascal3DCrops, rendered: RenderedImages):
+        self.real, self.rendered = real, rendered
+        self.n = len(real) + len(rendered)
+
+    def __len__(self):
+        return self.n
+
+    def __getitem__(self, code: int) -> dict:
+        epoch, i = divmod(int(code), self.n)
+        if i < len(self.real):
+            return self.real.get(i, epoch)
+        return self.rendered.get(i - len(self.real), epoch)
+
+
 class CategoryBalancedBatchSampler(Sampler):
     """Batches of indices into ``ConcatDataset([real, rendered])`` with, for each category,
     ``real_per_category`` real and ``rendered_per_category`` rendered samples (the
     paper's 4 + 4 x 12 = 96).
+
+    With ``encode_epoch`` the indices are ``epoch * (number of samples) + index``, for
+    :class:`TrainingSet`.
 
     Within a (source, category) pool samples are drawn without replacement in a fresh
     order each pass, cycling when the pool runs out. A category with no real samples
@@ -115,13 +147,16 @@ class CategoryBalancedBatchSampler(Sampler):
     """
 
     def __init__(self, real_categories, rendered_categories, real_per_category: int = 4,
-                 rendered_per_category: int = 4, batches: int | None = None, seed: int = 0):
+                 rendered_per_category: int = 4, batches: int | None = None, seed: int = 0,
+                 encode_epoch: bool = False):
         self.real = self._pools(real_categories, 0)
         self.rendered = self._pools(rendered_categories, len(real_categories))
         self.rpc, self.spc = int(real_per_category), int(rendered_per_category)
         if not self.real and not self.rendered:
             raise ValueError("the sampler needs real or rendered samples")
         self.seed, self.epoch = int(seed), 0
+        self.total = len(real_categories) + len(rendered_categories)
+        self.encode_epoch = encode_epoch
         if batches is None:
             lengths = []
             for pools, per in ((self.real, self.rpc), (self.rendered, self.spc)):
@@ -153,12 +188,13 @@ class CategoryBalancedBatchSampler(Sampler):
             for c, pool in pools.items():
                 streams[(source, c)] = self._cycle(rng, pool)
         cats = sorted(set(self.real) | set(self.rendered))
+        offset = self.epoch * self.total if self.encode_epoch else 0
         for _ in range(self.batches):
             batch = []
             for c in cats:
                 for source, per in (("real", self.rpc), ("rendered", self.spc)):
                     if (source, c) in streams:
-                        batch += [int(next(streams[(source, c)])) for _ in range(per)]
+                        batch += [offset + int(next(streams[(source, c)])) for _ in range(per)]
             yield batch
 
     @staticmethod

@@ -1,0 +1,102 @@
+"""Training step throughput per model, and the cost of the per-category heads.
+
+    .venv/bin/python benchmarks/train_step.py [--preset paper|quick] [--models all] [--steps 3] [--device cpu]
+
+For each model: images/s of a full training step (forward, loss, backward, Adam) at
+the preset's backbone, image size and batch (paper: ResNet-50, 224 px, 96 = 4 real + 4
+rendered x 12 categories), on synthetic inputs (the data loader has its own
+benchmark). Head overhead: the step time of M_P+ (192 per-bin delta networks and 12
+bin networks, batched) over the step time of the same backbone with one bare
+Linear(2048, 3), same batch. Target: <= 1.10 at the paper preset.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import torch
+
+from bindelta import CATEGORIES
+from bindelta.geometry import so3_exp
+from bindelta.train.losses import DictionaryTensors, loss, make_targets
+from bindelta.train.models import MODELS, PoseNet, feature_network
+from bindelta.train.trainer import PRESETS
+
+
+def timed(step, steps: int, device) -> float:
+    step()  # warm-up
+    if device.type == "cuda":
+        torch.cuda.synchronize()
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        step()
+    if device.type == "cuda":
+        torch.cuda.synchronize()
+    return (time.perf_counter() - t0) / steps
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--preset", default="paper", choices=list(PRESETS))
+    ap.add_argument("--models", default="all")
+    ap.add_argument("--steps", type=int, default=2)
+    ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    args = ap.parse_args()
+    p = PRESETS[args.preset]
+    device = torch.device(args.device)
+    per_cat = (p["real_per_category"] or 0) + p["rendered_per_category"]
+    B, size = per_cat * len(CATEGORIES), p["size"]
+    torch.manual_seed(0)
+    x = torch.randn(B, 3, size, size, device=device)
+    cats = torch.arange(len(CATEGORIES), device=device).repeat_interleave(per_cat)
+    y = torch.randn(B, 3, device=device)
+    R = so3_exp(y)
+    cuda = device.type == "cuda"
+    if cuda:
+        x = x.to(memory_format=torch.channels_last)
+
+    def make_step(forward, params, compute_loss):
+        opt = torch.optim.Adam(params, lr=1e-4)
+
+        def step():
+            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=cuda):
+                out = forward()
+            total = compute_loss({k: v.float() for k, v in out.items()})
+            opt.zero_grad(set_to_none=True)
+            total.backward()
+            opt.step()
+        return step
+
+    feats, dim = feature_network(p["backbone"])
+    bare = torch.nn.Sequential(feats, torch.nn.Linear(dim, 3)).to(device)
+    if cuda:
+        bare = bare.to(memory_format=torch.channels_last)
+    t_bare = timed(make_step(lambda: {"y": bare(x)}, bare.parameters(), lambda o: ((o["y"] - y) ** 2).mean()),
+                   args.steps, device)
+    del bare, feats
+    names = list(MODELS) if args.models == "all" else args.models.split(",")
+    print(f"training step, preset {args.preset} ({p['backbone']}, {size} px, batch {B}) on {device}")
+    print(f"  {'backbone + bare Linear':<24}{B / t_bare:9.1f} img/s   {t_bare * 1000:9.1f} ms/step")
+    ratio = None
+    for name in names:
+        spec = MODELS[name]
+        net = PoseNet(spec, backbone=p["backbone"]).to(device).train()
+        if cuda:
+            net = net.to(memory_format=torch.channels_last)
+        dic = None
+        if spec.head != "regression":
+            c = torch.randn(spec.K, 3, device=device)
+            dic = DictionaryTensors(c, so3_exp(c), 1.0)
+        t = make_targets(R, y, dic)
+        dt = timed(make_step(lambda: net(x, cats), net.parameters(), lambda o: loss(spec, o, t, dic, spec.alpha)[0]),
+                   args.steps, device)
+        print(f"  {name:<24}{B / dt:9.1f} img/s   {dt * 1000:9.1f} ms/step   {dt / t_bare:5.2f}x bare")
+        if name == "M_P+":
+            ratio = dt / t_bare
+        del net
+    if ratio is not None:
+        print(f"head overhead (M_P+ / bare Linear): {ratio:.3f} (target <= 1.10 at the paper preset)")
+
+
+if __name__ == "__main__":
+    main()
