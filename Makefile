@@ -24,8 +24,9 @@ demo: venv osmesa
 	@echo
 	@echo "Wrote runs/demo/test_scene.png, runs/demo/library_sheet.png, runs/demo/render_preview.png"
 	@echo "and runs/demo/data/{category}/shard-*.tar with manifest.json."
-	@echo "Not built yet: the datasets, the trainer and the evaluation. The end-to-end demo"
-	@echo "(render -> train M_G+ and R_G -> eval) replaces this one when those stages land."
+	@echo "Built but not in this demo yet: the datasets (bindelta data) and the trainer (bindelta train)."
+	@echo "Not built yet: the evaluation. The end-to-end demo (render -> train M_G+ and R_G -> eval)"
+	@echo "replaces this one when it lands."
 
 test: venv osmesa
 	$(BIN)/python -m pytest
