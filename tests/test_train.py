@@ -197,3 +197,36 @@ def test_cli_list_and_errors(tmp_path):
     assert out.returncode == 1 and "unknown model 'M_X'" in out.stderr
     out = subprocess.run([bindelta, "train", "R_G", "--out", str(tmp_path / "r")], capture_output=True, text=True)
     assert out.returncode == 1 and "no training data" in out.stderr
+
+
+def test_trials_use_their_own_seeds(tiny_data, tmp_path):
+    from bindelta.train.trainer import train_trials
+
+    cfg = tiny_config(tmp_path, "R_G", tiny_data, epochs=1, steps_per_epoch=2)
+    paths = train_trials(cfg, trials=2, log=lambda m: None)
+    assert [p.parent.name for p in paths] == ["trial-0", "trial-1"]
+    seeds = [read_checkpoint(p)["config"]["seed"] for p in paths]
+    assert seeds == [0, 1]
+    a, b = (read_checkpoint(p)["model"] for p in paths)
+    assert any(not torch.equal(a[k], b[k]) for k in a if a[k].is_floating_point())
+
+
+def test_backbone_weights_from_a_file_never_downloaded(tmp_path, monkeypatch):
+    import torchvision
+
+    monkeypatch.setenv("TORCH_HOME", str(tmp_path / "empty-torch-home"))  # no cached weights
+
+    from bindelta.train.trainer import load_backbone_weights
+
+    ref = torchvision.models.resnet18(weights=None)
+    torch.save(ref.state_dict(), tmp_path / "r18.pth")
+    net = PoseNet(MODELS["R_G"], backbone="resnet18")
+    cfg = TrainConfig.resolve("R_G", str(tmp_path / "run"), "quick", weights=str(tmp_path / "r18.pth"))
+    assert load_backbone_weights(net, cfg, log=lambda m: None) == str(tmp_path / "r18.pth")
+    torch.testing.assert_close(net.features.conv1.weight, ref.conv1.weight)
+    torch.save(torchvision.models.resnet34(weights=None).state_dict(), tmp_path / "r34.pth")
+    with pytest.raises(TrainingError, match="does not match resnet18"):
+        load_backbone_weights(net, TrainConfig.resolve("R_G", "x", "quick", weights=str(tmp_path / "r34.pth")), print)
+    said = []
+    assert load_backbone_weights(net, TrainConfig.resolve("R_G", "x", "quick"), said.append) == "random"
+    assert "RANDOM weights" in said[0]
