@@ -73,7 +73,7 @@ def main():
         bare = bare.to(memory_format=torch.channels_last)
     t_bare = timed(make_step(lambda: {"y": bare(x)}, bare.parameters(), lambda o: ((o["y"] - y) ** 2).mean()),
                    args.steps, device)
-    del bare, feats
+
     names = list(MODELS) if args.models == "all" else args.models.split(",")
     print(f"training step, preset {args.preset} ({p['backbone']}, {size} px, batch {B}) on {device}")
     print(f"  {'backbone + bare Linear':<24}{B / t_bare:9.1f} img/s   {t_bare * 1000:9.1f} ms/step")
@@ -93,7 +93,7 @@ def main():
         print(f"  {name:<24}{B / dt:9.1f} img/s   {dt * 1000:9.1f} ms/step   {dt / t_bare:5.2f}x bare")
         if name == "M_P+":
             ratio = dt / t_bare
-        del net
+
     if ratio is not None:
         print(f"head overhead (M_P+ / bare Linear): {ratio:.3f} (target <= 1.10 at the paper preset)")
 

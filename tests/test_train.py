@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from bindelta import geometry as g
-from bindelta.train.heads import GroupedMLP, Packing, PerBinDelta
+from bindelta.train.heads import GroupedMLP, Packing
 from bindelta.train.losses import DictionaryTensors, loss, make_targets, predict
 from bindelta.train.models import MODELS, PoseNet
 from bindelta.train.trainer import TrainConfig, TrainingError, load_model, read_checkpoint, train
