@@ -24,9 +24,8 @@ demo: venv osmesa
 	@echo
 	@echo "Wrote runs/demo/test_scene.png, runs/demo/library_sheet.png, runs/demo/render_preview.png"
 	@echo "and runs/demo/data/{category}/shard-*.tar with manifest.json."
-	@echo "Built but not in this demo yet: the datasets (bindelta data) and the trainer (bindelta train)."
-	@echo "Not built yet: the evaluation. The end-to-end demo (render -> train M_G+ and R_G -> eval)"
-	@echo "replaces this one when it lands."
+	@echo "Not in this demo yet: training and evaluation (bindelta train, bindelta eval; see the README)."
+	@echo "The end-to-end demo (render -> train M_G+ and R_G -> eval) replaces this one with its own issue."
 
 test: venv osmesa
 	$(BIN)/python -m pytest

@@ -512,6 +512,97 @@ def train(
         typer.echo(f"checkpoint: {p}")
 
 
+# --------------------------------------------------------------------------- #
+# evaluate
+# --------------------------------------------------------------------------- #
+@app.command("eval")
+def eval_(
+    split: str = typer.Option(..., help="pascal-val (a Pascal3D+ root) or rendered (a DATA folder)."),
+    root: Optional[Path] = typer.Option(None, help="Pascal3D+ root (default $BINDELTA_PASCAL3D) or DATA."),
+    checkpoint: Path = typer.Option(..., help="Run folder (or one holding trial-k/ runs)."),
+    out: Optional[Path] = typer.Option(None, help="Where to write metrics, tables, predictions and PNGs "
+                                                  "(default RUN/eval-SPLIT)."),
+    models: str = typer.Option("test", help="--split rendered: test (held-out models), train or all."),
+    keep_difficult: bool = typer.Option(False, help="pascal-val: keep difficult objects."),
+    top_k: int = typer.Option(3, help="Bins with probabilities per prediction (bin models)."),
+    batch: int = typer.Option(64, help="Batch size."),
+    pictures: bool = typer.Option(True, help="Write the PNGs."),
+    as_json: bool = typer.Option(False, "--json", help="Print metrics.json to stdout."),
+    device: Optional[str] = typer.Option(None, help="cpu or cuda."),
+) -> None:
+    """MedErr and Acc_pi/6 per category and mean, in the paper's layout (beside its numbers on pascal-val)."""
+    import json as _json
+
+    from bindelta.evaluate.evaluator import EvaluationError, evaluate_run
+
+    try:
+        m = evaluate_run(checkpoint, split, root, out, models=None if models == "all" else models,
+                         keep_difficult=keep_difficult, batch=batch, top_k=top_k, device=device, pictures=pictures,
+                         log=lambda msg: typer.echo(msg, err=True))
+    except EvaluationError as exc:
+        _fail(str(exc))
+    table = m.pop("table")
+    if as_json:
+        typer.echo(_json.dumps(m))
+    else:
+        typer.echo(f"{m['model']} on {split}:")
+        typer.echo(table, nl=False)
+        if m.get("paper"):
+            typer.echo(f"(paper rows: {m['paper']['citation']})")
+
+
+@app.command()
+def compare(
+    runs: list[Path] = typer.Argument(..., help="Run folders evaluated with bindelta eval."),
+    split: str = typer.Option("pascal-val", help="Which evaluation to compare (RUN/eval-SPLIT)."),
+    out: Optional[Path] = typer.Option(None, help="Also write the tables (markdown) and the models figure here."),
+) -> None:
+    """One table across models (the paper's Table 1 and 2 layout; mean +- std over trials)."""
+    from bindelta.evaluate.evaluator import EvaluationError, compare_runs
+
+    try:
+        typer.echo(compare_runs(runs, split, out), nl=False)
+    except EvaluationError as exc:
+        _fail(str(exc))
+
+
+@app.command("predict")
+def predict_(
+    image: Path = typer.Argument(..., help="A photo."),
+    category: str = typer.Option(..., help="The object's category."),
+    checkpoint: Path = typer.Option(..., help="Run folder."),
+    bbox: Optional[str] = typer.Option(None, help="x1,y1,x2,y2 box of the object (pixels; default the whole image)."),
+    top_k: int = typer.Option(3, help="Hypotheses to print (bin models)."),
+    overlay: Optional[Path] = typer.Option(None, help="Write the photo with the CAD model drawn at the predicted pose."),
+    as_json: bool = typer.Option(False, "--json", help="Print the prediction as JSON."),
+) -> None:
+    """The 3D pose of one object: azimuth, elevation, theta, axis-angle, R and the top-k hypotheses."""
+    import json as _json
+
+    from bindelta.evaluate.predict import PredictInputError, overlay as draw_overlay, predict_image
+    from bindelta.train.trainer import TrainingError
+
+    try:
+        result = predict_image(image, category, checkpoint, bbox, top_k)
+    except (PredictInputError, TrainingError) as exc:
+        _fail(str(exc), code=2)
+    if overlay is not None:
+        draw_overlay(image, result, overlay)
+    if as_json:
+        typer.echo(_json.dumps(result))
+        return
+    typer.echo(f"{result['model']} {category}: azimuth {result['azimuth']:.1f}  elevation {result['elevation']:.1f}  "
+               f"theta {result['theta']:.1f} (degrees)")
+    typer.echo("axis-angle " + " ".join(f"{v:.4f}" for v in result["axis_angle"]))
+    for row in result["rotation"]:
+        typer.echo("R  " + " ".join(f"{v:8.4f}" for v in row))
+    for j, h in enumerate(result.get("top_k", [])):
+        typer.echo(f"hypothesis {j + 1}: bin {h['bin']:3d}  p={h['probability']:.3f}  azimuth {h['azimuth']:.1f}  "
+                   f"elevation {h['elevation']:.1f}  theta {h['theta']:.1f}")
+    if overlay is not None:
+        typer.echo(f"overlay: {overlay}")
+
+
 def main() -> None:
     """Entry point of the ``bindelta`` console script."""
     app()

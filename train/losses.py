@@ -137,3 +137,23 @@ def predict(spec: ModelSpec, out: dict, dic: DictionaryTensors | None) -> tuple[
     if spec.combine == "exp":
         return dic.key_R[l_hat] @ so3_exp(delta), probs
     return so3_exp(dic.centres[l_hat] + delta), probs
+
+
+def top_k_poses(spec: ModelSpec, out: dict, dic: DictionaryTensors, k: int = 3):
+    """For bin models: (bins (B, k), probabilities (B, k), refined rotations (B, k, 3, 3)).
+
+    The refined pose of bin j is z_j + delta_j (M_R: R~_j exp(delta_j); C: the key pose
+    R~_j) with delta_j the bin's own delta (shared models: the one delta). Several high
+    bins are the multimodal answer for symmetric objects.
+    """
+    probs = torch.softmax(out["logits"], 1)
+    k = min(k, probs.shape[1])
+    p, bins = probs.topk(k, dim=1)
+    if spec.head == "classification":
+        return bins, p, dic.key_R[bins]
+    delta = out["delta"]
+    d = delta[torch.arange(len(bins), device=delta.device)[:, None], bins] if delta.dim() == 3 \
+        else delta[:, None, :].expand(-1, k, -1)
+    if spec.combine == "exp":
+        return bins, p, dic.key_R[bins] @ so3_exp(d)
+    return bins, p, so3_exp(dic.centres[bins] + d)

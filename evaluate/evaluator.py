@@ -1,0 +1,207 @@
+"""`bindelta eval`: a run's checkpoints on a test split, in the paper's terms.
+
+Splits: ``pascal-val`` (Pascal3D+ root; the standard test filters) and ``rendered``
+(a DATA folder; the held-out models by default). A run folder holding ``trial-k/``
+runs is evaluated per trial and summarised as mean +- std across trials.
+
+Written to ``--out`` (default RUN/eval-{split}/): ``metrics.json`` (per category n,
+MedErr, Acc_pi/6; the means; per trial), ``table.md``, ``table.csv``,
+``predictions.jsonl`` (one line per test sample and trial: id, category, rotation,
+rotation_gt, error, and for bin models the top-k bins with probabilities and refined
+rotations), and PNGs: per-category bars, error CDFs, best/worst galleries.
+"""
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from bindelta import CATEGORIES
+from bindelta.evaluate.metrics import angle_errors_deg, combine_trials, format_table, summarize, table_rows
+from bindelta.evaluate.paper_tables import ACC, CITATION, MEDERR
+
+
+class EvaluationError(RuntimeError):
+    """The evaluation cannot run (one line)."""
+
+
+def find_trials(run: str | Path) -> list[Path]:
+    """The run folders to evaluate: RUN itself, or its trial-k folders."""
+    run = Path(run)
+    if (run / "checkpoint.pt").is_file():
+        return [run]
+    trials = sorted(p for p in run.glob("trial-*") if (p / "checkpoint.pt").is_file())
+    if not trials:
+        raise EvaluationError(f"{run}: no checkpoint.pt and no trial-*/checkpoint.pt (train with: bindelta train)")
+    return trials
+
+
+def test_set(split: str, root, size: int, models: str = "test", keep_difficult: bool = False, categories=None):
+    """(dataset, per-sample info dicts with id, category and the CAD model to draw)."""
+    if split == "pascal-val":
+        from bindelta.data.datasets import Pascal3DCrops
+        from bindelta.data.pascal3d import Pascal3DError, load_split
+
+        try:
+            res = load_split(root, "pascal-val", categories, keep_difficult=keep_difficult)
+        except Pascal3DError as exc:
+            raise EvaluationError(str(exc)) from None
+        info = [{"id": s.id, "category": s.category, "model": None} for s in res.samples]
+        return Pascal3DCrops(res.samples, size, train=False), info
+    if split == "rendered":
+        from bindelta.data.datasets import RenderedImages
+        from bindelta.data.rendered import RenderedDataError, load_rendered
+        from bindelta.render.shards import read_manifest
+
+        try:
+            samples = load_rendered(root, categories, models=models)
+        except RenderedDataError as exc:
+            raise EvaluationError(str(exc)) from None
+        paths = {}
+        for c in {s.category for s in samples}:
+            m = read_manifest(Path(root) / c)
+            paths.update({(c, k): v.get("path") for k, v in m["models"].items()})
+        info = [{"id": s.id, "category": s.category, "model": paths.get((s.category, s.model_id))} for s in samples]
+        return RenderedImages(samples, size), info
+    raise EvaluationError(f"unknown --split {split!r}; use pascal-val or rendered")
+
+
+@torch.no_grad()
+def run_inference(net, spec, dic, dataset, batch: int = 64, top_k: int = 3, device: str = "cpu"):
+    """(R_pred (N, 3, 3), R_true (N, 3, 3), top-k list or None) over the dataset."""
+    from torch.utils.data import DataLoader
+
+    from bindelta.train.losses import predict, top_k_poses
+
+    preds, truths, tops = [], [], []
+    for b in DataLoader(dataset, batch_size=batch, shuffle=False, num_workers=0):
+        out = net(b["image"].to(device), b["category"].to(device))
+        out = {k: v.float() for k, v in out.items()}
+        R, _ = predict(spec, out, dic)
+        preds.append(R.cpu().double().numpy())
+        truths.append(b["rotation"].double().numpy())
+        if spec.head != "regression":
+            bins, p, Rk = top_k_poses(spec, out, dic, top_k)
+            tops += [{"bins": bins[i].tolist(), "probabilities": np.round(p[i].cpu().numpy(), 6).tolist(),
+                      "rotations": np.round(Rk[i].cpu().numpy(), 6).tolist()} for i in range(len(bins))]
+    return np.concatenate(preds), np.concatenate(truths), (tops or None)
+
+
+def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_difficult: bool = False,
+                 batch: int = 64, top_k: int = 3, device: str | None = None, pictures: bool = True,
+                 log=print) -> dict:
+    """Evaluate every trial of ``run``; returns the metrics dict (also written to ``out``)."""
+    from bindelta.train.models import get_spec
+    from bindelta.train.trainer import TrainingError, load_model
+
+    device = device or ("cuda" if torch.cuda.is_available() else "cpu")
+    trials = find_trials(run)
+    out = Path(out) if out else Path(run) / f"eval-{split}"
+    out.mkdir(parents=True, exist_ok=True)
+    per_trial, pred_lines, model_name, gallery_rows = [], [], None, None
+    for k, trial in enumerate(trials):
+        try:
+            net, dic, cfg = load_model(trial, device)
+        except TrainingError as exc:
+            raise EvaluationError(str(exc)) from None
+        spec = get_spec(cfg["model"])
+        model_name = cfg["model"]
+        dataset, info = test_set(split, root, cfg["size"], models, keep_difficult,
+                                 [c for c in cfg.get("categories", CATEGORIES)])
+        if len(dataset) == 0:
+            raise EvaluationError(f"no {split} test samples for the checkpoint's categories")
+        R_pred, R_true, tops = run_inference(net, spec, dic, dataset, batch, top_k, device)
+        errors = angle_errors_deg(R_pred, R_true)
+        cats = [i["category"] for i in info]
+        summary = summarize(errors, cats)
+        per_trial.append({"run": str(trial), **summary})
+        for i, meta in enumerate(info):
+            line = {"trial": k, "id": meta["id"], "category": meta["category"], "rotation": np.round(R_pred[i], 6).tolist(),
+                    "rotation_gt": np.round(R_true[i], 6).tolist(), "error_deg": round(float(errors[i]), 4)}
+            if tops:
+                line["top_k"] = tops[i]
+            pred_lines.append(json.dumps(line))
+        if k == 0:
+            gallery_rows = (dataset, info, R_pred, R_true, errors)
+        log(f"{trial}: mean MedErr {summary['mean']['mederr_deg']:.2f} deg, Acc_pi/6 {summary['mean']['acc']:.4f} "
+            f"on {len(errors)} {split} objects")
+    combined = combine_trials(per_trial) if len(per_trial) > 1 else {**per_trial[0], "trials": 1}
+    combined.pop("run", None)
+    paper = {"mederr": MEDERR[model_name], "acc": ACC[model_name]} if split == "pascal-val" else None
+    metrics = {"split": split, "model": model_name, "run": str(run), "per_trial": per_trial, **combined,
+               "paper": ({"citation": CITATION, **paper} if paper else None)}
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")
+    header, rows = table_rows(combined, paper)
+    (out / "table.md").write_text(f"{model_name} on {split} ({len(per_trial)} trial(s))\n\n"
+                                  + format_table(header, rows, markdown=True))
+    with open(out / "table.csv", "w", newline="") as f:
+        csv.writer(f).writerows([header] + rows)
+    (out / "predictions.jsonl").write_text("\n".join(pred_lines) + "\n")
+    metrics["table"] = format_table(header, rows)
+    if pictures:
+        _pictures(out, model_name, split, combined, gallery_rows)
+    return metrics
+
+
+def _pictures(out: Path, model_name: str, split: str, summary: dict, rows) -> None:
+    from bindelta.assets.library import ensure_library, library_models
+    from bindelta.assets.loaders import load_model as load_cad
+    from bindelta.data.datasets import IMAGENET_MEAN, IMAGENET_STD
+    from bindelta.evaluate.plots import category_bars, error_cdf, gallery
+
+    dataset, info, R_pred, R_true, errors = rows
+    cats = [i["category"] for i in info]
+    category_bars(summary, out / "per_category.png", f"{model_name} on {split}")
+    error_cdf(errors, cats, out / "error_cdf.png", f"{model_name} on {split}: error CDF")
+    cad_cache: dict = {}
+
+    def cad(meta):
+        key = meta["model"] or meta["category"]
+        if key not in cad_cache:
+            path = meta["model"] or str(library_models(ensure_library(), category=meta["category"])[0].path)
+            cad_cache[key] = load_cad(path).scene
+        return cad_cache[key]
+
+    for c in sorted(set(cats)):
+        idx = [i for i in range(len(cats)) if cats[i] == c]
+        order = sorted(idx, key=lambda i: errors[i])
+        pick = order[:4] + [i for i in order[-4:] if i not in order[:4]]
+        gallery_rows = []
+        for i in pick:
+            img = dataset[i]["image"].numpy().transpose(1, 2, 0) * IMAGENET_STD + IMAGENET_MEAN
+            gallery_rows.append({"image": np.clip(img * 255, 0, 255).astype(np.uint8), "model": cad(info[i]),
+                                 "R_pred": R_pred[i], "R_true": R_true[i], "error": float(errors[i]),
+                                 "label": "best" if i in order[:4] else "worst"})
+        gallery(gallery_rows, out / f"gallery_{c}.png")
+
+
+def compare_runs(runs: list, split: str, out=None) -> str:
+    """One table across models from each RUN/eval-{split}/metrics.json (mean +- std over trials)."""
+    from bindelta.evaluate.metrics import SHORT, _cell
+
+    summaries = {}
+    for run in runs:
+        path = Path(run) / f"eval-{split}" / "metrics.json"
+        if not path.is_file():
+            raise EvaluationError(f"{path}: missing; run first: bindelta eval --split {split} --checkpoint {run}")
+        m = json.loads(path.read_text())
+        name = m["model"] if m["model"] not in summaries else f"{m['model']} ({run})"
+        summaries[name] = m
+    cats = [c for c in CATEGORIES if all(c in m["per_category"] for m in summaries.values())]
+    header = ["model"] + [SHORT.get(c, c) for c in cats] + ["Mean"]
+    text = []
+    for title, key, fmt, mfmt in (("MedErr (degrees)", "mederr_deg", ".1f", ".2f"), ("Acc_pi/6", "acc", ".2f", ".4f")):
+        rows = [[n] + [_cell(m["per_category"][c], key, fmt) for c in cats] + [_cell(m["mean"], key, mfmt)]
+                for n, m in summaries.items()]
+        text.append(f"{title} on {split}\n" + format_table(header, rows))
+        if out:
+            Path(out).mkdir(parents=True, exist_ok=True)
+            (Path(out) / f"compare_{key}.md").write_text(format_table(header, rows, markdown=True))
+    if out:
+        from bindelta.evaluate.plots import models_figure
+
+        models_figure(summaries, Path(out) / "models.png")
+    return "\n".join(text)

@@ -1,0 +1,85 @@
+"""MedErr and Acc_pi/6 exactly as CONVENTIONS.md, and the paper's table layout.
+
+Error d(R1, R2) = arccos((tr(R1^T R2) - 1) / 2) clamped = ||log(R1^T R2)||_F / sqrt(2), in
+degrees (``geometry.geodesic_distance``). MedErr: the median over a category's test
+objects; Acc_pi/6: the fraction with d strictly below pi/6 (30 degrees); Mean: the
+plain mean of the per-category values of the categories present. Trials: mean and
+standard deviation (numpy's, ddof 0) across trials.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from bindelta import CATEGORIES
+from bindelta.geometry import geodesic_distance
+
+SHORT = {"aeroplane": "aero", "bicycle": "bike", "diningtable": "dtable", "motorbike": "mbike", "tvmonitor": "tv"}
+ACC_THRESHOLD_DEG = 30.0
+
+
+def angle_errors_deg(R_pred, R_true) -> np.ndarray:
+    """(N,) geodesic errors in degrees of (N, 3, 3) prediction and ground-truth rotations."""
+    return np.degrees(np.asarray(geodesic_distance(np.asarray(R_pred, np.float64), np.asarray(R_true, np.float64))))
+
+
+def summarize(errors_deg, categories) -> dict:
+    """{'per_category': {c: {n, mederr_deg, acc}}, 'mean': {mederr_deg, acc}} over the categories present."""
+    e = np.asarray(errors_deg, dtype=np.float64)
+    cats = np.asarray(categories)
+    per = {}
+    for c in CATEGORIES:
+        m = cats == c
+        if m.any():
+            per[c] = {"n": int(m.sum()), "mederr_deg": float(np.median(e[m])),
+                      "acc": float(np.mean(e[m] < ACC_THRESHOLD_DEG))}
+    mean = {"mederr_deg": float(np.mean([v["mederr_deg"] for v in per.values()])) if per else float("nan"),
+            "acc": float(np.mean([v["acc"] for v in per.values()])) if per else float("nan")}
+    return {"per_category": per, "mean": mean}
+
+
+def combine_trials(trials: list[dict]) -> dict:
+    """Mean and std across trials of every per-category and mean value."""
+    cats = [c for c in CATEGORIES if all(c in t["per_category"] for t in trials)]
+    out = {"per_category": {}, "mean": {}, "trials": len(trials)}
+    for c in cats:
+        out["per_category"][c] = {"n": trials[0]["per_category"][c]["n"]}
+        for k in ("mederr_deg", "acc"):
+            v = [t["per_category"][c][k] for t in trials]
+            out["per_category"][c][k], out["per_category"][c][k + "_std"] = float(np.mean(v)), float(np.std(v))
+    for k in ("mederr_deg", "acc"):
+        v = [t["mean"][k] for t in trials]
+        out["mean"][k], out["mean"][k + "_std"] = float(np.mean(v)), float(np.std(v))
+    return out
+
+
+def _cell(d: dict, key: str, fmt: str) -> str:
+    s = format(d[key], fmt)
+    if d.get(key + "_std") is not None:
+        s += " ± " + format(d[key + "_std"], fmt)
+    return s
+
+
+def table_rows(summary: dict, paper: dict | None = None) -> tuple[list[str], list[list[str]]]:
+    """(header, rows) of the paper's layout: rows MedErr and Acc_pi/6 (and the paper's rows)."""
+    cats = list(summary["per_category"])
+    header = ["metric"] + [SHORT.get(c, c) for c in cats] + ["Mean"]
+    rows = [["MedErr"] + [_cell(summary["per_category"][c], "mederr_deg", ".1f") for c in cats]
+            + [_cell(summary["mean"], "mederr_deg", ".2f")],
+            ["Acc_pi/6"] + [_cell(summary["per_category"][c], "acc", ".2f") for c in cats]
+            + [_cell(summary["mean"], "acc", ".4f")]]
+    if paper:
+        idx = [CATEGORIES.index(c) for c in cats]
+        for name, table, fmt in (("MedErr (paper)", paper["mederr"], ".1f"), ("Acc_pi/6 (paper)", paper["acc"], ".2f")):
+            vals = [table[i] for i in idx]
+            rows.append([name] + [format(v, fmt) for v in vals] + [format(table[12], ".2f" if fmt == ".1f" else ".4f")
+                                                                    if len(cats) == 12 else "-"])
+    return header, rows
+
+
+def format_table(header, rows, markdown: bool = False) -> str:
+    if markdown:
+        lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows]) + "\n"
+    widths = [max(len(str(x)) for x in col) for col in zip(header, *rows)]
+    fmt = lambda r: "  ".join(str(x).rjust(w) if i else str(x).ljust(w) for i, (x, w) in enumerate(zip(r, widths)))  # noqa: E731
+    return "\n".join([fmt(header)] + [fmt(r) for r in rows]) + "\n"

@@ -1,0 +1,120 @@
+"""The pictures people look at before the numbers: bars, error CDFs, best/worst galleries."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from bindelta import CATEGORIES
+
+GALLERY_DISTANCE = 2.2
+GALLERY_YFOV_DEG = 30.0
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def category_bars(summary: dict, path: Path, title: str) -> Path:
+    """MedErr and Acc_pi/6 per category (error bars: std across trials)."""
+    plt = _plt()
+    cats = list(summary["per_category"])
+    fig, axes = plt.subplots(1, 2, figsize=(12, 3.6))
+    for ax, key, label in ((axes[0], "mederr_deg", "MedErr (degrees)"), (axes[1], "acc", "Acc_pi/6")):
+        v = [summary["per_category"][c][key] for c in cats]
+        err = [summary["per_category"][c].get(key + "_std", 0.0) for c in cats]
+        ax.bar(range(len(cats)), v, yerr=err, color="#4878a8", capsize=3)
+        ax.set_xticks(range(len(cats)), cats, rotation=45, ha="right")
+        ax.set_ylabel(label)
+        ax.axhline(summary["mean"][key], color="k", lw=1, ls="--", label=f"mean {summary['mean'][key]:.3g}")
+        ax.legend(loc="best", fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def error_cdf(errors_deg, categories, path: Path, title: str) -> Path:
+    """Cumulative distribution of the error per category, with the pi/6 line."""
+    plt = _plt()
+    e, cats = np.asarray(errors_deg), np.asarray(categories)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    colours = plt.cm.tab20(np.arange(len(CATEGORIES)) / len(CATEGORIES))  # 12 distinct colours
+    for c, colour in zip(CATEGORIES, colours):
+        m = cats == c
+        if m.any():
+            x = np.sort(e[m])
+            ax.plot(x, np.arange(1, len(x) + 1) / len(x), label=f"{c} ({m.sum()})", color=colour)
+    ax.axvline(30, color="k", ls="--", lw=1)
+    ax.set_xlim(0, 180)
+    ax.set_xlabel("geodesic error (degrees)")
+    ax.set_ylabel("fraction of test objects")
+    ax.legend(fontsize=7, ncol=2)
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def model_figure(renderer, scene, R: np.ndarray, with_mask: bool = False):
+    """(H, W, 3) uint8 image of ``scene`` (object frame) seen with object-to-camera rotation R
+    on a light background (and its (H, W) bool mask with ``with_mask``)."""
+    pose = np.eye(4)
+    pose[:3, :3] = R.T
+    pose[:3, 3] = R.T @ np.array([0.0, 0.0, GALLERY_DISTANCE])
+    h = renderer.height
+    f = (h / 2) / np.tan(np.radians(GALLERY_YFOV_DEG) / 2)
+    color, depth = renderer.render_intrinsics(scene, pose, f, f, h / 2, h / 2, 0.1, 10.0)
+    image = np.where((depth > 0)[..., None], color, 245).astype(np.uint8)
+    return (image, depth > 0) if with_mask else image
+
+
+def gallery(rows: list[dict], path: Path, size: int = 96, backend: str | None = None) -> Path:
+    """Best and worst test images of a category: image | model at the predicted pose | at the truth.
+
+    rows: dicts with 'image' (H, W, 3) uint8, 'model' (object-frame trimesh scene),
+    'R_pred', 'R_true', 'error', 'label'.
+    """
+    from PIL import Image
+
+    from bindelta.render.offscreen import OffscreenRenderer
+    from bindelta.render.scene import add_default_lights, model_scene
+    from bindelta.render.sheet import contact_sheet
+
+    tiles, labels = [], []
+    scenes = {}
+    with OffscreenRenderer(size, size, backend=backend) as r:
+        for row in rows:
+            key = id(row["model"])
+            if key not in scenes:
+                scenes[key] = model_scene(row["model"], ambient=0.5, backend=backend)
+                add_default_lights(scenes[key], backend=backend)
+            img = np.asarray(Image.fromarray(row["image"]).resize((size, size)))
+            tiles += [img, model_figure(r, scenes[key], row["R_pred"]), model_figure(r, scenes[key], row["R_true"])]
+            labels += [f"{row['label']} {row['error']:.0f} deg", "predicted", "ground truth"]
+    contact_sheet(tiles, labels, columns=6).save(path)
+    return path
+
+
+def models_figure(summaries: dict, path: Path) -> Path:
+    """The paper's Figure 5 style: mean MedErr and mean Acc_pi/6 per model, std error bars."""
+    plt = _plt()
+    names = list(summaries)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
+    for ax, key, label in ((axes[0], "mederr_deg", "mean MedErr (degrees)"), (axes[1], "acc", "mean Acc_pi/6")):
+        v = [summaries[n]["mean"][key] for n in names]
+        err = [summaries[n]["mean"].get(key + "_std", 0.0) for n in names]
+        ax.bar(range(len(names)), v, yerr=err, color="#c06040", capsize=3)
+        ax.set_xticks(range(len(names)), names, rotation=45, ha="right")
+        ax.set_ylabel(label)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

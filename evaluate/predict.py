@@ -1,0 +1,101 @@
+"""`bindelta predict`: the pose of one object in one photo, with the top-k hypotheses.
+
+The crop is the given box (default: the whole image), resized to the checkpoint's
+input size as in training. For bin models the top-k bins come with their
+probabilities and refined poses: for a symmetric object several bins are likely, and
+that multimodal answer is printed, not hidden. ``--overlay`` draws the category's CAD
+model (the bundled library's first model) at the predicted pose over the box.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+from PIL import Image
+
+from bindelta import CATEGORIES
+from bindelta.geometry import rotation_to_viewpoint, so3_log
+
+
+class PredictInputError(ValueError):
+    """Bad input to predict (one line; exit code 2)."""
+
+
+def read_box(spec: str | None, size: tuple[int, int]) -> tuple[float, float, float, float]:
+    """'x1,y1,x2,y2' (pixel edges, 0-based) checked against the image size; None: the whole image."""
+    w, h = size
+    if spec is None:
+        return (0.0, 0.0, float(w), float(h))
+    try:
+        x1, y1, x2, y2 = (float(v) for v in spec.split(","))
+    except ValueError:
+        raise PredictInputError(f"--bbox {spec!r}: give four numbers x1,y1,x2,y2") from None
+    if not (0 <= x1 < x2 <= w and 0 <= y1 < y2 <= h):
+        raise PredictInputError(f"--bbox {spec}: outside the {w}x{h} image (or empty)")
+    return (x1, y1, x2, y2)
+
+
+def predict_image(image_path, category: str, checkpoint, bbox: str | None = None, top_k: int = 3,
+                  device: str = "cpu") -> dict:
+    """The prediction as a JSON-able dict."""
+    from bindelta.data.datasets import to_tensor
+    from bindelta.train.losses import predict, top_k_poses
+    from bindelta.train.models import get_spec
+    from bindelta.train.trainer import load_model
+
+    try:
+        with Image.open(image_path) as im:
+            image = im.convert("RGB")
+    except FileNotFoundError:
+        raise PredictInputError(f"{image_path}: no such file") from None
+    except Exception as exc:  # noqa: BLE001 - PIL raises many kinds
+        raise PredictInputError(f"{image_path}: not an image ({type(exc).__name__})") from None
+    net, dic, cfg = load_model(checkpoint, device)
+    trained = cfg.get("categories", list(CATEGORIES))
+    if category not in trained:
+        raise PredictInputError(f"--category {category!r}: the checkpoint was trained on {', '.join(trained)}")
+    box = read_box(bbox, image.size)
+    crop = image.resize((cfg["size"], cfg["size"]), Image.BILINEAR, box=box)
+    spec = get_spec(cfg["model"])
+    with torch.no_grad():
+        out = net(to_tensor(crop)[None].to(device), torch.tensor([CATEGORIES.index(category)], device=device))
+        out = {k: v.float() for k, v in out.items()}
+        R, _ = predict(spec, out, dic)
+    R = R[0].double().cpu().numpy()
+    a, e, t = (float(v) for v in rotation_to_viewpoint(R))
+    result = {"image": str(image_path), "category": category, "model": cfg["model"], "bbox": list(box),
+              "azimuth": a, "elevation": e, "theta": t, "axis_angle": so3_log(R).tolist(), "rotation": R.tolist()}
+    if spec.head != "regression":
+        bins, p, Rk = top_k_poses(spec, out, dic, top_k)
+        result["top_k"] = []
+        for j in range(bins.shape[1]):
+            Rj = Rk[0, j].double().cpu().numpy()
+            aj, ej, tj = (float(v) for v in rotation_to_viewpoint(Rj))
+            result["top_k"].append({"bin": int(bins[0, j]), "probability": float(p[0, j]),
+                                    "azimuth": aj, "elevation": ej, "theta": tj, "rotation": Rj.tolist()})
+    return result
+
+
+def overlay(image_path, result: dict, out_path, backend: str | None = None) -> None:
+    """The category's CAD model at the predicted pose, blended over the box."""
+    from bindelta.assets.library import ensure_library, library_models
+    from bindelta.assets.loaders import load_model as load_cad
+    from bindelta.evaluate.plots import model_figure
+    from bindelta.render.offscreen import OffscreenRenderer
+    from bindelta.render.scene import add_default_lights, model_scene
+
+    image = Image.open(image_path).convert("RGB")
+    x1, y1, x2, y2 = (int(round(v)) for v in result["bbox"])
+    side = max(64, min(512, max(x2 - x1, y2 - y1)))
+    scene = model_scene(load_cad(library_models(ensure_library(), category=result["category"])[0].path).scene,
+                        ambient=0.5, backend=backend)
+    add_default_lights(scene, backend=backend)
+    with OffscreenRenderer(side, side, backend=backend) as r:
+        fig, m = model_figure(r, scene, np.asarray(result["rotation"]), with_mask=True)
+    # the model's own tight box is fitted to the object's box, as a crop is fitted in training
+    ys, xs = np.nonzero(m)
+    tight = (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1)
+    size = (x2 - x1, y2 - y1)
+    drawn = Image.fromarray(fig).resize(size, box=tight)
+    mask = Image.fromarray((m * 160).astype(np.uint8)).resize(size, box=tight)  # 60% opaque over the photo
+    image.paste(drawn, (x1, y1), mask)
+    image.save(out_path)

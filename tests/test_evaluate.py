@@ -1,0 +1,146 @@
+"""Evaluation in the paper's terms: the metric, eval/compare/predict on rendered and Pascal3D+ data."""
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.linalg
+from PIL import Image
+from scipy.spatial.transform import Rotation
+
+from bindelta import geometry as g
+from bindelta.evaluate.metrics import angle_errors_deg, combine_trials, summarize
+
+BINDELTA = str(Path(sys.executable).parent / "bindelta")
+CATS = ["car", "bottle", "chair"]
+
+
+def test_metric_is_the_frobenius_logm_form_and_not_the_spectral_one():
+    R1 = Rotation.random(50, random_state=1).as_matrix()
+    R2 = Rotation.random(50, random_state=2).as_matrix()
+    e = angle_errors_deg(R1, R2)
+    ref = [np.degrees(np.linalg.norm(scipy.linalg.logm(a.T @ b), "fro") / math.sqrt(2)) for a, b in zip(R1, R2)]
+    np.testing.assert_allclose(e, ref, atol=1e-6)
+    spectral = [np.degrees(np.linalg.norm(scipy.linalg.logm(a.T @ b), 2) / math.sqrt(2)) for a, b in zip(R1, R2)]
+    assert np.all(np.asarray(spectral) < 0.75 * e)
+
+
+def test_medErr_acc_strictly_below_30_and_mean_of_categories():
+    angles = {"car": [10.0, 20.0, 29.9, 30.1, 90.0], "chair": [5.0, 50.0]}
+    R_true, R_pred, cats = [], [], []
+    for c, degs in angles.items():
+        for d in degs:
+            R_true.append(np.eye(3))
+            R_pred.append(g.rot_z(np.radians(d)))
+            cats.append(c)
+    s = summarize(angle_errors_deg(np.array(R_pred), np.array(R_true)), cats)
+    assert s["per_category"]["car"] == pytest.approx({"n": 5, "mederr_deg": 29.9, "acc": 0.6})
+    assert s["per_category"]["chair"] == pytest.approx({"n": 2, "mederr_deg": 27.5, "acc": 0.5})
+    assert s["mean"] == pytest.approx({"mederr_deg": (29.9 + 27.5) / 2, "acc": 0.55})
+    both = combine_trials([s, {**s, "mean": {"mederr_deg": 30.7, "acc": 0.45}}])
+    assert both["mean"]["acc"] == pytest.approx(0.5) and both["mean"]["acc_std"] == pytest.approx(0.05)
+
+
+@pytest.fixture(scope="module")
+def trained(library, tmp_path_factory):
+    """Tiny M_P+ (2 trials) and R_G runs on renders of three categories."""
+    from bindelta.render.job import RenderConfig, run_render_job
+    from bindelta.train.trainer import TrainConfig, train, train_trials
+
+    base = tmp_path_factory.mktemp("eval")
+    data = base / "D"
+    run_render_job(RenderConfig(categories=CATS, n=20, size=32, out=data, library=str(library), shard_size=20),
+                   progress_bar=False)
+    kw = dict(rendered=str(data), backbone="resnet18", size=32, steps_per_epoch=3, epochs=1, workers=0, kmeans=8,
+              categories=CATS)
+    train_trials(TrainConfig.resolve("M_P+", str(base / "mp"), "quick", **kw), trials=2, log=lambda m: None)
+    train(TrainConfig.resolve("R_G", str(base / "rg"), "quick", **kw), log=lambda m: None)
+    return base, data
+
+
+def test_eval_rendered_writes_everything(trained):
+    from bindelta.evaluate.evaluator import evaluate_run
+
+    base, data = trained
+    m = evaluate_run(base / "mp", "rendered", data, log=lambda s: None)
+    out = base / "mp" / "eval-rendered"
+    assert m["trials"] == 2 and len(m["per_trial"]) == 2 and "mederr_deg_std" in m["mean"]
+    assert set(m["per_category"]) == set(CATS) and m["per_category"]["car"]["n"] == 6  # models 7-9: 2 samples each
+    lines = [json.loads(l) for l in (out / "predictions.jsonl").read_text().splitlines()]
+    assert len(lines) == 2 * 18
+    first = lines[0]
+    for k in ("id", "category", "rotation", "rotation_gt", "error_deg", "top_k"):
+        assert k in first
+    assert len(first["top_k"]["bins"]) == 3 and 0 < sum(first["top_k"]["probabilities"]) <= 1 + 1e-5
+    err = np.degrees(g.geodesic_distance(np.array(first["rotation"]), np.array(first["rotation_gt"])))
+    assert err == pytest.approx(first["error_deg"], abs=1e-3)
+    assert "MedErr" in (out / "table.md").read_text() and (out / "table.csv").read_text().startswith("metric,bottle,car,chair,Mean")
+    for png in ["per_category.png", "error_cdf.png"] + [f"gallery_{c}.png" for c in CATS]:
+        im = Image.open(out / png)
+        assert im.size[0] > 100 and np.asarray(im.convert("L")).std() > 5  # not blank
+
+
+def test_eval_pascal_val_prints_the_papers_row(trained, pascal3d_release):
+    base, _ = trained
+    root, _ = pascal3d_release
+    out = subprocess.run([BINDELTA, "eval", "--split", "pascal-val", "--root", str(root), "--checkpoint",
+                          str(base / "rg"), "--no-pictures"], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    paper_row = [l for l in out.stdout.splitlines() if l.startswith("MedErr (paper)")][0]
+    assert paper_row.split()[2:4] == ["5.2", "11.6"]  # R_G's published car and chair MedErr
+    m = json.loads((base / "rg" / "eval-pascal-val" / "metrics.json").read_text())
+    assert m["per_category"]["car"]["n"] == 2 and m["per_category"]["chair"]["n"] == 1
+    assert m["paper"]["mederr"][5] == 5.2
+
+
+def test_compare_and_bad_eval_input(trained, tmp_path):
+    base, data = trained
+    for run in ("mp", "rg"):
+        subprocess.run([BINDELTA, "eval", "--split", "rendered", "--root", str(data), "--checkpoint", str(base / run),
+                        "--no-pictures"], capture_output=True, text=True, check=True, timeout=300)
+    out = subprocess.run([BINDELTA, "compare", str(base / "mp"), str(base / "rg"), "--split", "rendered", "--out",
+                          str(tmp_path / "cmp")], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "M_P+" in out.stdout and "R_G" in out.stdout and "±" in out.stdout
+    assert (tmp_path / "cmp" / "models.png").is_file()
+    out = subprocess.run([BINDELTA, "eval", "--split", "rendered", "--root", str(data), "--checkpoint",
+                          str(tmp_path / "nothing")], capture_output=True, text=True)
+    assert out.returncode == 1 and "no checkpoint.pt" in out.stderr
+
+
+def test_predict_with_top_k_and_overlay(trained, tmp_path):
+    from bindelta.data.rendered import load_rendered
+
+    base, data = trained
+    s = load_rendered(data, ["car"], models="test")[0]
+    photo = tmp_path / "car.jpg"
+    photo.write_bytes(s.read_image_bytes())
+    out = subprocess.run([BINDELTA, "predict", str(photo), "--category", "car", "--checkpoint", str(base / "mp" / "trial-0"),
+                          "--top-k", "3", "--overlay", str(tmp_path / "o.png"), "--json"], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout)
+    np.testing.assert_allclose(g.viewpoint_to_rotation(r["azimuth"], r["elevation"], r["theta"]), r["rotation"], atol=1e-6)
+    assert len(r["top_k"]) == 3 and r["top_k"][0]["probability"] >= r["top_k"][1]["probability"]
+    assert Image.open(tmp_path / "o.png").size == (32, 32)
+    text = subprocess.run([BINDELTA, "predict", str(photo), "--category", "car", "--checkpoint",
+                           str(base / "rg")], capture_output=True, text=True).stdout
+    assert "azimuth" in text and "axis-angle" in text and "R " in text
+
+
+@pytest.mark.parametrize("args,match", [
+    (["missing.jpg", "--category", "car"], "no such file"),
+    (["notimage.jpg", "--category", "car"], "not an image"),
+    (["photo.jpg", "--category", "car", "--bbox", "0,0,500,10"], "outside the 32x32 image"),
+    (["photo.jpg", "--category", "sofa"], "trained on car, bottle, chair"),
+])
+def test_predict_bad_input_exits_2(trained, tmp_path, args, match):
+    base, _ = trained
+    Image.new("RGB", (32, 32)).save(tmp_path / "photo.jpg")
+    (tmp_path / "notimage.jpg").write_text("hello")
+    args = [str(tmp_path / args[0])] + args[1:]
+    out = subprocess.run([BINDELTA, "predict", *args, "--checkpoint", str(base / "rg")], capture_output=True, text=True)
+    assert out.returncode == 2 and match in out.stderr and out.stderr.count("\n") == 1
