@@ -10,22 +10,23 @@ STAMP  := $(VENV)/.bindelta-installed
 
 .PHONY: demo test osmesa venv clean-venv
 
+DEMO := runs/demo
+
 demo: venv osmesa
-	@echo "== bindelta demo: offscreen render of the orientation test scene"
-	$(BIN)/bindelta info --sheet runs/demo/test_scene.png
-	@echo
-	@echo "(runs/demo/test_scene.png: the orientation box, front red, right green, top white,"
-	@echo "at 8 viewpoints in the Pascal3D+ camera convention)"
-	@echo "== the bundled procedural CAD library: every model at azimuth 30, elevation 15"
-	$(BIN)/bindelta assets sheet --out runs/demo/library_sheet.png --size 96
-	@echo "== Render-for-CNN-style training images of every category (resumable: a second run reuses them)"
-	$(BIN)/bindelta render --category all --n 32 --size 128 --shard-size 32 --out runs/demo/data \
-	  --preview runs/demo/render_preview.png
-	@echo
-	@echo "Wrote runs/demo/test_scene.png, runs/demo/library_sheet.png, runs/demo/render_preview.png"
-	@echo "and runs/demo/data/{category}/shard-*.tar with manifest.json."
-	@echo "Not in this demo yet: training and evaluation (bindelta train, bindelta eval; see the README)."
-	@echo "The end-to-end demo (render -> train M_G+ and R_G -> eval) replaces this one with its own issue."
+	@echo "== 1/6 offscreen rendering check (the orientation test scene: $(DEMO)/test_scene.png)"
+	$(BIN)/bindelta info --sheet $(DEMO)/test_scene.png
+	@echo "== 2/6 render 600 images per category from the bundled CAD library (resumable: a second run reuses them)"
+	$(BIN)/bindelta render --category all --n 600 --size 64 --shard-size 300 --out $(DEMO)/data \
+	  --preview $(DEMO)/render_preview.png
+	@echo "== 3/6 train M_G+ (1 epoch of M_S+ first) on the train models' renders, quick preset"
+	$(BIN)/bindelta train M_G+ --rendered $(DEMO)/data --out $(DEMO)/M_G+ --preset quick --resume
+	@echo "== 4/6 train the R_G baseline, quick preset"
+	$(BIN)/bindelta train R_G --rendered $(DEMO)/data --out $(DEMO)/R_G --preset quick --resume
+	@echo "== 5/6 evaluate both on the held-out models' renders"
+	$(BIN)/bindelta eval --split rendered --root $(DEMO)/data --checkpoint $(DEMO)/M_G+
+	$(BIN)/bindelta eval --split rendered --root $(DEMO)/data --checkpoint $(DEMO)/R_G
+	@echo "== 6/6 report"
+	$(BIN)/bindelta report $(DEMO)/M_G+ $(DEMO)/R_G --split rendered --out $(DEMO)/report.md
 
 test: venv osmesa
 	$(BIN)/python -m pytest

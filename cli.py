@@ -566,6 +566,23 @@ def compare(
         _fail(str(exc))
 
 
+@app.command()
+def report(
+    runs: list[Path] = typer.Argument(..., help="Run folders evaluated with bindelta eval."),
+    split: str = typer.Option("rendered", help="Which evaluation (RUN/eval-SPLIT)."),
+    out: Path = typer.Option(..., help="The markdown file to write."),
+) -> None:
+    """A markdown report: each run's table and pictures, and a random-pose reference."""
+    from bindelta.evaluate.report import write_report
+
+    try:
+        path = write_report(runs, split, out, commands=[f"bindelta {' '.join(sys.argv[1:])}"])
+    except FileNotFoundError as exc:
+        _fail(str(exc))
+    typer.echo(f"report: {path}")
+    typer.echo(path.read_text().split("## Against the random reference")[-1].strip())
+
+
 @app.command("predict")
 def predict_(
     image: Path = typer.Argument(..., help="A photo."),

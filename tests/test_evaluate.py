@@ -144,3 +144,16 @@ def test_predict_bad_input_exits_2(trained, tmp_path, args, match):
     args = [str(tmp_path / args[0])] + args[1:]
     out = subprocess.run([BINDELTA, "predict", *args, "--checkpoint", str(base / "rg")], capture_output=True, text=True)
     assert out.returncode == 2 and match in out.stderr and out.stderr.count("\n") == 1
+
+
+def test_report_against_a_random_reference(trained, tmp_path):
+    from bindelta.evaluate.evaluator import evaluate_run
+    from bindelta.evaluate.report import write_report
+
+    base, data = trained
+    evaluate_run(base / "rg", "rendered", data, pictures=True, log=lambda s: None)
+    path = write_report([base / "rg"], "rendered", tmp_path / "r" / "report.md")
+    text = path.read_text()
+    assert "## R_G" in text and "uniformly random rotation" in text and "Against the random reference" in text
+    for link in [l.split("](")[1].rstrip(")") for l in text.splitlines() if l.startswith("![")]:
+        assert (path.parent / link).is_file(), link
