@@ -157,3 +157,26 @@ def test_report_against_a_random_reference(trained, tmp_path):
     assert "## R_G" in text and "uniformly random rotation" in text and "Against the random reference" in text
     for link in [l.split("](")[1].rstrip(")") for l in text.splitlines() if l.startswith("![")]:
         assert (path.parent / link).is_file(), link
+
+
+def test_compare_and_predict_on_a_pascal3d_tree(trained, pascal3d_release, tmp_path):
+    from bindelta.data.pascal3d import load_split
+
+    base, _ = trained
+    root, _ = pascal3d_release
+    for run in ("mp", "rg"):
+        out = subprocess.run([BINDELTA, "eval", "--split", "pascal-val", "--root", str(root), "--checkpoint",
+                              str(base / run), "--no-pictures", "--json"], capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr
+        assert json.loads(out.stdout)["split"] == "pascal-val"
+    out = subprocess.run([BINDELTA, "compare", str(base / "mp"), str(base / "rg")], capture_output=True, text=True)
+    assert out.returncode == 0 and "M_P+" in out.stdout and "car" in out.stdout
+    s = load_split(root, "pascal-val", ["car"]).samples[0]
+    x1, y1, x2, y2 = s.bbox
+    box = f"{x1 - 1:g},{y1 - 1:g},{x2:g},{y2:g}"
+    out = subprocess.run([BINDELTA, "predict", str(s.image), "--category", "car", "--checkpoint",
+                          str(base / "mp" / "trial-1"), "--bbox", box, "--json", "--overlay", str(tmp_path / "o.png")],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["bbox"] == [x1 - 1, y1 - 1, x2, y2]
+    assert Image.open(tmp_path / "o.png").size == (64, 48)
