@@ -56,8 +56,12 @@ def test_set(split: str, root, size: int, models: str = "test", keep_difficult: 
         from bindelta.data.rendered import RenderedDataError, load_rendered
         from bindelta.render.shards import read_manifest
 
+        present = [c for c in (categories or CATEGORIES) if (Path(root) / c / "manifest.json").is_file()]
+        if not present:
+            raise EvaluationError(f"{root}: no rendered data of the checkpoint's categories "
+                                  f"(DATA/{{category}}/manifest.json)")
         try:
-            samples = load_rendered(root, categories, models=models)
+            samples = load_rendered(root, present, models=models)
         except RenderedDataError as exc:
             raise EvaluationError(str(exc)) from None
         paths = {}

@@ -180,3 +180,15 @@ def test_compare_and_predict_on_a_pascal3d_tree(trained, pascal3d_release, tmp_p
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout)["bbox"] == [x1 - 1, y1 - 1, x2, y2]
     assert Image.open(tmp_path / "o.png").size == (64, 48)
+
+
+def test_eval_uses_the_categories_the_data_has(trained, library, tmp_path):
+    """A checkpoint of three categories evaluated on data of one of them."""
+    from bindelta.evaluate.evaluator import evaluate_run
+    from bindelta.render.job import RenderConfig, run_render_job
+
+    base, _ = trained
+    run_render_job(RenderConfig(categories=["bottle"], n=10, size=32, out=tmp_path / "B", library=str(library)),
+                   progress_bar=False)
+    m = evaluate_run(base / "rg", "rendered", tmp_path / "B", out=tmp_path / "e", pictures=False, log=lambda s: None)
+    assert list(m["per_category"]) == ["bottle"] and m["per_category"]["bottle"]["n"] == 3

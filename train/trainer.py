@@ -106,10 +106,12 @@ def build_data(cfg: TrainConfig):
     if cfg.rendered:
         from bindelta.data.rendered import RenderedDataError, load_rendered
 
+        present = [c for c in cfg.categories if (Path(cfg.rendered) / c / "manifest.json").is_file()]
+        if not present:
+            raise TrainingError(f"--rendered {cfg.rendered}: no DATA/{{category}}/manifest.json of the categories "
+                                f"{', '.join(cfg.categories)} (render them with: bindelta render --out {cfg.rendered})")
         try:
-            rendered = load_rendered(cfg.rendered, [c for c in cfg.categories
-                                                    if (Path(cfg.rendered) / c / "manifest.json").is_file()],
-                                     models="train")
+            rendered = load_rendered(cfg.rendered, present, models="train")
         except RenderedDataError as exc:
             raise TrainingError(str(exc)) from None
     if not real and not rendered:
