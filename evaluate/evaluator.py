@@ -106,6 +106,7 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
     out = Path(out) if out else Path(run) / f"eval-{split}"
     out.mkdir(parents=True, exist_ok=True)
     per_trial, pred_lines, model_name, gallery_rows = [], [], None, None
+    sets: dict = {}
     for k, trial in enumerate(trials):
         try:
             net, dic, cfg = load_model(trial, device)
@@ -113,8 +114,10 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
             raise EvaluationError(str(exc)) from None
         spec = get_spec(cfg["model"])
         model_name = cfg["model"]
-        dataset, info = test_set(split, root, cfg["size"], models, keep_difficult,
-                                 [c for c in cfg.get("categories", CATEGORIES)])
+        key = (cfg["size"], tuple(cfg.get("categories", CATEGORIES)))
+        if key not in sets:  # trials of one run share their test set: read it once
+            sets[key] = test_set(split, root, key[0], models, keep_difficult, list(key[1]))
+        dataset, info = sets[key]
         if len(dataset) == 0:
             raise EvaluationError(f"no {split} test samples for the checkpoint's categories")
         R_pred, R_true, tops = run_inference(net, spec, dic, dataset, batch, top_k, device)
