@@ -1,0 +1,113 @@
+"""The 11-model synthetic benchmark: train models -> held-out models, all 12 categories.
+
+    .venv/bin/python benchmarks/synthetic_table.py [--n 300] [--steps 20] [--epochs 3] [--trials 3]
+
+Renders a fixed data set from the bundled CAD library (seed 0, 64 px, ``--n`` images per
+category; models 7-9 of each category are held out), trains each of the 11 models
+``--trials`` times (seeds 0, 1, 2) with the quick preset (ResNet-18 from random weights,
+``--steps`` batches of 48 per epoch, ``--epochs`` epochs), evaluates every run on the
+held-out models' renders, and writes the paper's Table 1 / Table 2 layout (MedErr and
+Acc_pi/6 per category and mean, mean +- std over trials) with the command, the machine
+and the time to ``benchmarks/results/synthetic_table.{md,json}``, followed by the paper's
+four findings checked against these numbers. Nothing is tuned to make them hold.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+from bindelta import CATEGORIES
+from bindelta.evaluate.evaluator import evaluate_run
+from bindelta.evaluate.metrics import SHORT, _cell, format_table
+from bindelta.render.job import RenderConfig, run_render_job
+from bindelta.train.models import MODELS
+from bindelta.train.trainer import TrainConfig, train_trials
+
+HERE = Path(__file__).resolve().parent
+
+
+def findings(res: dict) -> list[str]:
+    """The paper's Results (1)-(4), each stated as holding or not, with the numbers."""
+    med = {k: v["mean"]["mederr_deg"] for k, v in res.items()}
+    acc = {k: v["mean"]["acc"] for k, v in res.items()}
+    out = []
+    pairs = [("M_S", "M_S+"), ("M_G", "M_G+"), ("M_R", "M_R+"), ("M_P", "M_P+")]
+    wins = [(a, b) for a, b in pairs if med[b] < med[a]]
+    out.append(f"(1) per-bin delta beats one shared delta (MedErr): {len(wins)} of 4 pairs hold ("
+               + ", ".join(f"{b} {med[b]:.1f} vs {a} {med[a]:.1f}" for a, b in pairs) + ")")
+    geo = ["M_G", "M_P", "M_G+", "M_P+"]
+    rest = ["M_S", "M_R", "M_S+", "M_R+", "C", "R_E", "R_G"]
+    best_rest = min(rest, key=med.get)
+    beat = [m for m in geo if med[m] < med[best_rest]]
+    out.append(f"(2) a geodesic loss on the final pose beats component losses and the baselines: "
+               f"{len(beat)} of 4 ({', '.join(f'{m} {med[m]:.1f}' for m in geo)}) beat the best other model "
+               f"({best_rest} {med[best_rest]:.1f}) on MedErr")
+    out.append(f"(3) R_G beats C on MedErr ({med['R_G']:.1f} vs {med['C']:.1f}: "
+               f"{'holds' if med['R_G'] < med['C'] else 'does not hold'}) but not on Acc "
+               f"({acc['R_G']:.3f} vs {acc['C']:.3f}: {'holds' if acc['R_G'] <= acc['C'] else 'does not hold'})")
+    out.append(f"(4) R_G beats R_E: MedErr {med['R_G']:.1f} vs {med['R_E']:.1f}, Acc {acc['R_G']:.3f} vs "
+               f"{acc['R_E']:.3f}: {'holds' if med['R_G'] < med['R_E'] else 'does not hold'} on MedErr")
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=300)
+    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--epochs", type=int, default=3)
+    ap.add_argument("--trials", type=int, default=3)
+    ap.add_argument("--work", default="runs/benchmark")
+    ap.add_argument("--models", default="all")
+    args = ap.parse_args()
+    work = Path(args.work)
+    t0 = time.perf_counter()
+    run_render_job(RenderConfig(categories=list(CATEGORIES), n=args.n, size=64, seed=0, shard_size=args.n,
+                                out=work / "data"), progress_bar=False)
+    names = list(MODELS) if args.models == "all" else args.models.split(",")
+    results = {}
+    for name in names:
+        cfg = TrainConfig.resolve(name, str(work / name), "quick", rendered=str(work / "data"),
+                                  steps_per_epoch=args.steps, epochs=args.epochs, workers=2)
+        t = time.perf_counter()
+        train_trials(cfg, trials=args.trials, resume=True, log=lambda m: None)
+        m = evaluate_run(work / name, "rendered", work / "data", pictures=False, log=lambda s: None)
+        m.pop("table", None)
+        results[name] = m
+        print(f"{name}: mean MedErr {m['mean']['mederr_deg']:.2f}, Acc {m['mean']['acc']:.4f} "
+              f"({time.perf_counter() - t:.0f} s)", flush=True)
+    minutes = (time.perf_counter() - t0) / 60
+    header = ["model"] + [SHORT.get(c, c) for c in CATEGORIES] + ["Mean"]
+    md = [f"# Synthetic benchmark: {len(names)} models x {args.trials} trials", "",
+          f"Command: `{' '.join([Path(sys.executable).name, *sys.argv])}`", "",
+          f"Machine: {platform.platform()}, {os.cpu_count()} cores, torch {torch.__version__}, no GPU"
+          if not torch.cuda.is_available() else f"Machine: {torch.cuda.get_device_name(0)}", "",
+          f"Time: {minutes:.1f} minutes. Data: {args.n} renders per category at 64 px (seed 0); "
+          f"train on models 0-6 of each category, test on the held-out models 7-9. Each run: quick preset "
+          f"(ResNet-18 from random weights), {args.epochs} epochs of {args.steps} batches of 48.", ""]
+    for title, key, fmt, mfmt in (("MedErr (degrees, lower is better)", "mederr_deg", ".1f", ".2f"),
+                                  ("Acc_pi/6 (higher is better)", "acc", ".2f", ".4f")):
+        rows = [[n] + [_cell(r["per_category"][c], key, fmt) for c in CATEGORIES] + [_cell(r["mean"], key, mfmt)]
+                for n, r in results.items()]
+        md += [f"## {title}", "", format_table(header, rows, markdown=True)]
+        print(f"\n{title}\n" + format_table(header, rows))
+    if len(results) == len(MODELS):
+        found = findings(results)
+        md += ["## The paper's findings on this benchmark", ""] + [f"- {f}" for f in found] + [""]
+        print("\n".join(found))
+    out = HERE / "results"
+    out.mkdir(exist_ok=True)
+    (out / "synthetic_table.md").write_text("\n".join(md) + "\n")
+    (out / "synthetic_table.json").write_text(json.dumps({"args": vars(args), "minutes": minutes, "results": results},
+                                                         indent=1) + "\n")
+    print(f"\nwrote {out / 'synthetic_table.md'} ({minutes:.1f} minutes)")
+
+
+if __name__ == "__main__":
+    main()
