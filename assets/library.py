@@ -238,3 +238,9 @@ def library_models(library: Path | str | None = None, category: str | None = Non
         out.append(LibraryModel(e["id"], e["category"], e["index"], e["split"], library / e["file"],
                                 e["params"], e["faces"]))
     return out
+
+
+def default_model_path(category: str) -> Path:
+    """The OBJ of the category's first bundled model: what evaluation pictures draw when a
+    sample names no CAD model of its own (Pascal3D+ photos, `bindelta predict`)."""
+    return library_models(ensure_library(), category=category)[0].path

@@ -154,7 +154,7 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
 
 
 def _pictures(out: Path, model_name: str, split: str, summary: dict, rows) -> None:
-    from bindelta.assets.library import ensure_library, library_models
+    from bindelta.assets.library import default_model_path
     from bindelta.assets.loaders import load_model as load_cad
     from bindelta.data.datasets import IMAGENET_MEAN, IMAGENET_STD
     from bindelta.evaluate.plots import category_bars, error_cdf, gallery
@@ -168,7 +168,7 @@ def _pictures(out: Path, model_name: str, split: str, summary: dict, rows) -> No
     def cad(meta):
         key = meta["model"] or meta["category"]
         if key not in cad_cache:
-            path = meta["model"] or str(library_models(ensure_library(), category=meta["category"])[0].path)
+            path = meta["model"] or str(default_model_path(meta["category"]))
             cad_cache[key] = load_cad(path).scene
         return cad_cache[key]
 

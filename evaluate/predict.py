@@ -77,7 +77,7 @@ def predict_image(image_path, category: str, checkpoint, bbox: str | None = None
 
 def overlay(image_path, result: dict, out_path, backend: str | None = None) -> None:
     """The category's CAD model at the predicted pose, blended over the box."""
-    from bindelta.assets.library import ensure_library, library_models
+    from bindelta.assets.library import default_model_path
     from bindelta.assets.loaders import load_model as load_cad
     from bindelta.evaluate.plots import model_figure
     from bindelta.render.offscreen import OffscreenRenderer
@@ -86,7 +86,7 @@ def overlay(image_path, result: dict, out_path, backend: str | None = None) -> N
     image = Image.open(image_path).convert("RGB")
     x1, y1, x2, y2 = (int(round(v)) for v in result["bbox"])
     side = max(64, min(512, max(x2 - x1, y2 - y1)))
-    scene = model_scene(load_cad(library_models(ensure_library(), category=result["category"])[0].path).scene,
+    scene = model_scene(load_cad(default_model_path(result["category"])).scene,
                         ambient=0.5, backend=backend)
     add_default_lights(scene, backend=backend)
     with OffscreenRenderer(side, side, backend=backend) as r:
