@@ -1,15 +1,19 @@
 """The 11-model synthetic benchmark: train models -> held-out models, all 12 categories.
 
-    .venv/bin/python benchmarks/synthetic_table.py [--n 300] [--steps 20] [--epochs 3] [--trials 3]
+    .venv/bin/python benchmarks/synthetic_table.py [--n 800] [--steps 100] [--epochs 3] [--trials 3]
+    .venv/bin/python benchmarks/synthetic_table.py --preset paper --n 5000 --steps 500   # where a GPU is lent
 
-Renders a fixed data set from the bundled CAD library (seed 0, 64 px, ``--n`` images per
-category; models 7-9 of each category are held out), trains each of the 11 models
-``--trials`` times (seeds 0, 1, 2) with the quick preset (ResNet-18 from random weights,
-``--steps`` batches of 48 per epoch, ``--epochs`` epochs), evaluates every run on the
-held-out models' renders, and writes the paper's Table 1 / Table 2 layout (MedErr and
-Acc_pi/6 per category and mean, mean +- std over trials) with the command, the machine
-and the time to ``benchmarks/results/synthetic_table.{md,json}``, followed by the paper's
-four findings checked against these numbers. Nothing is tuned to make them hold.
+Renders a fixed data set from the bundled CAD library (seed 0, ``--n`` images per category at
+the preset's input size; models 7-9 of each category are held out), trains each of the 11
+models ``--trials`` times (seeds 0, 1, 2) with ``--preset`` (quick: ResNet-18 from random
+weights at 64 px; paper: ResNet-50 at 224 px, ImageNet weights with ``--weights``),
+``--steps`` batches of 12 x ``--per-category`` images per epoch, ``--epochs`` epochs,
+evaluates every run on the held-out models' renders, and writes the paper's Table 1 /
+Table 2 layout (MedErr and Acc_pi/6 per category and mean, mean +- std over trials) with the
+command, the machine and the time to ``benchmarks/results/synthetic_table.{md,json}``,
+followed by the paper's four findings checked against these numbers. Nothing is tuned to
+make them hold. ``--work`` keeps the renders and runs: an interrupted benchmark started
+again skips the finished trials.
 """
 from __future__ import annotations
 
@@ -28,7 +32,7 @@ from bindelta.evaluate.evaluator import evaluate_run
 from bindelta.evaluate.metrics import SHORT, _cell, format_table
 from bindelta.render.job import RenderConfig, run_render_job
 from bindelta.train.models import MODELS
-from bindelta.train.trainer import TrainConfig, train_trials
+from bindelta.train.trainer import PRESETS, TrainConfig, train_trials
 
 HERE = Path(__file__).resolve().parent
 
@@ -59,22 +63,32 @@ def findings(res: dict) -> list[str]:
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=300)
-    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--preset", default="quick", choices=sorted(PRESETS))
+    ap.add_argument("--n", type=int, default=800, help="renders per category (70%% from the train models)")
+    ap.add_argument("--steps", type=int, default=100, help="batches per epoch")
     ap.add_argument("--epochs", type=int, default=3)
+    ap.add_argument("--per-category", type=int, default=None, help="images per category per batch (preset's)")
     ap.add_argument("--trials", type=int, default=3)
+    ap.add_argument("--weights", default=None, help="ImageNet weights of the backbone (paper preset)")
     ap.add_argument("--work", default="runs/benchmark")
     ap.add_argument("--models", default="all")
     args = ap.parse_args()
     work = Path(args.work)
+    preset = PRESETS[args.preset]
+    size = preset["size"]
+    per_cat = args.per_category or preset["rendered_per_category"]
     t0 = time.perf_counter()
-    run_render_job(RenderConfig(categories=list(CATEGORIES), n=args.n, size=64, seed=0, shard_size=args.n,
-                                out=work / "data"), progress_bar=False)
+    run_render_job(RenderConfig(categories=list(CATEGORIES), n=args.n, size=size, seed=0,
+                                shard_size=min(args.n, 1000), out=work / "data",
+                                workers=min(os.cpu_count() or 1, 16)), progress_bar=False)
+    print(f"data: {args.n} renders per category at {size} px in {work / 'data'} "
+          f"({time.perf_counter() - t0:.0f} s)", flush=True)
     names = list(MODELS) if args.models == "all" else args.models.split(",")
     results = {}
     for name in names:
-        cfg = TrainConfig.resolve(name, str(work / name), "quick", rendered=str(work / "data"),
-                                  steps_per_epoch=args.steps, epochs=args.epochs, workers=2)
+        cfg = TrainConfig.resolve(name, str(work / name), args.preset, rendered=str(work / "data"),
+                                  real_per_category=0, rendered_per_category=per_cat,
+                                  steps_per_epoch=args.steps, epochs=args.epochs, weights=args.weights)
         t = time.perf_counter()
         train_trials(cfg, trials=args.trials, resume=True, log=lambda m: None)
         m = evaluate_run(work / name, "rendered", work / "data", pictures=False, log=lambda s: None)
@@ -88,9 +102,11 @@ def main():
           f"Command: `{' '.join([Path(sys.executable).name, *sys.argv])}`", "",
           f"Machine: {platform.platform()}, {os.cpu_count()} cores, torch {torch.__version__}, no GPU"
           if not torch.cuda.is_available() else f"Machine: {torch.cuda.get_device_name(0)}", "",
-          f"Time: {minutes:.1f} minutes. Data: {args.n} renders per category at 64 px (seed 0); "
-          f"train on models 0-6 of each category, test on the held-out models 7-9. Each run: quick preset "
-          f"(ResNet-18 from random weights), {args.epochs} epochs of {args.steps} batches of 48.", ""]
+          f"Time: {minutes:.1f} minutes. Data: {args.n} renders per category at {size} px (seed 0); "
+          f"train on models 0-6 of each category, test on the held-out models 7-9. Each run: {args.preset} "
+          f"preset ({preset['backbone']}, {'weights ' + args.weights if args.weights else 'random weights'}), "
+          f"{args.epochs} epochs of {args.steps} batches of {12 * per_cat} rendered images "
+          f"(lr {preset['lr']:g} x {preset['lr_decay']:g} per epoch).", ""]
     for title, key, fmt, mfmt in (("MedErr (degrees, lower is better)", "mederr_deg", ".1f", ".2f"),
                                   ("Acc_pi/6 (higher is better)", "acc", ".2f", ".4f")):
         rows = [[n] + [_cell(r["per_category"][c], key, fmt) for c in CATEGORIES] + [_cell(r["mean"], key, mfmt)]
@@ -101,8 +117,8 @@ def main():
         found = findings(results)
         md += ["## The paper's findings on this benchmark", ""] + [f"- {f}" for f in found] + [""]
         print("\n".join(found))
-    out = HERE / "results"
-    out.mkdir(exist_ok=True)
+    out = HERE / "results" if len(results) == len(MODELS) else work   # a subset never replaces the committed table
+    out.mkdir(parents=True, exist_ok=True)
     (out / "synthetic_table.md").write_text("\n".join(md) + "\n")
     (out / "synthetic_table.json").write_text(json.dumps({"args": vars(args), "minutes": minutes, "results": results},
                                                          indent=1) + "\n")
