@@ -74,23 +74,26 @@ def main():
     ap.add_argument("--models", default="all")
     args = ap.parse_args()
     work = Path(args.work)
-    preset = PRESETS[args.preset]
-    size = preset["size"]
-    per_cat = args.per_category or preset["rendered_per_category"]
+    names = list(MODELS) if args.models == "all" else args.models.split(",")
+
+    def config(name: str) -> TrainConfig:
+        """The run's config: the preset, then this benchmark's overrides (None keeps the preset's)."""
+        return TrainConfig.resolve(name, str(work / name), args.preset, rendered=str(work / "data"),
+                                   real_per_category=0, rendered_per_category=args.per_category,
+                                   steps_per_epoch=args.steps, epochs=args.epochs, weights=args.weights)
+
+    ref = config(names[0])   # size, backbone, batch and schedule are the same for every model
+    size, batch = ref.size, len(CATEGORIES) * ref.rendered_per_category
     t0 = time.perf_counter()
     run_render_job(RenderConfig(categories=list(CATEGORIES), n=args.n, size=size, seed=0,
                                 shard_size=min(args.n, 1000), out=work / "data",
                                 workers=min(os.cpu_count() or 1, 16)), progress_bar=False)
     print(f"data: {args.n} renders per category at {size} px in {work / 'data'} "
           f"({time.perf_counter() - t0:.0f} s)", flush=True)
-    names = list(MODELS) if args.models == "all" else args.models.split(",")
     results = {}
     for name in names:
-        cfg = TrainConfig.resolve(name, str(work / name), args.preset, rendered=str(work / "data"),
-                                  real_per_category=0, rendered_per_category=per_cat,
-                                  steps_per_epoch=args.steps, epochs=args.epochs, weights=args.weights)
         t = time.perf_counter()
-        train_trials(cfg, trials=args.trials, resume=True, log=lambda m: None)
+        train_trials(config(name), trials=args.trials, resume=True, log=lambda m: None)
         m = evaluate_run(work / name, "rendered", work / "data", pictures=False, log=lambda s: None)
         m.pop("table", None)
         results[name] = m
@@ -104,9 +107,9 @@ def main():
           if not torch.cuda.is_available() else f"Machine: {torch.cuda.get_device_name(0)}", "",
           f"Time: {minutes:.1f} minutes. Data: {args.n} renders per category at {size} px (seed 0); "
           f"train on models 0-6 of each category, test on the held-out models 7-9. Each run: {args.preset} "
-          f"preset ({preset['backbone']}, {'weights ' + args.weights if args.weights else 'random weights'}), "
-          f"{args.epochs} epochs of {args.steps} batches of {12 * per_cat} rendered images "
-          f"(lr {preset['lr']:g} x {preset['lr_decay']:g} per epoch).", ""]
+          f"preset ({ref.backbone}, {'weights ' + args.weights if args.weights else 'random weights'}), "
+          f"{args.epochs} epochs of {args.steps} batches of {batch} rendered images "
+          f"(lr {ref.lr:g} x {ref.lr_decay:g} per epoch).", ""]
     for title, key, fmt, mfmt in (("MedErr (degrees, lower is better)", "mederr_deg", ".1f", ".2f"),
                                   ("Acc_pi/6 (higher is better)", "acc", ".2f", ".4f")):
         rows = [[n] + [_cell(r["per_category"][c], key, fmt) for c in CATEGORIES] + [_cell(r["mean"], key, mfmt)]
