@@ -11,21 +11,39 @@ STAMP  := $(VENV)/.bindelta-installed
 .PHONY: demo test osmesa venv clean-venv
 
 DEMO := runs/demo
+# The demo's sizes, chosen by measurement on this project's 2-core CPU (no GPU), Dec 2026:
+# - backbone: the bundled ImageNet EfficientNet-Lite0 (bindelta train --list-backbones) at 64 px,
+#   channels_last: 113 img/s for an M_G+ training step of 4 categories x 16 (ResNet-18 from random
+#   weights: 145 img/s, but M_G+ did not learn pose from it in this budget);
+# - categories: aeroplane, car, chair, sofa. All 12 took 10.6 min for M_G+ alone and reached
+#   35.0 degrees (bottle and diningtable, symmetric, near 100): the heads run on every sample for
+#   the authors' whole-batch BatchNorm, so 12 categories cost 1.3x the step of 4, and each
+#   category needs its own images;
+# - 1500 renders per category (1050 of the 7 train models), 64 px: about 35 s;
+# - M_G+: 16 per category per batch, 150 warm-up steps of M_S+, 3 epochs of 100 steps, Adam 1e-3
+#   x 0.3 per epoch (3e-4 reached 21.7 degrees where 1e-3 reached 10.3 at 650 steps);
+# - R_G: the same batches, 3 epochs of 80 steps;
+# - workers 0 with decoded images cached in memory: on 2 cores a DataLoader worker competes with
+#   the training step for a core, and 1050 x 4 decoded 64 px images take 52 MB.
+DEMO_CATEGORIES := aeroplane,car,chair,sofa
+# (--preset quick is these settings; they are spelled out here to be seen)
+DEMO_TRAIN := --preset quick --rendered-per-category 16 --lr 1e-3 --lr-decay 0.3 --workers 0 --cache-images --resume
 
 demo: venv osmesa
 	@echo "== 1/6 offscreen rendering check (the orientation test scene: $(DEMO)/test_scene.png)"
 	$(BIN)/bindelta info --sheet $(DEMO)/test_scene.png
-	@echo "== 2/6 render 600 images per category from the bundled CAD library (resumable: a second run reuses them)"
-	$(BIN)/bindelta render --category all --n 600 --size 64 --shard-size 300 --out $(DEMO)/data \
-	  --preview $(DEMO)/render_preview.png
-	@echo "== 3/6 train M_G+ (1 epoch of M_S+ first) on the train models' renders, quick preset"
-	$(BIN)/bindelta train M_G+ --rendered $(DEMO)/data --out $(DEMO)/M_G+ --preset quick --resume
-	@echo "== 4/6 train the R_G baseline, quick preset"
-	$(BIN)/bindelta train R_G --rendered $(DEMO)/data --out $(DEMO)/R_G --preset quick --resume
+	@echo "== 2/6 render 1500 images of each of $(DEMO_CATEGORIES) from the bundled CAD library (resumable)"
+	$(BIN)/bindelta render --category $(DEMO_CATEGORIES) --n 1500 --size 64 --shard-size 500 --workers 2 \
+	  --out $(DEMO)/data --preview $(DEMO)/render_preview.png
+	@echo "== 3/6 train M_G+ (150 steps of M_S+ first) on the train models' renders, ImageNet EfficientNet-Lite0"
+	$(BIN)/bindelta train M_G+ --rendered $(DEMO)/data --out $(DEMO)/M_G+ $(DEMO_TRAIN) \
+	  --init-steps 150 --steps-per-epoch 100 --epochs 3
+	@echo "== 4/6 train the R_G baseline on the same data"
+	$(BIN)/bindelta train R_G --rendered $(DEMO)/data --out $(DEMO)/R_G $(DEMO_TRAIN) --steps-per-epoch 80 --epochs 3
 	@echo "== 5/6 evaluate both on the held-out models' renders"
 	$(BIN)/bindelta eval --split rendered --root $(DEMO)/data --checkpoint $(DEMO)/M_G+
 	$(BIN)/bindelta eval --split rendered --root $(DEMO)/data --checkpoint $(DEMO)/R_G
-	@echo "== 6/6 report"
+	@echo "== 6/6 report: both tables beside the best image-independent guess and a random rotation"
 	$(BIN)/bindelta report $(DEMO)/M_G+ $(DEMO)/R_G --split rendered --out $(DEMO)/report.md
 
 test: venv osmesa

@@ -288,7 +288,7 @@ def assets_sheet(
 # --------------------------------------------------------------------------- #
 @app.command()
 def render(
-    category: str = typer.Option(..., help="A Pascal3D+ category, or all."),
+    category: str = typer.Option(..., help="A Pascal3D+ category, several (car,chair), or all."),
     n: int = typer.Option(..., help="Samples per category."),
     out: Path = typer.Option(..., help="Data folder: writes OUT/{category}/shard-*.tar and manifest.json."),
     models: Optional[Path] = typer.Option(None, help="Mesh file, folder, ShapeNetCore synset folder or Pascal3D+ CAD/ "
@@ -314,7 +314,7 @@ def render(
     from bindelta.assets.library import LibraryError
     from bindelta.render.job import RenderConfig, RenderJobError, run_render_job
 
-    cats = list(CATEGORIES) if category == "all" else [category]
+    cats = list(CATEGORIES) if category == "all" else [c.strip() for c in category.split(",") if c.strip()]
     config = RenderConfig(
         categories=cats, n=n, out=out, models=str(models) if models else None, frame=frame,
         backgrounds=str(backgrounds) if backgrounds else None, size=size, seed=seed, workers=workers,
@@ -466,24 +466,36 @@ def data_jitter(
 def train(
     model: Optional[str] = typer.Argument(None, help="One of the 11 models (bindelta train --list)."),
     list_models: bool = typer.Option(False, "--list", help="Print the 11 models, one line each."),
+    list_backbones: bool = typer.Option(False, "--list-backbones", help="Print the feature networks and their weights."),
     rendered: Optional[Path] = typer.Option(None, help="Rendered data (bindelta render's --out); train models only."),
     pascal3d: Optional[Path] = typer.Option(None, help="Pascal3D+ root for the real training crops (split train)."),
     out: Optional[Path] = typer.Option(None, help="Run folder."),
-    preset: str = typer.Option("quick", help="paper (ResNet-50, 224 px, for a GPU) or quick (a 2-core CPU, minutes)."),
+    preset: str = typer.Option("quick", help="paper (ResNet-50, 224 px, the authors' epochs; for a GPU) or quick "
+                                             "(EfficientNet-Lite0 at 64 px; a 2-core CPU, minutes)."),
     epochs: Optional[int] = typer.Option(None, help="Epochs (the learning rate drops by --lr-decay each epoch)."),
-    steps_per_epoch: Optional[int] = typer.Option(None, help="Batches per epoch (default: the shorter data source's)."),
-    alpha: Optional[float] = typer.Option(None, help="Weight of the regression term (default: the paper's per model)."),
-    kmeans: Optional[int] = typer.Option(None, help="K of the pose dictionary (default 100, or 16 for the + models)."),
+    steps_per_epoch: Optional[int] = typer.Option(None, help="Batches per epoch (default: the preset's; paper: the "
+                                                             "authors' epoch)."),
+    init_steps: Optional[int] = typer.Option(None, help="M_G, M_G+: steps of the M_S / M_S+ warm-up (default one epoch)."),
+    alpha: Optional[str] = typer.Option(None, help="Weight of the regression term: a number, or 'adaptive' (the "
+                                                   "authors' 1 / previous loss); default the paper's per model."),
+    gamma: Optional[float] = typer.Option(None, help="M_P, M_P+: sharpness of the soft assignment (default 10, the "
+                                                     "authors')."),
+    kmeans: Optional[int] = typer.Option(None, help="K of the pose dictionary (default: the model's, "
+                                                    "bindelta train --list)."),
     trials: int = typer.Option(1, help="Independent runs (seeds seed, seed+1, ...) into OUT/trial-k."),
     resume: bool = typer.Option(False, help="Continue the run in OUT (after a kill: the same result as uninterrupted)."),
-    backbone: Optional[str] = typer.Option(None, help="torchvision feature network (resnet18, resnet50, ...)."),
-    weights: Optional[Path] = typer.Option(None, help="ImageNet weights of the backbone (a torchvision state_dict)."),
+    backbone: Optional[str] = typer.Option(None, help="Feature network (bindelta train --list-backbones)."),
+    weights: Optional[Path] = typer.Option(None, help="ImageNet weights of the backbone (a state_dict file; default: "
+                                                      "the bundled or cached ones)."),
+    pretrained: bool = typer.Option(True, help="Start from ImageNet weights when they are here (--no-pretrained: "
+                                               "random)."),
     size: Optional[int] = typer.Option(None, help="Input image side."),
     lr: Optional[float] = typer.Option(None, help="Adam learning rate."),
     lr_decay: Optional[float] = typer.Option(None, help="Learning-rate factor per epoch."),
     real_per_category: Optional[int] = typer.Option(None, help="Real images per category per batch."),
     rendered_per_category: Optional[int] = typer.Option(None, help="Rendered images per category per batch."),
-    workers: Optional[int] = typer.Option(None, help="DataLoader workers."),
+    workers: Optional[int] = typer.Option(None, help="DataLoader workers (0: load in the training process)."),
+    cache_images: Optional[bool] = typer.Option(None, help="Keep decoded renders in memory."),
     seed: int = typer.Option(0, help="Seed."),
     device: Optional[str] = typer.Option(None, help="cpu, cuda, cuda:1 (default: CUDA when present)."),
 ) -> None:
@@ -492,19 +504,36 @@ def train(
 
     if list_models:
         for name, spec in MODELS.items():
-            typer.echo(f"{name:<5} {spec.summary}")
+            k = f"K {spec.K:<3}" if spec.K else "     "
+            a = f"alpha {spec.alpha:g}" if spec.head == "bindelta" else ""
+            typer.echo(f"{name:<5} {k} {a:<9} {spec.summary}")
+        return
+    if list_backbones:
+        from bindelta.train.backbones import describe
+
+        for row in describe():
+            norm = f"mean {row['mean']} std {row['std']}"
+            here = f"here: {row['here']}" if row["here"] else "not here"
+            typer.echo(f"{row['name']:<20} {row['features']:>5}-d  {norm:<48} {row['weights']}; {here}")
         return
     if model is None or out is None:
         _fail("give a MODEL and --out RUN (bindelta train --list shows the models)")
     from bindelta.train.trainer import TrainConfig, TrainingError, train_trials
 
+    alpha_value = None
+    if alpha is not None:
+        try:
+            alpha_value = alpha if alpha == "adaptive" else float(alpha)
+        except ValueError:
+            _fail(f"--alpha {alpha!r}: give a number or 'adaptive'", code=2)
     try:
         cfg = TrainConfig.resolve(
             model, str(out), preset, rendered=str(rendered) if rendered else None,
-            pascal3d=str(pascal3d) if pascal3d else None, epochs=epochs, steps_per_epoch=steps_per_epoch, alpha=alpha,
-            kmeans=kmeans, backbone=backbone, weights=str(weights) if weights else None, size=size, lr=lr,
-            lr_decay=lr_decay, real_per_category=real_per_category, rendered_per_category=rendered_per_category,
-            workers=workers, seed=seed, device=device)
+            pascal3d=str(pascal3d) if pascal3d else None, epochs=epochs, steps_per_epoch=steps_per_epoch,
+            init_steps=init_steps, alpha=alpha_value, gamma=gamma, kmeans=kmeans, backbone=backbone,
+            weights=str(weights) if weights else None, pretrained=pretrained, size=size, lr=lr, lr_decay=lr_decay,
+            real_per_category=real_per_category, rendered_per_category=rendered_per_category, workers=workers,
+            cache_images=cache_images, seed=seed, device=device)
         paths = train_trials(cfg, trials=trials, resume=resume)
     except (TrainingError, KeyError, ValueError) as exc:
         _fail(str(exc).strip("'\""))
@@ -548,7 +577,10 @@ def eval_(
         typer.echo(f"{m['model']} on {split}:")
         typer.echo(table, nl=False)
         if m.get("paper"):
-            typer.echo(f"(paper rows: {m['paper']['citation']})")
+            typer.echo(f"(paper rows: {m['paper']['citation']}, {m['paper']['source']}: K {m['paper']['K']}, "
+                       f"alpha {m['paper']['alpha']}, as this run)")
+        elif split == "pascal-val":
+            typer.echo(f"(no published row was trained with this run's K {m.get('K')} and alpha {m.get('alpha')})")
 
 
 @app.command()
@@ -597,11 +629,11 @@ def predict_(
     import json as _json
 
     from bindelta.evaluate.predict import PredictInputError, overlay as draw_overlay, predict_image
-    from bindelta.train.trainer import TrainingError
+    from bindelta.train.checkpoint import CheckpointError
 
     try:
         result = predict_image(image, category, checkpoint, bbox, top_k)
-    except (PredictInputError, TrainingError) as exc:
+    except (PredictInputError, CheckpointError) as exc:
         _fail(str(exc), code=2)
     if overlay is not None:
         draw_overlay(image, result, overlay)

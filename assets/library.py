@@ -20,7 +20,9 @@ the rest ``train``: 3 test models of the default 10 per category.
 
 The library lives in ``$BINDELTA_LIBRARY`` when set, else ``assets/library/`` of the
 checkout (ignored by git), and is (re)built on first use when missing or out of date
-with the generator code.
+with the generator code. A library folder carries the marker file ``.bindelta-library``;
+bindelta replaces only a folder with that marker (or an empty one, or none), never a
+folder of someone's own files, and listing never writes.
 """
 from __future__ import annotations
 
@@ -36,16 +38,18 @@ import numpy as np
 
 from bindelta import CATEGORIES
 from bindelta.assets.categories import GENERATORS, Model
+from bindelta.errors import BindeltaError
 
 LIBRARY_VERSION = 1
 LIBRARY_SEED = 20181203  # BMVC 2018
 DEFAULT_VARIANTS = 10
 TEST_INDICES = (7, 8, 9)  # within each block of 10
 ENV_VAR = "BINDELTA_LIBRARY"
+MARKER = ".bindelta-library"
 _CODE_FILES = ("categories.py", "shapes.py", "library.py")
 
 
-class LibraryError(RuntimeError):
+class LibraryError(BindeltaError):
     """The library cannot be built or read (message says why and what to do)."""
 
 
@@ -149,8 +153,12 @@ def build_library(out: Path | str | None = None, variants: int = DEFAULT_VARIANT
     if variants < 1:
         raise LibraryError(f"--variants must be at least 1 (got {variants})")
     out = Path(out) if out is not None else default_library_dir()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".library-", dir=out.parent))
+    check_replaceable(out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=".library-", dir=out.parent))
+    except OSError as exc:
+        raise LibraryError(f"{out}: cannot write the library there ({exc.strerror}); give another folder") from None
     try:
         entries = []
         total = len(categories) * variants
@@ -179,10 +187,12 @@ def build_library(out: Path | str | None = None, variants: int = DEFAULT_VARIANT
             "models": entries,
         }
         (tmp / "manifest.json").write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+        (tmp / MARKER).write_text("a bindelta procedural CAD library: bindelta may replace this folder\n")
         if out.exists():
-            old = out.with_name(out.name + ".old")
-            shutil.rmtree(old, ignore_errors=True)
-            out.rename(old)
+            check_replaceable(out)  # again: nothing of the user's may have appeared meanwhile
+            old = Path(tempfile.mkdtemp(prefix=".library-old-", dir=out.parent))
+            old.rmdir()
+            out.rename(old)  # a fresh name of our own: nothing else is ever deleted
             tmp.rename(out)
             shutil.rmtree(old, ignore_errors=True)
         else:
@@ -191,6 +201,64 @@ def build_library(out: Path | str | None = None, variants: int = DEFAULT_VARIANT
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return out / "manifest.json"
+
+
+def check_replaceable(folder: Path) -> None:
+    """LibraryError unless ``folder`` is absent, an empty folder, or a library bindelta made
+    (it holds the marker file)."""
+    folder = Path(folder)
+    if not folder.exists() and not folder.is_symlink():
+        return
+    if not folder.is_dir():
+        raise LibraryError(f"{folder}: exists and is not a folder; give a new or empty folder for the library")
+    if (folder / MARKER).is_file() or not any(folder.iterdir()) or _made_before_markers(folder):
+        return
+    raise LibraryError(f"{folder} holds files bindelta did not make (no {MARKER} marker): refusing to replace it; "
+                       f"give a new or empty folder for the library")
+
+
+def _made_before_markers(folder: Path) -> bool:
+    """A library written by bindelta before the marker existed: its manifest is ours and
+    the folder holds nothing but the manifest and category folders of OBJ / MTL files."""
+    try:
+        m = json.loads((folder / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return False
+    if not (isinstance(m, dict) and "generator_hash" in m and "library_version" in m):
+        return False
+    for p in folder.iterdir():
+        if p.name == "manifest.json":
+            continue
+        if not (p.is_dir() and p.name in CATEGORIES and all(f.suffix in (".obj", ".mtl") for f in p.iterdir())):
+            return False
+    return True
+
+
+def check_library(library: Path | str) -> list[str]:
+    """Rebuild the library's models in a temporary folder and compare with the files on disk.
+
+    Returns one line per model whose OBJ or MTL on disk differs from the rebuild (or is
+    missing); empty when the library is bit-for-bit what the code makes.
+    """
+    library = Path(library)
+    old = read_manifest(library)
+    with tempfile.TemporaryDirectory() as tmp:
+        new = read_manifest(build_library(Path(tmp) / "lib", variants=old["variants"],
+                                          categories=old.get("categories", CATEGORIES)).parent)
+    rebuilt = {e["id"]: e for e in new["models"]}
+    bad = []
+    for e in old["models"]:
+        obj = library / e["file"]
+        try:
+            digest = hashlib.sha256(obj.read_bytes() + obj.with_suffix(".mtl").read_bytes()).hexdigest()
+        except OSError:
+            bad.append(f"{e['id']}: {obj} or its .mtl is missing")
+            continue
+        if e["id"] not in rebuilt or digest != rebuilt[e["id"]]["sha256"]:
+            bad.append(f"{e['id']}: {obj} differs from a rebuild from code")
+    missing = sorted(set(rebuilt) - {e["id"] for e in old["models"]})
+    bad += [f"{mid}: not in {library}/manifest.json" for mid in missing]
+    return bad
 
 
 def read_manifest(library: Path | str | None = None) -> dict:
@@ -221,16 +289,32 @@ def ensure_library(library: Path | str | None = None, variants: int = DEFAULT_VA
     return library
 
 
+def planned_models(variants: int = DEFAULT_VARIANTS, categories=CATEGORIES) -> list[dict]:
+    """The manifest entries a build would write (id, category, index, split, faces, params),
+    generated in memory: what ``bindelta assets list`` shows of a library not built yet."""
+    width = max(3, len(str(variants - 1)))
+    out = []
+    for cat in categories:
+        for k in range(variants):
+            model = generate(cat, k)
+            mid = f"{cat}_{k:0{width}d}"
+            out.append({"id": mid, "category": cat, "index": k, "split": split_of(k), "file": f"{cat}/{mid}.obj",
+                        "faces": int(sum(len(p.faces) for p in model.parts)), "params": model.params})
+    return out
+
+
 def library_models(library: Path | str | None = None, category: str | None = None,
-                   split: str | None = None, variants: int | None = None) -> list[LibraryModel]:
-    """Manifest entries (optionally one category / split / the first ``variants`` per category)."""
+                   split: str | None = None, variants: int | None = None,
+                   entries: list[dict] | None = None) -> list[LibraryModel]:
+    """Manifest entries (optionally one category / split / the first ``variants`` per category);
+    ``entries``: use these instead of the library's manifest (e.g. :func:`planned_models`)."""
     library = Path(library) if library is not None else default_library_dir()
     if category is not None and category not in CATEGORIES:
         raise LibraryError(f"unknown category {category!r}; valid: {', '.join(CATEGORIES)}")
     if split not in (None, "train", "test"):
         raise LibraryError(f"unknown split {split!r}; use train or test")
     out = []
-    for e in read_manifest(library)["models"]:
+    for e in (entries if entries is not None else read_manifest(library)["models"]):
         if (category and e["category"] != category) or (split and e["split"] != split):
             continue
         if variants is not None and e["index"] >= variants:

@@ -6,8 +6,9 @@ For each model: images/s of a full training step (forward, loss, backward, Adam)
 the preset's backbone, image size and batch (paper: ResNet-50, 224 px, 96 = 4 real + 4
 rendered x 12 categories), on synthetic inputs (the data loader has its own
 benchmark). Head overhead: the step time of M_P+ (192 per-bin delta networks and 12
-bin networks, batched) over the step time of the same backbone with one bare
-Linear(2048, 3), same batch. Target: <= 1.10 at the paper preset.
+bin networks, batched, every head on the whole batch for the authors' whole-batch
+BatchNorm) over the step time of the same backbone with one bare Linear(2048, 3), same
+batch. Target: <= 1.10 at the paper preset.
 """
 from __future__ import annotations
 
@@ -19,7 +20,8 @@ import torch
 from bindelta import CATEGORIES
 from bindelta.geometry import so3_exp
 from bindelta.train.losses import DictionaryTensors, loss, make_targets
-from bindelta.train.models import MODELS, PoseNet, feature_network
+from bindelta.train.backbones import build
+from bindelta.train.models import MODELS, PoseNet
 from bindelta.train.trainer import PRESETS
 
 
@@ -47,7 +49,7 @@ def main():
     per_cat = (p["real_per_category"] or 0) + p["rendered_per_category"]
     B, size = per_cat * len(CATEGORIES), p["size"]
     torch.manual_seed(0)
-    x = torch.randn(B, 3, size, size, device=device)
+    x = torch.randint(0, 256, (B, 3, size, size), dtype=torch.uint8, device=device)  # as the loader gives them
     cats = torch.arange(len(CATEGORIES), device=device).repeat_interleave(per_cat)
     y = torch.randn(B, 3, device=device)
     R = so3_exp(y)
@@ -67,8 +69,8 @@ def main():
             opt.step()
         return step
 
-    feats, dim = feature_network(p["backbone"])
-    bare = torch.nn.Sequential(feats, torch.nn.Linear(dim, 3)).to(device)
+    feats = build(p["backbone"], pretrained=False)[0]
+    bare = torch.nn.Sequential(feats, torch.nn.Linear(feats.dim, 3)).to(device)
     if cuda:
         bare = bare.to(memory_format=torch.channels_last)
     t_bare = timed(make_step(lambda: {"y": bare(x)}, bare.parameters(), lambda o: ((o["y"] - y) ** 2).mean()),
@@ -80,13 +82,13 @@ def main():
     ratio = None
     for name in names:
         spec = MODELS[name]
-        net = PoseNet(spec, backbone=p["backbone"]).to(device).train()
+        net = PoseNet(spec, backbone=p["backbone"], features=build(p["backbone"], pretrained=False)[0]).to(device).train()
         if cuda:
             net = net.to(memory_format=torch.channels_last)
         dic = None
         if spec.head != "regression":
             c = torch.randn(spec.K, 3, device=device)
-            dic = DictionaryTensors(c, so3_exp(c), 1.0)
+            dic = DictionaryTensors(c, so3_exp(c), 10.0)
         t = make_targets(R, y, dic)
         dt = timed(make_step(lambda: net(x, cats), net.parameters(), lambda o: loss(spec, o, t, dic, spec.alpha)[0]),
                    args.steps, device)

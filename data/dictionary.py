@@ -6,7 +6,9 @@ one dictionary per category. For a pose y* with rotation R* it gives:
 
 * the hard label l* = argmin_k ||y* - z_k|| and the residual y* - z_l* (M_S, M_G),
 * the Riemannian residual log(R~_l*^T R*) with R~_k = exp(z_k) (M_R),
-* the soft assignment p*_k proportional to exp(-gamma ||y* - z_k||^2) (M_P).
+* the soft assignment p*_k proportional to exp(-gamma ||y* - z_k||^2) (M_P), gamma = 10 by
+  default: the paper gives no value; the authors' ``binDeltaGenerators.py``
+  (``XPBDGenerator``) uses ``np.exp(-10.0*cdist(ydata, centres, 'sqeuclidean'))``.
 
 scikit-learn's KMeans below ``minibatch_above`` poses, MiniBatchKMeans above (a
 million poses fit in seconds); deterministic by seed. ``state_dict`` holds only
@@ -21,7 +23,7 @@ import numpy as np
 
 from bindelta.geometry import so3_exp, so3_log
 
-DEFAULT_GAMMA = 1.0
+DEFAULT_GAMMA = 10.0
 
 
 @dataclass

@@ -1,16 +1,25 @@
-"""3D pose jitter: new training views of a real photo by rotating the camera about its centre.
+"""3D pose jitter: new training views of a real photo, with their exact or fitted warps.
 
-The authors' code (setupDataAugmented_pascal3d.m) makes up to 90 variants per object:
+The authors' code (``setupDataAugmented_pascal3d.m``) makes up to 90 variants per object:
 azimuth and elevation offsets in {-1, 0, 1} degrees, theta offsets in {-4, -2, 0, 2,
 4}, each also mirrored ((a, e, theta) -> (-a, e, -theta)), warping the photo by a
-homography fitted to projected CAD vertices. Here the warp is exact and needs no CAD
-model: rotating the camera about its centre by R_d = R_new R^T moves every pixel by
-the homography
+homography fitted (``fitgeotrans(..., 'projective')``) to the projections of the
+object's CAD vertices at the annotated and at the new viewpoint (the closest 25% of the
+vertices to the camera, ``get_visibility``). Here:
 
-    H = K S R_d S K^-1,   S = diag(1, -1, -1)
+* theta (in-plane rotation) only: the exact warp. Rotating the camera about its centre
+  by R_d = R_new R^T moves every pixel by the homography H = K S R_d S K^-1,
+  S = diag(1, -1, -1) (K the OpenCV intrinsics; S turns the Pascal3D+ / OpenGL camera
+  axes of R into OpenCV's); for a theta offset this is the image rotation about the
+  principal point, the same view under the new label. No CAD model is needed.
+* azimuth or elevation offsets: the authors' fitted homography, from the object's CAD
+  model (Pascal3D+ ``CAD/{cls}.mat``, the object's ``cad_index``; all its vertices, see
+  :func:`viewpoint_homography`): the object turns
+  about its own axes, so the warped crop shows (approximately) the new view. Rotating
+  the camera instead would only slide the object across the photo: the crop would
+  show the old view under the new label. Without a CAD model the camera rotation is
+  the fallback, and it is said once (one line on stderr).
 
-(K the OpenCV intrinsics; S turns the Pascal3D+ / OpenGL camera axes of R into
-OpenCV's), after which the object's rotation relative to the camera is exactly R_new.
 The full photo is warped (so the new crop has real pixels), the box moves with H (the
 bounding box of its warped corners), and the crop is cut and resized in the same
 resampling step.
@@ -22,12 +31,13 @@ annotations are 1-based (MATLAB): :func:`pascal3d_intrinsics` and
 """
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 
 import numpy as np
 from PIL import Image
 
-from bindelta.geometry import flip_rotation, viewpoint_to_rotation
+from bindelta.geometry import camera_centre, flip_rotation, project, viewpoint_to_rotation
 
 PAPER_AZIMUTH = (-1.0, 0.0, 1.0)
 PAPER_ELEVATION = (-1.0, 0.0, 1.0)
@@ -107,6 +117,77 @@ def warp_image(image: Image.Image, H: np.ndarray, out_box, out_size: tuple[int, 
     return image.transform((w, h), Image.PERSPECTIVE, tuple(M.ravel()[:8]), resample=resample)
 
 
+@dataclass(frozen=True)
+class CadModel:
+    """An object's CAD model for the fitted warp: vertices (V, 3) in the Pascal3D+ object
+    frame (as ``CAD/{cls}.mat`` holds them) and the annotated camera distance."""
+
+    vertices: np.ndarray
+    distance: float
+
+
+def visible_vertices(vertices: np.ndarray, angles, distance: float, fraction: float = 0.25) -> np.ndarray:
+    """The ``fraction`` of the vertices closest to the camera at viewpoint ``angles``
+    (degrees), taken as the visible ones (the authors' ``get_visibility``)."""
+    a, e, t = angles
+    P = (vertices - camera_centre(a, e, distance)) @ viewpoint_to_rotation(a, e, t).T
+    dist = np.linalg.norm(P, axis=1)
+    th = np.sort(dist)[max(0, int(np.ceil(fraction * len(dist))) - 1)]
+    keep = dist <= th
+    return vertices[keep] if keep.sum() >= 4 else vertices
+
+
+def fit_homography(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """The 3x3 projective H (H[2, 2] = 1) minimising the algebraic error of dst ~ H src,
+    by the normalised DLT (Hartley). src, dst: (N, 2), N >= 4."""
+    def normaliser(p):
+        c = p.mean(0)
+        scale = np.sqrt(2.0) / max(np.mean(np.linalg.norm(p - c, axis=1)), 1e-12)
+        return np.array([[scale, 0.0, -scale * c[0]], [0.0, scale, -scale * c[1]], [0.0, 0.0, 1.0]])
+
+    Ts, Td = normaliser(src), normaliser(dst)
+    hs = np.c_[src, np.ones(len(src))] @ Ts.T
+    hd = np.c_[dst, np.ones(len(dst))] @ Td.T
+    x, y = hs[:, 0], hs[:, 1]
+    u, v = hd[:, 0], hd[:, 1]
+    z, o = np.zeros(len(src)), np.ones(len(src))
+    A = np.concatenate([np.stack([-x, -y, -o, z, z, z, u * x, u * y, u], 1),
+                        np.stack([z, z, z, -x, -y, -o, v * x, v * y, v], 1)])
+    Hn = np.linalg.svd(A)[2][-1].reshape(3, 3)
+    H = np.linalg.inv(Td) @ Hn @ Ts
+    return H / H[2, 2]
+
+
+def viewpoint_homography(cad: CadModel, K: np.ndarray, angles, new_angles, fraction: float = 1.0) -> np.ndarray:
+    """H in pixel-edge coordinates fitted to the projections of the CAD model's vertices at
+    viewpoint ``angles`` and at ``new_angles`` (degrees), the camera distance and
+    intrinsics K (OpenCV) unchanged, as the authors' jitter.
+
+    fraction: the share of vertices closest to the camera that enter the fit. The authors
+    keep 0.25 ("assumed to be visible"); bindelta fits all of them (1.0) because that
+    matches a re-render of the new viewpoint better: on a bundled car at 3 units, IoU of
+    the warped and the re-rendered mask 0.93 / 0.95 / 0.89 for (azimuth, elevation) offsets
+    (10, 0) / (0, 8) / (-12, 6) degrees with all vertices, against 0.79 / 0.78 / 0.75 with
+    the closest 25% (0.89 / 0.85 / 0.75 without any warp, 0.14 / 0.00 / 0.00 for the camera
+    rotation; tests/test_data_jitter.py). At the paper's 1-degree offsets all fits agree.
+    """
+    pts = visible_vertices(np.asarray(cad.vertices, np.float64), angles, cad.distance, fraction)
+    pp = np.array([K[0, 2] + 0.5, K[1, 2] + 0.5])  # pixel edges
+    before = project(pts, *angles, cad.distance, K[0, 0], pp, 1.0)
+    after = project(pts, *new_angles, cad.distance, K[0, 0], pp, 1.0)
+    return fit_homography(before, after)
+
+
+_FALLBACK_SAID: set = set()
+
+
+def _say_fallback(what: str) -> None:
+    if what not in _FALLBACK_SAID:
+        _FALLBACK_SAID.add(what)
+        print(f"note: {what}: no CAD model, so 3D pose jitter of azimuth and elevation rotates the camera instead "
+              f"(the crop keeps its view under the new label)", file=sys.stderr)
+
+
 def mirror(image: Image.Image, K: np.ndarray, R: np.ndarray, box, angles):
     """The left-right mirrored photo: (image, K, R, box, (a, e, theta)) mirrored."""
     W = image.width
@@ -118,23 +199,37 @@ def mirror(image: Image.Image, K: np.ndarray, R: np.ndarray, box, angles):
             ((-a) % 360.0, e, -t))
 
 
+def jitter_homography(K: np.ndarray, R: np.ndarray, angles, spec: JitterSpec, cad: CadModel | None = None,
+                      what: str = "this object"):
+    """(H, R_new, new angles) of a variant (after any mirror, which the caller has applied
+    to K, R and angles; ``cad`` is the un-mirrored model)."""
+    a, e, t = angles
+    new_angles = ((a + spec.d_azimuth) % 360.0, e + spec.d_elevation, t + spec.d_theta)
+    R_new = viewpoint_to_rotation(*new_angles)
+    if spec.d_azimuth or spec.d_elevation:
+        if cad is not None:
+            v = np.asarray(cad.vertices, np.float64) * ([-1.0, 1.0, 1.0] if spec.flip else 1.0)
+            return viewpoint_homography(CadModel(v, cad.distance), K, angles, new_angles), R_new, new_angles
+        _say_fallback(what)
+    return rotation_homography(K, R_new @ R.T), R_new, new_angles
+
+
 def apply_jitter(image: Image.Image, K: np.ndarray, R: np.ndarray, box, angles, spec: JitterSpec,
-                 out_size: int = 224):
+                 out_size: int = 224, cad: CadModel | None = None, what: str = "this object"):
     """A jittered, cropped view of a photo.
 
     Args:
         image: the full photo (PIL). K: its OpenCV intrinsics. R: the object's rotation
             (Pascal3D+ / OpenGL camera). box: the object's box, pixel edges. angles:
-            (azimuth, elevation, theta) of R, degrees.
+            (azimuth, elevation, theta) of R, degrees. cad: the object's CAD model for
+            azimuth / elevation offsets (None: the camera-rotation fallback, said once
+            per ``what``).
     Returns:
         (crop (out_size x out_size PIL), R_new (3, 3), (a, e, theta) new, box in the warped photo).
     """
     if spec.flip:
         image, K, R, box, angles = mirror(image, K, R, box, angles)
-    a, e, t = angles
-    new_angles = ((a + spec.d_azimuth) % 360.0, e + spec.d_elevation, t + spec.d_theta)
-    R_new = viewpoint_to_rotation(*new_angles)
-    H = rotation_homography(K, R_new @ R.T)
+    H, R_new, new_angles = jitter_homography(K, R, angles, spec, cad, what)
     new_box = move_box(H, box)
     crop = warp_image(image, H, new_box, (out_size, out_size))
     return crop, R_new, new_angles, new_box

@@ -186,6 +186,8 @@ class Pascal3DSample:
     bbox: [x1, y1, x2, y2] 1-based inclusive pixels, clipped to the image.
     rotation: (3, 3) object-to-camera R = Rz(theta) Rx(e - pi/2) Rz(-a).
     camera: focal, viewport, px, py (pixels of the full image, as annotated).
+    cad_file, cad_index: the object's CAD model, ``CAD/{cls}.mat`` and its 1-based index
+    (None when the release copy has no CAD file or the object no index).
     """
 
     id: str
@@ -200,12 +202,15 @@ class Pascal3DSample:
     rotation: np.ndarray
     camera: dict
     difficult: bool = False
+    cad_file: Path | None = None
+    cad_index: int | None = None
 
     def to_json(self) -> dict:
         return {"id": self.id, "category": self.category, "image": str(self.image), "imgsize": list(self.imgsize),
                 "bbox": [round(float(v), 3) for v in self.bbox], "azimuth": self.azimuth,
                 "elevation": self.elevation, "theta": self.theta, "distance": self.distance,
-                "rotation": np.round(self.rotation, 8).tolist(), "camera": self.camera, "difficult": self.difficult}
+                "rotation": np.round(self.rotation, 8).tolist(), "camera": self.camera, "difficult": self.difficult,
+                "cad": f"{self.cad_file}#{self.cad_index}" if self.cad_file and self.cad_index else None}
 
 
 @dataclasses.dataclass
@@ -267,6 +272,8 @@ def load_split(root, split: str, categories=None, keep_difficult: bool = False, 
     for cat in cats:
         if cat not in CATEGORIES:
             raise Pascal3DError(f"unknown category {cat!r}; valid: {', '.join(CATEGORIES)}")
+        cad_file = root / "CAD" / f"{cat}.mat"
+        cad_file = cad_file if cad_file.is_file() else None
         for source, part in SPLITS[split]:
             try:
                 ids = image_ids(root, cat, source, part)
@@ -304,5 +311,5 @@ def load_split(root, split: str, categories=None, keep_difficult: bool = False, 
                         theta=v["theta"], distance=v["distance"],
                         rotation=viewpoint_to_rotation(v["azimuth"], v["elevation"], v["theta"]),
                         camera={"focal": v["focal"], "viewport": v.get("viewport", 3000.0), "px": v["px"], "py": v["py"]},
-                        difficult=o.difficult))
+                        difficult=o.difficult, cad_file=cad_file, cad_index=o.cad_index if cad_file else None))
     return SplitResult(samples, skipped)

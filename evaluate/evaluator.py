@@ -21,7 +21,7 @@ import torch
 
 from bindelta import CATEGORIES
 from bindelta.evaluate.metrics import angle_errors_deg, combine_trials, format_table, summarize, table_rows
-from bindelta.evaluate.paper_tables import ACC, CITATION, MEDERR
+from bindelta.evaluate.paper_tables import CITATION, paper_row
 
 
 class EvaluationError(RuntimeError):
@@ -82,7 +82,7 @@ def run_inference(net, spec, dic, dataset, batch: int = 64, top_k: int = 3, devi
 
     preds, truths, tops = [], [], []
     for b in DataLoader(dataset, batch_size=batch, shuffle=False, num_workers=0):
-        out = net(b["image"].to(device), b["category"].to(device))
+        out = net(b["image"].to(device).contiguous(memory_format=torch.channels_last), b["category"].to(device))
         out = {k: v.float() for k, v in out.items()}
         R, _ = predict(spec, out, dic)
         preds.append(R.cpu().double().numpy())
@@ -98,22 +98,22 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
                  batch: int = 64, top_k: int = 3, device: str | None = None, pictures: bool = True,
                  log=print) -> dict:
     """Evaluate every trial of ``run``; returns the metrics dict (also written to ``out``)."""
+    from bindelta.train.checkpoint import CheckpointError, load_model
     from bindelta.train.models import get_spec
-    from bindelta.train.trainer import TrainingError, load_model
 
     device = device or ("cuda" if torch.cuda.is_available() else "cpu")
     trials = find_trials(run)
     out = Path(out) if out else Path(run) / f"eval-{split}"
     out.mkdir(parents=True, exist_ok=True)
-    per_trial, pred_lines, model_name, gallery_rows = [], [], None, None
+    per_trial, pred_lines, model_name, gallery_rows, resolved = [], [], None, None, {}
     sets: dict = {}
     for k, trial in enumerate(trials):
         try:
             net, dic, cfg = load_model(trial, device)
-        except TrainingError as exc:
+        except CheckpointError as exc:
             raise EvaluationError(str(exc)) from None
         spec = get_spec(cfg["model"])
-        model_name = cfg["model"]
+        model_name, resolved = cfg["model"], cfg.get("resolved") or {}
         key = (cfg["size"], tuple(cfg.get("categories", CATEGORIES)))
         if key not in sets:  # trials of one run share their test set: read it once
             sets[key] = test_set(split, root, key[0], models, keep_difficult, list(key[1]))
@@ -137,8 +137,10 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
             f"on {len(errors)} {split} objects")
     combined = combine_trials(per_trial) if len(per_trial) > 1 else {**per_trial[0], "trials": 1}
     combined.pop("run", None)
-    paper = {"mederr": MEDERR[model_name], "acc": ACC[model_name]} if split == "pascal-val" else None
+    # the published row trained with the run's K and alpha (Table 1, or an ablation row)
+    paper = paper_row(model_name, resolved.get("K"), resolved.get("alpha")) if split == "pascal-val" else None
     metrics = {"split": split, "model": model_name, "run": str(run), "per_trial": per_trial, **combined,
+               "K": resolved.get("K"), "alpha": resolved.get("alpha"),
                "paper": ({"citation": CITATION, **paper} if paper else None)}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")
     header, rows = table_rows(combined, paper)
@@ -156,7 +158,6 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
 def _pictures(out: Path, model_name: str, split: str, summary: dict, rows) -> None:
     from bindelta.assets.library import default_model_path
     from bindelta.assets.loaders import load_model as load_cad
-    from bindelta.data.datasets import IMAGENET_MEAN, IMAGENET_STD
     from bindelta.evaluate.plots import category_bars, error_cdf, gallery
 
     dataset, info, R_pred, R_true, errors = rows
@@ -178,8 +179,8 @@ def _pictures(out: Path, model_name: str, split: str, summary: dict, rows) -> No
         pick = order[:4] + [i for i in order[-4:] if i not in order[:4]]
         gallery_rows = []
         for i in pick:
-            img = dataset[i]["image"].numpy().transpose(1, 2, 0) * IMAGENET_STD + IMAGENET_MEAN
-            gallery_rows.append({"image": np.clip(img * 255, 0, 255).astype(np.uint8), "model": cad(info[i]),
+            img = dataset[i]["image"].numpy().transpose(1, 2, 0)  # uint8 RGB
+            gallery_rows.append({"image": img, "model": cad(info[i]),
                                  "R_pred": R_pred[i], "R_true": R_true[i], "error": float(errors[i]),
                                  "label": "best" if i in order[:4] else "worst"})
         gallery(gallery_rows, out / f"gallery_{c}.png")

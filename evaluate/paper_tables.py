@@ -36,3 +36,57 @@ ACC = {
     "M_R+": [0.81, 0.77, 0.56, 0.96, 0.97, 0.92, 0.86, 0.73, 0.79, 0.93, 0.80, 0.89, 0.8329],
     "M_P+": [0.84, 0.82, 0.59, 0.97, 0.97, 0.95, 0.88, 0.68, 0.84, 0.93, 0.81, 0.89, 0.8470],
 }
+
+#: The K-Means dictionary size and alpha behind each published row. Table 1 / 2 rows use the
+#: appendix's settings except M_G, whose row is Table 3's K = 200 row (the appendix says 100;
+#: see bindelta.train.models). Tables 3-6 are the ablations on pascal-val: K for M_G
+#: (alpha 1) and M_G+ (alpha 1), alpha for M_G (K 100) and M_G+ (K 16).
+TABLE1_SETTINGS = {"R_E": (None, None), "R_G": (None, None), "C": (100, None), "M_S": (100, 1.0),
+                   "M_G": (200, 1.0), "M_R": (100, 0.1), "M_P": (100, 1.0), "M_S+": (16, 1.0),
+                   "M_G+": (16, 10.0), "M_R+": (16, 0.1), "M_P+": (16, 1.0)}
+
+ABLATIONS = {
+    # (model, K, alpha): (table, MedErr row, Acc row)
+    ("M_G", 24, 1.0): ("Table 3", [12.4, 16.3, 23.5, 8.7, 2.7, 5.4, 11.6, 17.4, 16.3, 13.7, 6.2, 15.6, 12.48],
+                       [0.84, 0.82, 0.58, 0.95, 0.97, 0.94, 0.89, 0.57, 0.77, 0.91, 0.81, 0.86, 0.8266]),
+    ("M_G", 50, 1.0): ("Table 3", [12.9, 16.0, 21.1, 8.3, 3.3, 6.1, 11.2, 22.2, 17.7, 11.8, 5.8, 13.9, 12.53],
+                       [0.82, 0.80, 0.59, 0.95, 0.97, 0.94, 0.92, 0.54, 0.78, 0.91, 0.83, 0.89, 0.8281]),
+    ("M_G", 100, 1.0): ("Tables 3 and 5", [12.1, 16.0, 19.9, 8.9, 3.4, 6.5, 10.8, 15.2, 16.4, 9.6, 5.9, 13.0, 11.48],
+                        [0.83, 0.76, 0.63, 0.96, 0.97, 0.93, 0.91, 0.57, 0.78, 0.95, 0.82, 0.88, 0.8335]),
+    ("M_G", 100, 0.1): ("Table 5", [11.8, 16.1, 20.8, 8.4, 3.3, 6.4, 10.6, 28.5, 15.0, 11.2, 6.0, 12.3, 12.53],
+                        [0.84, 0.77, 0.62, 0.96, 0.96, 0.94, 0.91, 0.51, 0.82, 0.96, 0.81, 0.88, 0.8306]),
+    ("M_G", 100, 10.0): ("Table 5", [12.1, 14.5, 22.8, 8.7, 3.1, 6.5, 10.9, 15.1, 16.3, 10.6, 6.0, 13.0, 11.63],
+                         [0.82, 0.79, 0.59, 0.96, 0.97, 0.94, 0.91, 0.67, 0.81, 0.95, 0.82, 0.88, 0.8424]),
+    ("M_G+", 4, 1.0): ("Table 4", [10.4, 13.3, 21.9, 7.2, 2.9, 5.3, 9.9, 16.3, 14.1, 10.4, 5.0, 12.5, 10.78],
+                       [0.85, 0.80, 0.61, 0.97, 0.97, 0.95, 0.87, 0.67, 0.84, 0.93, 0.83, 0.86, 0.8453]),
+    ("M_G+", 8, 1.0): ("Table 4", [10.5, 14.8, 21.5, 6.8, 2.7, 4.9, 9.7, 16.1, 14.9, 10.2, 5.6, 12.3, 10.85],
+                       [0.83, 0.79, 0.60, 0.97, 0.96, 0.95, 0.91, 0.62, 0.81, 0.95, 0.83, 0.89, 0.8427]),
+    ("M_G+", 16, 1.0): ("Tables 4 and 6", [9.9, 14.3, 21.3, 7.3, 2.7, 4.9, 9.6, 13.0, 14.7, 10.8, 5.2, 11.7, 10.46],
+                        [0.84, 0.82, 0.61, 0.96, 0.98, 0.96, 0.92, 0.67, 0.82, 0.97, 0.82, 0.90, 0.8553]),
+    ("M_G+", 24, 1.0): ("Table 4", [9.7, 15.3, 23.5, 7.1, 2.9, 5.0, 10.0, 13.3, 14.4, 11.3, 5.3, 13.1, 10.91],
+                        [0.87, 0.80, 0.60, 0.96, 0.97, 0.95, 0.90, 0.65, 0.83, 0.94, 0.82, 0.87, 0.8467]),
+    ("M_G+", 16, 0.1): ("Table 6", [10.3, 16.0, 24.0, 7.1, 3.2, 5.5, 10.3, 11.8, 15.2, 10.6, 6.0, 12.3, 11.01],
+                        [0.86, 0.81, 0.59, 0.96, 0.98, 0.95, 0.90, 0.65, 0.80, 0.96, 0.82, 0.89, 0.8473]),
+}
+
+
+def paper_row(model: str, K: int | None = None, alpha: float | str | None = None) -> dict | None:
+    """The published pascal-val row trained with the same K and alpha as a run, or None.
+
+    K, alpha: the run's (None: the model's Table 1 setting). Returns {source, K, alpha,
+    mederr, acc} (13 values each: the 12 categories, then Mean), or None when no table
+    holds that setting (for example ``--alpha adaptive``, or M_S with K = 50).
+    """
+    if model not in MEDERR:
+        return None
+    k1, a1 = TABLE1_SETTINGS[model]
+    K = k1 if K is None else int(K) if k1 is not None else None
+    if alpha == "adaptive":
+        return None
+    alpha = a1 if (alpha is None or a1 is None) else float(alpha)
+    if (K, alpha) == (k1, a1):
+        return {"source": "Table 1 / Table 2", "K": K, "alpha": alpha, "mederr": MEDERR[model], "acc": ACC[model]}
+    hit = ABLATIONS.get((model, K, alpha))
+    if hit is None:
+        return None
+    return {"source": hit[0], "K": K, "alpha": alpha, "mederr": hit[1], "acc": hit[2]}

@@ -40,7 +40,7 @@ def predict_image(image_path, category: str, checkpoint, bbox: str | None = None
     from bindelta.data.datasets import to_tensor
     from bindelta.train.losses import predict, top_k_poses
     from bindelta.train.models import get_spec
-    from bindelta.train.trainer import load_model
+    from bindelta.train.checkpoint import load_model
 
     try:
         with Image.open(image_path) as im:

@@ -1,24 +1,36 @@
-"""A markdown report of evaluated runs: the paper-style tables, a random-pose reference, pictures."""
+"""A markdown report of evaluated runs: the paper-style tables beside two references that
+say what the numbers mean (:mod:`bindelta.evaluate.reference`), and the pictures."""
 from __future__ import annotations
 
 import json
 import os
 from pathlib import Path
 
-import numpy as np
+from bindelta.evaluate.metrics import format_table, table_rows
+from bindelta.evaluate.reference import constant_guess_reference, random_pose_reference, training_rotations
 
-from bindelta.evaluate.metrics import angle_errors_deg, format_table, summarize, table_rows
+
+def _run_config(run: Path) -> dict:
+    for folder in [run, *sorted(run.glob("trial-*"))]:
+        if (folder / "config.json").is_file():
+            return json.loads((folder / "config.json").read_text())
+    raise FileNotFoundError(f"{run}: no config.json (is it a bindelta train run folder?)")
 
 
-def random_pose_reference(predictions: Path, seed: int = 0) -> dict:
-    """The metrics of rotations drawn uniformly on SO(3) against the same test set."""
-    from scipy.spatial.transform import Rotation
+def references(run: Path, split: str) -> dict:
+    """{'random': summary, 'constant': summary} on the test set of ``run``'s evaluation."""
+    predictions = run / f"eval-{split}" / "predictions.jsonl"
+    return {"random": random_pose_reference(predictions),
+            "constant": constant_guess_reference(predictions, training_rotations(_run_config(run)))}
 
-    rows = [json.loads(line) for line in predictions.read_text().splitlines() if line.strip()]
-    rows = [r for r in rows if r.get("trial", 0) == 0]
-    R_true = np.array([r["rotation_gt"] for r in rows])
-    R_rand = Rotation.random(len(rows), random_state=seed).as_matrix()
-    return summarize(angle_errors_deg(R_rand, R_true), [r["category"] for r in rows])
+
+def margin_line(name: str, mean: dict, refs: dict) -> str:
+    """One line: the run's means against both references, with the ratios."""
+    c, r = refs["constant"]["mean"], refs["random"]["mean"]
+    return (f"- {name}: mean MedErr {mean['mederr_deg']:.1f} degrees against {c['mederr_deg']:.1f} for the best "
+            f"image-independent guess ({c['mederr_deg'] / max(mean['mederr_deg'], 1e-9):.1f}x lower) and "
+            f"{r['mederr_deg']:.1f} for a random rotation; mean Acc_pi/6 {mean['acc']:.3f} against {c['acc']:.3f} "
+            f"and {r['acc']:.3f}.")
 
 
 def write_report(runs: list, split: str, out: str | Path, commands: list[str] | None = None) -> Path:
@@ -28,16 +40,16 @@ def write_report(runs: list, split: str, out: str | Path, commands: list[str] | 
     lines = [f"# bindelta report: {split}", ""]
     if commands:
         lines += ["Made by:", "", "```", *commands, "```", ""]
-    reference = None
+    refs = None
     means = {}
-    for run in runs:
-        ev = Path(run) / f"eval-{split}"
+    for run in map(Path, runs):
+        ev = run / f"eval-{split}"
         metrics_path = ev / "metrics.json"
         if not metrics_path.is_file():
             raise FileNotFoundError(f"{metrics_path}: missing; run first: bindelta eval --split {split} --checkpoint {run}")
         m = json.loads(metrics_path.read_text())
-        if reference is None:
-            reference = random_pose_reference(ev / "predictions.jsonl")
+        if refs is None:
+            refs = references(run, split)
         header, rows = table_rows(m)
         n = sum(v["n"] for v in m["per_category"].values())
         lines += [f"## {m['model']} ({run}, {m.get('trials', 1)} trial(s), {n} test objects)", "",
@@ -49,14 +61,11 @@ def write_report(runs: list, split: str, out: str | Path, commands: list[str] | 
             lines += ["Best and worst test images (image, model at the predicted pose, at the true pose):", ""]
             lines += [f"![{g.stem}]({rel(g)})" for g in galleries[:12]] + [""]
         means[m["model"]] = m["mean"]
-    header, rows = table_rows(reference)
-    lines += ["## Reference: a uniformly random rotation for every test object", "",
-              format_table(header, rows, markdown=True)]
-    lines += ["## Against the random reference", ""]
-    for name, mean in means.items():
-        lines.append(f"- {name}: mean MedErr {mean['mederr_deg']:.1f} degrees vs {reference['mean']['mederr_deg']:.1f} "
-                     f"random ({reference['mean']['mederr_deg'] - mean['mederr_deg']:.1f} lower); mean Acc_pi/6 "
-                     f"{mean['acc']:.3f} vs {reference['mean']['acc']:.3f} random "
-                     f"({mean['acc'] / max(reference['mean']['acc'], 1e-9):.1f}x).")
+    for key, title in (("constant", "the best image-independent guess: per category, the training pose with the "
+                                    "smallest median error to the training poses, for every test object"),
+                       ("random", "a uniformly random rotation for every test object")):
+        header, rows = table_rows(refs[key])
+        lines += [f"## Reference: {title}", "", format_table(header, rows, markdown=True)]
+    lines += ["## Against the references", ""] + [margin_line(n, mean, refs) for n, mean in means.items()]
     out.write_text("\n".join(lines) + "\n")
     return out

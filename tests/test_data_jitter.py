@@ -5,21 +5,28 @@ import pytest
 from PIL import Image
 
 from bindelta import geometry as g
-from bindelta.data.jitter import (JitterSpec, apply_jitter, mirror, move_box, paper_grid, rotation_homography,
-                                  sample_jitter, warp_image)
+from bindelta.data.jitter import (CadModel, JitterSpec, apply_jitter, fit_homography, jitter_homography, mirror,
+                                  move_box, paper_grid, rotation_homography, sample_jitter, viewpoint_homography,
+                                  warp_image)
 
 SIZE = 256
 K = np.array([[420.0, 0.0, 131.5], [0.0, 420.0, 121.5], [0.0, 0.0, 1.0]])  # off-centre principal point
 
 
 @pytest.fixture(scope="module")
-def car_renderer(library):
+def car_model(library):
     from bindelta.assets.library import library_models
     from bindelta.assets.loaders import load_model
+
+    return load_model(library_models(library, category="car")[0].path).scene
+
+
+@pytest.fixture(scope="module")
+def car_renderer(car_model):
     from bindelta.render.offscreen import OffscreenRenderer
     from bindelta.render.scene import model_scene
 
-    scene = model_scene(load_model(library_models(library, category="car")[0].path).scene)
+    scene = model_scene(car_model)
     with OffscreenRenderer(SIZE, SIZE) as r:
         def render_mask(R_obj_to_cam, C):
             pose = np.eye(4)
@@ -97,3 +104,54 @@ def test_paper_grid_and_sampling():
         assert 0.4 < np.mean([s.flip for s in specs]) < 0.6
     with pytest.raises(ValueError, match="unknown jitter mode"):
         sample_jitter(rng, "random")
+
+
+def test_fit_homography_recovers_a_projective_map():
+    rng = np.random.default_rng(0)
+    H = np.array([[1.1, 0.05, 3.0], [-0.02, 0.95, -4.0], [1e-4, -2e-4, 1.0]])
+    src = rng.uniform(0, 200, (30, 2))
+    dst = np.c_[src, np.ones(30)] @ H.T
+    dst = dst[:, :2] / dst[:, 2:]
+    np.testing.assert_allclose(fit_homography(src, dst), H, atol=1e-9)
+
+
+@pytest.mark.parametrize("delta", [(10, 0), (0, 8), (-12, 6)])
+def test_cad_fitted_warp_shows_the_new_view_where_the_camera_pan_only_slides_the_object(car_renderer, car_model,
+                                                                                         delta):
+    """Azimuth / elevation jitter with the object's CAD model (the authors' fitted homography)
+    against the re-rendered new viewpoint: a much better match than rotating the camera."""
+    a, e, t, d = 40.0, 12.0, 3.0, 3.0
+    R = g.viewpoint_to_rotation(a, e, t)
+    before = car_renderer(R, g.camera_centre(a, e, d))
+    new = (a + delta[0], e + delta[1], t)
+    direct = car_renderer(g.viewpoint_to_rotation(*new), g.camera_centre(new[0], new[1], d))
+    cad = CadModel(car_model.to_geometry().vertices, d)
+    img = Image.fromarray(before.astype(np.uint8) * 255)
+
+    def warped(H):
+        return np.asarray(warp_image(img, H, (0, 0, SIZE, SIZE), (SIZE, SIZE))) > 127
+
+    fitted = iou(warped(viewpoint_homography(cad, K, (a, e, t), new)), direct)
+    pan = iou(warped(rotation_homography(K, g.viewpoint_to_rotation(*new) @ R.T)), direct)
+    assert fitted > 0.85 and fitted > pan + 0.1, (fitted, pan)
+    assert fitted > iou(before, direct)  # it also beats leaving the photo as it is
+    # apply_jitter takes the fitted warp whenever a CAD model is given for such offsets ...
+    spec = JitterSpec(float(delta[0]), float(delta[1]), 0.0)
+    H, R_new, angles = jitter_homography(K, R, (a, e, t), spec, cad)
+    np.testing.assert_allclose(H, viewpoint_homography(cad, K, (a, e, t), new))
+    np.testing.assert_allclose(R_new, g.viewpoint_to_rotation(*new))
+
+
+def test_theta_only_keeps_the_exact_warp_and_no_cad_falls_back_once(car_model, capsys):
+    a, e, t, d = 40.0, 12.0, 3.0, 3.0
+    R = g.viewpoint_to_rotation(a, e, t)
+    cad = CadModel(car_model.to_geometry().vertices, d)
+    H, R_new, _ = jitter_homography(K, R, (a, e, t), JitterSpec(0.0, 0.0, 4.0), cad)
+    np.testing.assert_allclose(H, rotation_homography(K, R_new @ R.T))
+    # for a theta offset the fitted homography is that exact warp too
+    np.testing.assert_allclose(viewpoint_homography(cad, K, (a, e, t), (a, e, t + 4.0)), H / H[2, 2], atol=1e-6)
+    for _ in range(3):
+        H, R_new, _ = jitter_homography(K, R, (a, e, t), JitterSpec(1.0, 0.0, 0.0), None, what="car test#0")
+        np.testing.assert_allclose(H, rotation_homography(K, R_new @ R.T))
+    err = capsys.readouterr().err
+    assert err.count("car test#0: no CAD model") == 1

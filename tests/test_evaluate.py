@@ -54,8 +54,8 @@ def trained(library, tmp_path_factory):
     data = base / "D"
     run_render_job(RenderConfig(categories=CATS, n=20, size=32, out=data, library=str(library), shard_size=20),
                    progress_bar=False)
-    kw = dict(rendered=str(data), backbone="resnet18", size=32, steps_per_epoch=3, epochs=1, workers=0, kmeans=8,
-              categories=CATS)
+    kw = dict(rendered=str(data), backbone="resnet18", pretrained=False, size=32, steps_per_epoch=3, epochs=1,
+              workers=0, kmeans=8, rendered_per_category=4, categories=CATS)
     train_trials(TrainConfig.resolve("M_P+", str(base / "mp"), "quick", **kw), trials=2, log=lambda m: None)
     train(TrainConfig.resolve("R_G", str(base / "rg"), "quick", **kw), log=lambda m: None)
     return base, data
@@ -135,7 +135,7 @@ def test_predict_with_top_k_and_overlay(trained, tmp_path):
     (["missing.jpg", "--category", "car"], "no such file"),
     (["notimage.jpg", "--category", "car"], "not an image"),
     (["photo.jpg", "--category", "car", "--bbox", "0,0,500,10"], "outside the 32x32 image"),
-    (["photo.jpg", "--category", "sofa"], "trained on car, bottle, chair"),
+    (["photo.jpg", "--category", "sofa"], "trained on bottle, car, chair"),
 ])
 def test_predict_bad_input_exits_2(trained, tmp_path, args, match):
     base, _ = trained
@@ -146,15 +146,27 @@ def test_predict_bad_input_exits_2(trained, tmp_path, args, match):
     assert out.returncode == 2 and match in out.stderr and out.stderr.count("\n") == 1
 
 
-def test_report_against_a_random_reference(trained, tmp_path):
+def test_report_against_the_two_references(trained, tmp_path):
     from bindelta.evaluate.evaluator import evaluate_run
-    from bindelta.evaluate.report import write_report
+    from bindelta.evaluate.reference import best_constant_pose, training_rotations
+    from bindelta.evaluate.report import references, write_report
 
     base, data = trained
     evaluate_run(base / "rg", "rendered", data, pictures=True, log=lambda s: None)
     path = write_report([base / "rg"], "rendered", tmp_path / "r" / "report.md")
     text = path.read_text()
-    assert "## R_G" in text and "uniformly random rotation" in text and "Against the random reference" in text
+    assert "## R_G" in text and "uniformly random rotation" in text and "best image-independent guess" in text
+    assert "## Against the references" in text and "x lower) and" in text
+    refs = references(base / "rg", "rendered")
+    # the constant guess: the training pose of each category with the smallest median error to the others
+    train = training_rotations(json.loads((base / "rg" / "config.json").read_text()))
+    assert set(train) == set(CATS) and all(len(v) == 14 for v in train.values())  # 7 train models x 2 renders
+    rows = [json.loads(l) for l in (base / "rg" / "eval-rendered" / "predictions.jsonl").read_text().splitlines()]
+    car = [r for r in rows if r["category"] == "car"]
+    guess = best_constant_pose(train["car"])
+    errs = angle_errors_deg(np.repeat(guess[None], len(car), 0), np.array([r["rotation_gt"] for r in car]))
+    assert refs["constant"]["per_category"]["car"]["mederr_deg"] == pytest.approx(np.median(errs))
+    assert refs["random"]["mean"]["mederr_deg"] > 90
     for link in [l.split("](")[1].rstrip(")") for l in text.splitlines() if l.startswith("![")]:
         assert (path.parent / link).is_file(), link
 
@@ -192,3 +204,29 @@ def test_eval_uses_the_categories_the_data_has(trained, library, tmp_path):
                    progress_bar=False)
     m = evaluate_run(base / "rg", "rendered", tmp_path / "B", out=tmp_path / "e", pictures=False, log=lambda s: None)
     assert list(m["per_category"]) == ["bottle"] and m["per_category"]["bottle"]["n"] == 3
+
+
+def test_best_constant_pose_is_the_training_pose_with_the_smallest_median_error():
+    from bindelta.evaluate.reference import best_constant_pose
+
+    rng = np.random.default_rng(0)
+    # 30 poses near azimuth 90, 10 spread: the guess lies in the cluster
+    az = np.r_[90 + rng.normal(0, 3, 30), rng.uniform(0, 360, 10)]
+    R = g.viewpoint_to_rotation(az, np.full(40, 10.0), np.zeros(40))
+    best = best_constant_pose(R)
+    med = [np.median(angle_errors_deg(np.repeat(c[None], 40, 0), R)) for c in R]
+    assert np.median(angle_errors_deg(np.repeat(best[None], 40, 0), R)) == pytest.approx(min(med))
+    a, e, t = g.rotation_to_viewpoint(best)
+    assert abs(a - 90) < 6
+
+
+def test_paper_rows_compare_like_with_like():
+    from bindelta.evaluate.paper_tables import MEDERR, paper_row
+
+    assert paper_row("M_G")["K"] == 200 and paper_row("M_G")["mederr"][-1] == 11.44  # Table 1 = Table 3's K = 200
+    assert paper_row("M_G", K=100)["mederr"][-1] == 11.48 and paper_row("M_G", K=100)["source"] == "Tables 3 and 5"
+    assert paper_row("M_G", K=100, alpha=10)["mederr"][-1] == 11.63
+    assert paper_row("M_G+", K=16, alpha=1)["mederr"][-1] == 10.46 and paper_row("M_G+")["mederr"][-1] == 10.10
+    assert paper_row("M_G+", K=8, alpha=1)["source"] == "Table 4"
+    assert paper_row("M_S", K=50) is None and paper_row("M_G+", alpha="adaptive") is None
+    assert paper_row("R_G", K=None)["mederr"] == MEDERR["R_G"] and paper_row("C", K=100)["alpha"] is None

@@ -1,4 +1,4 @@
-"""The 11 models: heads, losses, training on a tiny rendered set, resume, NaN guard, DDP."""
+"""train/trainer.py: the 11 models train on a tiny rendered set; phases, epochs, resume, NaN guard, DDP."""
 import json
 import os
 import subprocess
@@ -10,10 +10,10 @@ import pytest
 import torch
 
 from bindelta import geometry as g
-from bindelta.train.heads import GroupedMLP, Packing
+from bindelta.train.checkpoint import load_model, read_checkpoint
 from bindelta.train.losses import DictionaryTensors, loss, make_targets, predict
 from bindelta.train.models import MODELS, PoseNet
-from bindelta.train.trainer import TrainConfig, TrainingError, load_model, read_checkpoint, train
+from bindelta.train.trainer import TrainConfig, TrainingError, train
 
 TORCHRUN = str(Path(sys.executable).parent / "torchrun")
 
@@ -38,56 +38,11 @@ def one_batch_data(library, tmp_path_factory):
 
 
 def tiny_config(tmp_path, model, data, **kw):
-    base = dict(rendered=str(data), backbone="resnet18", size=32, steps_per_epoch=6, epochs=2, lr=1e-3, lr_decay=1.0,
-                workers=0, kmeans=8, checkpoint_every=3, categories=["car", "bottle", "chair"])
+    base = dict(rendered=str(data), backbone="resnet18", pretrained=False, size=32, steps_per_epoch=6, epochs=2,
+                init_steps=6, lr=1e-3, lr_decay=1.0, workers=0, kmeans=8, checkpoint_every=3, rendered_per_category=4,
+                categories=["car", "bottle", "chair"])
     base.update(kw)
     return TrainConfig.resolve(model, str(tmp_path / model), "quick", **base)
-
-
-def test_grouped_heads_equal_one_network_per_category():
-    torch.manual_seed(0)
-    mlp = GroupedMLP(3, [8, 6, 5, 2]).eval()
-    for bn in mlp.norms:  # non-trivial running statistics
-        bn.running_mean.uniform_(-1, 1)
-        bn.running_var.uniform_(0.5, 2)
-    x = torch.randn(10, 8)
-    cats = torch.tensor([2, 0, 0, 1, 2, 2, 0, 1, 1, 2])
-    p = Packing(cats, 3)
-    out = p.unpack(mlp(p.pack(x), p.mask))
-    for i in range(10):
-        c = cats[i]
-        h = x[i]
-        for k, bn in enumerate(mlp.norms):
-            h = h @ mlp.linears[k].weight[c]
-            h = (h - bn.running_mean[c]) / torch.sqrt(bn.running_var[c] + bn.eps) * bn.weight[c] + bn.bias[c]
-            h = torch.relu(h)
-        h = h @ mlp.linears[-1].weight[c] + mlp.linears[-1].bias[c, 0]
-        torch.testing.assert_close(out[i], h)
-
-
-def test_training_batchnorm_is_per_category():
-    torch.manual_seed(0)
-    mlp = GroupedMLP(2, [4, 3, 1]).train()
-    x = torch.randn(6, 4)
-    cats = torch.tensor([0, 0, 0, 1, 1, 1])
-    p = Packing(cats, 2)
-    mlp(p.pack(x), p.mask)
-    lin = x @ mlp.linears[0].weight[0]
-    torch.testing.assert_close(mlp.norms[0].running_mean[0], 0.1 * lin[:3].mean(0))
-
-
-def test_head_selection_by_category():
-    spec = MODELS["M_G+"]
-    net = PoseNet(spec, K=16, backbone="resnet18").eval()
-    f = torch.randn(4, 512)
-    cats = torch.tensor([0, 5, 5, 11])
-    out = net.heads(f, cats)
-    assert out["logits"].shape == (4, 16) and out["delta"].shape == (4, 16, 3)
-    with torch.no_grad():
-        net.bin.linears[-1].bias[5] += 10.0  # change only the car head
-    out2 = net.heads(f, cats)
-    changed = (out2["logits"] - out["logits"]).abs().sum(1) > 0
-    assert changed.tolist() == [False, True, True, False]
 
 
 @pytest.mark.parametrize("name", list(MODELS))
@@ -175,18 +130,60 @@ def test_nan_loss_stops_and_keeps_the_last_good_checkpoint(tiny_data, tmp_path, 
     assert all(torch.isfinite(v).all() for v in state["model"].values() if v.is_floating_point())
 
 
-def test_two_process_ddp_on_the_cpu(tiny_data, tmp_path):
+def test_four_process_ddp_with_12_images_per_rank_lowers_the_loss(one_batch_data, tmp_path):
+    """4 gloo ranks, each with 12 of a batch's 48 images (4 of each category): the heads'
+    BatchNorm runs over each rank's 12, and the loss still falls."""
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    out = subprocess.run([TORCHRUN, "--standalone", "--nproc_per_node=2", "-m", "bindelta.cli", "train", "M_S",
-                          "--rendered", str(tiny_data), "--out", str(tmp_path / "ddp"), "--steps-per-epoch", "3",
-                          "--epochs", "1", "--workers", "0", "--size", "32", "--kmeans", "8"],
-                         capture_output=True, text=True, timeout=600, env=env)
+    out = subprocess.run([TORCHRUN, "--standalone", "--nproc_per_node=4", "-m", "bindelta.cli", "train", "M_S+",
+                          "--rendered", str(one_batch_data), "--out", str(tmp_path / "ddp"), "--steps-per-epoch", "12",
+                          "--epochs", "1", "--workers", "0", "--size", "32", "--kmeans", "4", "--backbone", "resnet18",
+                          "--no-pretrained", "--rendered-per-category", "16", "--lr", "1e-3"],
+                         capture_output=True, text=True, timeout=900, env=env)
     assert out.returncode == 0, out.stderr[-3000:]
-    assert "2 process(es)" in out.stderr
+    assert "4 process(es)" in out.stderr and "batches of 48" in out.stderr
     state = read_checkpoint(tmp_path / "ddp")
     assert state["finished"]
     rows = [json.loads(l) for l in (tmp_path / "ddp" / "metrics.jsonl").read_text().splitlines() if '"loss"' in l]
-    assert len(rows) == 3  # rank 0 alone writes the log
+    assert len(rows) == 12  # rank 0 alone writes the log
+    losses = [r["loss"] for r in rows]
+    assert np.mean(losses[-3:]) < np.mean(losses[:3]), losses
+
+
+def test_the_m_g_phase_keeps_what_the_warm_up_taught_the_classifier(one_batch_data, tmp_path):
+    cfg = tiny_config(tmp_path, "M_G+", one_batch_data, kmeans=4, init_steps=30, steps_per_epoch=15, epochs=2)
+    train(cfg, log=lambda m: None)
+    rows = [json.loads(line) for line in (tmp_path / "M_G+" / "metrics.jsonl").read_text().splitlines()]
+    ce = {ph: [r["cross_entropy"] for r in rows if r.get("phase") == ph and "loss" in r] for ph in ("init", "main")}
+    assert len(ce["init"]) == 30 and len(ce["main"]) == 30
+    warm = np.mean(ce["init"][-5:])
+    assert warm < 0.5 * np.mean(ce["init"][:5])  # the warm-up taught the bin classifier
+    assert np.mean(ce["main"][-5:]) <= warm + 0.1, (warm, ce["main"])  # and alpha 10 geodesic did not undo it
+    cfg_json = json.loads((tmp_path / "M_G+" / "config.json").read_text())
+    assert cfg_json["resolved"]["phases"] == [{"name": "init", "model": "M_S+", "epochs": 1, "steps": 30},
+                                              {"name": "main", "model": "M_G+", "epochs": 2, "steps": 15}]
+
+
+def test_paper_preset_resolves_the_authors_settings(pascal3d_release, library, tmp_path):
+    """--preset paper: K, alpha, gamma of the paper / the authors, and the authors' epoch:
+    90 jitter variants of every real object count, the largest category sets the length."""
+    from bindelta.render.job import RenderConfig, run_render_job
+
+    root, counts = pascal3d_release  # 5 real training cars, with photos
+    run_render_job(RenderConfig(categories=["car"], n=20, size=32, out=tmp_path / "D", library=str(library)),
+                   progress_bar=False)
+    cfg = TrainConfig.resolve("M_P+", str(tmp_path / "run"), "paper", rendered=str(tmp_path / "D"),
+                              pascal3d=str(root), backbone="resnet18", pretrained=False, size=32, workers=0,
+                              kmeans=4, categories=["car"])
+    train(cfg, log=lambda m: None, stop_after_steps=2)
+    resolved = json.loads((tmp_path / "run" / "config.json").read_text())["resolved"]
+    n_rendered = resolved["samples"]["rendered"]
+    assert resolved["samples"]["real"] == counts["train"]["car"] == 5 and resolved["real_variants"] == 90
+    # min(ceil(90 x 5 / 4), ceil(n_rendered / 4)): the rendered source is the shorter here
+    assert resolved["steps_per_epoch"] == min(-(-90 * 5 // 4), -(-n_rendered // 4)) == -(-n_rendered // 4)
+    assert resolved["gamma"] == 10.0 and resolved["alpha"] == 1.0 and resolved["K"] == 4
+    assert resolved["batch"] == 8 and "authors' epoch" in resolved["epoch"]
+    cfg = TrainConfig.resolve("M_G", str(tmp_path / "mg"), "paper")
+    assert cfg.kmeans is None and MODELS["M_G"].K == 200 and cfg.lr == 1e-4 and cfg.lr_decay == 0.1
 
 
 def test_cli_list_and_errors(tmp_path):
@@ -209,24 +206,3 @@ def test_trials_use_their_own_seeds(tiny_data, tmp_path):
     assert seeds == [0, 1]
     a, b = (read_checkpoint(p)["model"] for p in paths)
     assert any(not torch.equal(a[k], b[k]) for k in a if a[k].is_floating_point())
-
-
-def test_backbone_weights_from_a_file_never_downloaded(tmp_path, monkeypatch):
-    import torchvision
-
-    monkeypatch.setenv("TORCH_HOME", str(tmp_path / "empty-torch-home"))  # no cached weights
-
-    from bindelta.train.trainer import load_backbone_weights
-
-    ref = torchvision.models.resnet18(weights=None)
-    torch.save(ref.state_dict(), tmp_path / "r18.pth")
-    net = PoseNet(MODELS["R_G"], backbone="resnet18")
-    cfg = TrainConfig.resolve("R_G", str(tmp_path / "run"), "quick", weights=str(tmp_path / "r18.pth"))
-    assert load_backbone_weights(net, cfg, log=lambda m: None) == str(tmp_path / "r18.pth")
-    torch.testing.assert_close(net.features.conv1.weight, ref.conv1.weight)
-    torch.save(torchvision.models.resnet34(weights=None).state_dict(), tmp_path / "r34.pth")
-    with pytest.raises(TrainingError, match="does not match resnet18"):
-        load_backbone_weights(net, TrainConfig.resolve("R_G", "x", "quick", weights=str(tmp_path / "r34.pth")), print)
-    said = []
-    assert load_backbone_weights(net, TrainConfig.resolve("R_G", "x", "quick"), said.append) == "random"
-    assert "RANDOM weights" in said[0]

@@ -1,15 +1,28 @@
-"""Per-category pose heads as batched tensor operations.
+"""Per-category pose heads as batched tensor operations, with the authors' whole-batch BatchNorm.
 
-The paper has one pose network per category, chosen by the ground-truth category.
-Here all categories' networks live in stacked weight tensors, and a batch is packed
-into a (groups, rows, features) layout once (samples of a category together, padded
-to the largest group), so every layer is one ``bmm`` over all categories and no
-Python loop runs over categories or bins. With the paper's balanced batches (8 images
-of every category) the padding is empty.
+The paper has one pose network per category, its output chosen by the object's
+category. The authors' code (``binDeltaModels.py``, ``OneBinDeltaModel.forward``) runs
+every category's network on the whole batch and then selects each sample's output by
+its category, so each head's BatchNorm statistics come from all samples of the batch,
+however few of them belong to that head's category. Here the same happens in a few
+large tensor operations, with no Python loop over categories or bins:
 
-Layers are Linear (no bias) - BatchNorm - ReLU (hidden) and a final Linear with bias,
-as the paper's appendix. BatchNorm statistics are per category (each category's
-network has its own BatchNorm, as separate networks would).
+* the first layer of all G heads is one matrix product (B, F) @ (F, G * H);
+* hidden layers are one ``einsum`` over the G stacked weights;
+* BatchNorm is one ``nn.BatchNorm1d`` over the G * H features of the batch (so every
+  head normalises over all B samples, and keeps its own affine and running statistics);
+* the last layer's outputs are selected by each sample's group.
+
+So statistics do not depend on how many samples of a category a batch (or a rank under
+DDP) holds: with one car in the batch the car head still normalises over the batch.
+Cost: each head runs on every sample, about 1% of a ResNet-50 step at the paper's
+sizes (benchmarks/train_step.py).
+
+Layers: Linear (no bias) - BatchNorm - ReLU per hidden layer, then Linear with bias,
+as the paper's appendix ("Input-FC-BN-ReLU-FC-BN-ReLU-FC-Output"). Weights start as
+``nn.Linear`` does: uniform in +-1/sqrt(fan_in).
+
+Shapes: B samples, F input features, G groups (categories), K bins.
 """
 from __future__ import annotations
 
@@ -19,131 +32,72 @@ import torch
 from torch import nn
 
 
-class Packing:
-    """Where each sample of a batch sits in the (groups, rows) layout.
-
-    groups: (B,) int64 group (category) of each sample; n_groups: total groups.
-    """
-
-    def __init__(self, groups: torch.Tensor, n_groups: int):
-        groups = groups.long()
-        B = groups.numel()
-        order = torch.argsort(groups, stable=True)
-        counts = torch.bincount(groups, minlength=n_groups)
-        starts = torch.cumsum(counts, 0) - counts
-        sorted_groups = groups[order]
-        rank = torch.arange(B, device=groups.device) - starts[sorted_groups]
-        self.rows = int(counts.max().item()) if B else 0
-        self.n_groups = n_groups
-        self.group_of = sorted_groups  # (B,) per packed entry
-        self.row_of = rank
-        self.order = order
-        self.counts = counts
-        mask = torch.zeros(n_groups, max(self.rows, 1), dtype=torch.bool, device=groups.device)
-        mask[sorted_groups, rank] = True
-        self.mask = mask  # (G, rows)
-
-    def pack(self, x: torch.Tensor) -> torch.Tensor:
-        """(B, F) -> (G, rows, F), zeros where padded."""
-        out = x.new_zeros(self.n_groups, max(self.rows, 1), x.shape[-1])
-        out[self.group_of, self.row_of] = x[self.order]
-        return out
-
-    def unpack(self, y: torch.Tensor) -> torch.Tensor:
-        """(G, rows, ...) -> (B, ...) in the batch's original order."""
-        packed = y[self.group_of, self.row_of]
-        out = torch.empty_like(packed)
-        out[self.order] = packed
-        return out
+def _uniform(shape, fan_in: int) -> nn.Parameter:
+    bound = 1.0 / math.sqrt(fan_in)  # torch.nn.Linear's default initialisation
+    return nn.Parameter(torch.empty(shape).uniform_(-bound, bound))
 
 
-class GroupedBatchNorm(nn.Module):
-    """BatchNorm1d with separate statistics and affine parameters per group, on packed input."""
-
-    def __init__(self, groups: int, features: int, momentum: float = 0.1, eps: float = 1e-5):
-        super().__init__()
-        self.weight = nn.Parameter(torch.ones(groups, features))
-        self.bias = nn.Parameter(torch.zeros(groups, features))
-        self.register_buffer("running_mean", torch.zeros(groups, features))
-        self.register_buffer("running_var", torch.ones(groups, features))
-        self.momentum, self.eps = momentum, eps
-
-    def forward(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        """x: (G, rows, F) packed; mask: (G, rows) valid rows."""
-        if self.training:
-            m = mask.unsqueeze(-1).to(x.dtype)
-            n = m.sum(1)  # (G, 1)
-            present = (n > 0).to(x.dtype)
-            mean = (x * m).sum(1) / n.clamp(min=1)
-            var = (((x - mean.unsqueeze(1)) ** 2) * m).sum(1) / n.clamp(min=1)
-            with torch.no_grad():
-                unbiased = var * n / (n - 1).clamp(min=1)
-                upd = self.momentum * present
-                self.running_mean.mul_(1 - upd).add_(upd * mean.detach())
-                self.running_var.mul_(1 - upd).add_(upd * unbiased.detach())
-        else:
-            mean, var = self.running_mean.to(x.dtype), self.running_var.to(x.dtype)
-        y = (x - mean.unsqueeze(1)) * torch.rsqrt(var.unsqueeze(1) + self.eps)
-        return y * self.weight.unsqueeze(1) + self.bias.unsqueeze(1)
-
-
-class GroupedLinear(nn.Module):
-    """One Linear per group, stacked: weight (G, in, out)."""
-
-    def __init__(self, groups: int, fan_in: int, fan_out: int, bias: bool = True):
-        super().__init__()
-        self.weight = nn.Parameter(torch.empty(groups, fan_in, fan_out))
-        self.bias = nn.Parameter(torch.empty(groups, 1, fan_out)) if bias else None
-        bound = 1.0 / math.sqrt(fan_in)  # torch.nn.Linear's default initialisation
-        nn.init.uniform_(self.weight, -bound, bound)
-        if self.bias is not None:
-            nn.init.uniform_(self.bias, -bound, bound)
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        y = torch.bmm(x, self.weight.to(x.dtype))
-        return y + self.bias.to(x.dtype) if self.bias is not None else y
+def _select(y: torch.Tensor, groups: torch.Tensor) -> torch.Tensor:
+    """(B, G, ...) -> (B, ...): each sample's own group."""
+    return y[torch.arange(len(groups), device=y.device), groups]
 
 
 class GroupedMLP(nn.Module):
-    """``sizes`` = [in, hidden..., out]: (Linear no bias - BN - ReLU) per hidden layer, then Linear.
+    """G networks of ``sizes`` = [in, hidden..., out], applied to every sample.
 
-    Applied to packed input (G, rows, in) with its mask; one network per group.
+    forward(x (B, in), groups (B,) int64 in [0, G)) -> (B, out): sample i's output from
+    network ``groups[i]``; every network's BatchNorm sees all B samples.
+    Parameters: ``first`` (in, G, h1); ``hidden[j]`` (G, h_j, h_j+1); ``last`` (G, h, out)
+    and ``last_bias`` (G, out); ``norms[j]`` BatchNorm1d(G * h_j).
     """
 
     def __init__(self, groups: int, sizes: list[int]):
         super().__init__()
-        self.sizes = list(sizes)
-        self.linears = nn.ModuleList(
-            [GroupedLinear(groups, a, b, bias=False) for a, b in zip(sizes[:-2], sizes[1:-1])]
-            + [GroupedLinear(groups, sizes[-2], sizes[-1], bias=True)])
-        self.norms = nn.ModuleList([GroupedBatchNorm(groups, b) for b in sizes[1:-1]])
+        if len(sizes) < 3:
+            raise ValueError("a pose network has at least one hidden layer: [in, hidden, ..., out]")
+        self.groups, self.sizes = groups, list(sizes)
+        fan_in, *hidden, out = sizes
+        self.first = _uniform((fan_in, groups, hidden[0]), fan_in)
+        self.hidden = nn.ParameterList([_uniform((groups, a, b), a) for a, b in zip(hidden[:-1], hidden[1:])])
+        self.norms = nn.ModuleList([nn.BatchNorm1d(groups * h) for h in hidden])
+        self.last = _uniform((groups, hidden[-1], out), hidden[-1])
+        self.last_bias = _uniform((groups, out), hidden[-1])
 
-    def forward(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        for lin, bn in zip(self.linears[:-1], self.norms):
-            x = torch.relu(bn(lin(x), mask))
-        return self.linears[-1](x)
+    def _bn_relu(self, j: int, h: torch.Tensor) -> torch.Tensor:
+        """(B, G, h) -> BatchNorm over the batch, per group and feature -> ReLU."""
+        B, G, H = h.shape
+        return torch.relu(self.norms[j](h.reshape(B, G * H))).view(B, G, H)
+
+    def forward(self, x: torch.Tensor, groups: torch.Tensor) -> torch.Tensor:
+        B = x.shape[0]
+        h = self._bn_relu(0, (x @ self.first.flatten(1)).view(B, self.groups, -1))
+        for j, w in enumerate(self.hidden):
+            h = self._bn_relu(j + 1, torch.einsum("bgi,gio->bgo", h, w))
+        return _select(torch.einsum("bgh,gho->bgo", h, self.last) + self.last_bias, groups)
 
 
 class PerBinDelta(nn.Module):
-    """One delta network per bin per category (the "+" models): K nets of ``sizes`` per group,
-    e.g. 2048-100-3, evaluated for every bin at once. Output (G, rows, K, out)."""
+    """One delta network per bin per group (the "+" models), ``sizes`` = [in, hidden, out]
+    (the paper's 2048-100-3), evaluated for every bin at once.
+
+    forward(x (B, in), groups (B,)) -> (B, K, out): the K bins' deltas of each sample's group.
+    Parameters: ``first`` (in, G, K, hidden), ``norm`` BatchNorm1d(G * K * hidden),
+    ``second`` (G, K, hidden, out), ``second_bias`` (G, K, out).
+    """
 
     def __init__(self, groups: int, bins: int, sizes: list[int]):
         super().__init__()
         if len(sizes) != 3:
             raise ValueError("a per-bin delta network is in-hidden-out (the paper's 2048-100-3)")
         fan_in, hidden, out = sizes
-        self.bins, self.hidden, self.out = bins, hidden, out
-        self.first = GroupedLinear(groups, fan_in, bins * hidden, bias=False)
-        self.norm = GroupedBatchNorm(groups, bins * hidden)
-        self.second = nn.Parameter(torch.empty(groups, bins, hidden, out))
-        self.second_bias = nn.Parameter(torch.empty(groups, 1, bins, out))
-        bound = 1.0 / math.sqrt(hidden)
-        nn.init.uniform_(self.second, -bound, bound)
-        nn.init.uniform_(self.second_bias, -bound, bound)
+        self.groups, self.bins, self.hidden_size = groups, bins, hidden
+        self.first = _uniform((fan_in, groups, bins, hidden), fan_in)
+        self.norm = nn.BatchNorm1d(groups * bins * hidden)
+        self.second = _uniform((groups, bins, hidden, out), hidden)
+        self.second_bias = _uniform((groups, bins, out), hidden)
 
-    def forward(self, x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        G, rows, _ = x.shape
-        h = torch.relu(self.norm(self.first(x), mask)).view(G, rows, self.bins, self.hidden)
-        y = torch.einsum("gnkh,gkho->gnko", h, self.second.to(h.dtype))
-        return y + self.second_bias.to(h.dtype)
+    def forward(self, x: torch.Tensor, groups: torch.Tensor) -> torch.Tensor:
+        B = x.shape[0]
+        h = torch.relu(self.norm(x @ self.first.flatten(1)))
+        h = _select(h.view(B, self.groups, self.bins, self.hidden_size), groups)  # (B, K, hidden)
+        return torch.einsum("bkh,bkho->bko", h, self.second[groups]) + self.second_bias[groups]

@@ -1,11 +1,13 @@
-"""The paper's loss terms (equations 1-12), each one function, and the prediction rule.
+"""The paper's loss terms (equations 1-12), each one function, the regression weight, and
+the prediction rule. Which bin each term indexes, and why, is in :mod:`bindelta.train.models`.
 
 Shapes: B samples, K key poses. ``y`` axis-angle (B, 3); ``R`` rotations (B, 3, 3);
 ``logits`` (B, K); ``delta`` (B, 3) shared or (B, K, 3) per bin; ``centres`` z_k (K, 3)
-and ``key_R`` R~_k = exp(z_k) (K, 3, 3) from the pose dictionary.
+and ``key_R`` R~_k = exp(z_k) (K, 3, 3) from the pose dictionary. Angles in radians.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -31,33 +33,36 @@ class DictionaryTensors:
 
 @dataclass
 class Targets:
-    """Per-sample targets derived from the ground truth and the dictionary."""
+    """Per-sample targets from the ground truth and the dictionary (the same as
+    :class:`bindelta.data.dictionary.PoseDictionary` computes in numpy)."""
 
-    R: torch.Tensor  # (B, 3, 3)
-    y: torch.Tensor  # (B, 3)
-    labels: torch.Tensor  # (B,) hard label l*
-    soft: torch.Tensor  # (B, K) p*
+    R: torch.Tensor  # (B, 3, 3) R*
+    y: torch.Tensor  # (B, 3) y* = log R*
+    labels: torch.Tensor  # (B,) hard label l* = argmin_k ||y* - z_k||
+    soft: torch.Tensor  # (B, K) p*_k proportional to exp(-gamma ||y* - z_k||^2)
     residual: torch.Tensor  # (B, 3) y* - z_l*
-    tangent: torch.Tensor  # (B, 3) log(R~_l*^T R*)
 
 
 def make_targets(R: torch.Tensor, y: torch.Tensor, dic: DictionaryTensors | None) -> Targets:
     if dic is None:
         z = torch.zeros(len(y), dtype=torch.long, device=y.device)
-        empty = y.new_zeros(len(y), 0)
-        return Targets(R, y, z, empty, y, y)
+        return Targets(R, y, z, y.new_zeros(len(y), 0), y)
     d2 = ((y[:, None, :] - dic.centres[None]) ** 2).sum(-1)
     labels = d2.argmin(1)
     soft = torch.softmax(-dic.gamma * d2, dim=1)
-    tangent = so3_log(dic.key_R[labels].transpose(-1, -2) @ R)
-    return Targets(R, y, labels, soft, y - dic.centres[labels], tangent)
+    return Targets(R, y, labels, soft, y - dic.centres[labels])
+
+
+def tangent_residual(dic: DictionaryTensors, R: torch.Tensor, bins: torch.Tensor) -> torch.Tensor:
+    """(B, 3) log(R~_bins^T R*): the Riemannian residual at each sample's bin (eq. 7)."""
+    return so3_log(dic.key_R[bins].transpose(-1, -2) @ R)
 
 
 # --------------------------------------------------------------------------- #
 # loss terms
 # --------------------------------------------------------------------------- #
 def euclidean(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """Mean squared Euclidean distance ||a - b||^2 over the batch."""
+    """||a - b||^2 summed over the 3 components, mean over the batch."""
     return ((a - b) ** 2).sum(-1).mean()
 
 
@@ -67,11 +72,12 @@ def geodesic(y: torch.Tensor, R_true: torch.Tensor) -> torch.Tensor:
 
 
 def cross_entropy(logits: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+    """L_c(l*, logits), mean over the batch."""
     return F.cross_entropy(logits, labels)
 
 
 def kl_divergence(soft_true: torch.Tensor, logits: torch.Tensor) -> torch.Tensor:
-    """KL(p* || softmax(logits)), mean over the batch."""
+    """KL(p* || p) = sum_k p*_k (log p*_k - log p_k), p = softmax(logits); mean over the batch."""
     return F.kl_div(torch.log_softmax(logits, dim=1), soft_true, reduction="batchmean")
 
 
@@ -79,24 +85,55 @@ def expected_geodesic(probs: torch.Tensor, centres: torch.Tensor, delta: torch.T
                       R_true: torch.Tensor) -> torch.Tensor:
     """sum_k p_k L(R*, exp(z_k + delta_k)), mean over the batch (delta shared or per bin)."""
     d = delta if delta.dim() == 3 else delta[:, None, :].expand(-1, centres.shape[0], -1)
-    poses = centres[None] + d  # (B, K, 3)
-    dist = geodesic_distance(so3_exp(poses), R_true[:, None])  # (B, K)
+    dist = geodesic_distance(so3_exp(centres[None] + d), R_true[:, None])  # (B, K)
     return (probs * dist).sum(1).mean()
+
+
+def delta_of(delta: torch.Tensor, bins: torch.Tensor) -> torch.Tensor:
+    """The delta of bin ``bins`` (B,) when there is one per bin (B, K, 3), else the shared one (B, 3)."""
+    if delta.dim() == 2:
+        return delta
+    return delta[torch.arange(len(bins), device=delta.device), bins]
+
+
+SQUARED_LOSSES = ("euclidean", "delta", "tangent")
+
+
+class RegressionWeight:
+    """alpha, the weight of a bin & delta model's regression term.
+
+    A number: the paper's fixed alpha. ``"adaptive"``: the authors' later
+    ``learnGeodesicBDModel.py``: w = exp(-s) with s = log(L_prev) for a distance loss, and
+    w = 0.5 exp(-2 s) with s = 0.5 log(L_prev) for a squared loss (so w = 1 / L_prev and
+    0.5 / L_prev), L_prev the previous step's regression loss; s = 0 at the first step.
+    """
+
+    def __init__(self, alpha, loss_kind: str, s: float = 0.0):
+        self.adaptive = alpha == "adaptive"
+        self.alpha = None if self.adaptive else float(alpha)
+        self.squared = loss_kind in SQUARED_LOSSES
+        self.s = float(s)
+
+    @property
+    def value(self) -> float:
+        if not self.adaptive:
+            return self.alpha
+        return 0.5 * math.exp(-2.0 * self.s) if self.squared else math.exp(-self.s)
+
+    def observe(self, regression_loss: float) -> None:
+        """After a step: remember its regression loss (adaptive weight only)."""
+        if self.adaptive and regression_loss > 0 and math.isfinite(regression_loss):
+            self.s = (0.5 if self.squared else 1.0) * math.log(regression_loss)
 
 
 def _num(t: torch.Tensor) -> float:
     return float(t.detach())
 
 
-def _delta_of(delta: torch.Tensor, bins: torch.Tensor) -> torch.Tensor:
-    """The delta of bin ``bins`` (B,) when there is one per bin, else the shared one."""
-    if delta.dim() == 2:
-        return delta
-    return delta[torch.arange(len(bins), device=delta.device), bins]
-
-
-def loss(spec: ModelSpec, out: dict, t: Targets, dic: DictionaryTensors | None, alpha: float) -> tuple[torch.Tensor, dict]:
-    """The model's training loss and its parts (floats, for the log)."""
+def loss(spec: ModelSpec, out: dict, t: Targets, dic: DictionaryTensors | None,
+         alpha: float | RegressionWeight) -> tuple[torch.Tensor, dict]:
+    """The model's training loss and its parts (floats, for the log; ``regression`` is
+    the unweighted regression term of a bin & delta model, ``alpha`` its weight)."""
     kind = spec.loss
     if kind == "euclidean":
         total = euclidean(out["y"], t.y)
@@ -108,52 +145,55 @@ def loss(spec: ModelSpec, out: dict, t: Targets, dic: DictionaryTensors | None, 
     if kind == "expected_geodesic":
         cls = kl_divergence(t.soft, logits)
         reg = expected_geodesic(torch.softmax(logits, 1), dic.centres, out["delta"], t.R)
-        return cls + alpha * reg, {"kl": _num(cls), "expected_geodesic": _num(reg)}
-    cls = cross_entropy(logits, t.labels)
-    if kind == "bin":
-        return cls, {"cross_entropy": _num(cls)}
-    delta = out["delta"]
-    if kind == "delta":
-        reg = euclidean(_delta_of(delta, t.labels), t.residual)
-    elif kind == "tangent":
-        reg = euclidean(_delta_of(delta, t.labels), t.tangent)
-    elif kind == "final_geodesic":
-        l_hat = logits.argmax(1)
-        reg = geodesic(dic.centres[l_hat] + _delta_of(delta, l_hat), t.R)
+        parts = {"kl": _num(cls)}
     else:
-        raise ValueError(f"unknown loss {kind!r}")
-    return cls + alpha * reg, {"cross_entropy": _num(cls), kind: _num(reg)}
+        cls = cross_entropy(logits, t.labels)
+        parts = {"cross_entropy": _num(cls)}
+        if kind == "bin":
+            return cls, parts
+        l_hat = logits.argmax(1)
+        delta = delta_of(out["delta"], l_hat)
+        if kind == "delta":
+            reg = euclidean(delta, t.residual)
+        elif kind == "tangent":
+            reg = euclidean(delta, tangent_residual(dic, t.R, l_hat))
+        elif kind == "final_geodesic":
+            reg = geodesic(dic.centres[l_hat] + delta, t.R)
+        else:
+            raise ValueError(f"unknown loss {kind!r}")
+    w = alpha.value if isinstance(alpha, RegressionWeight) else float(alpha)
+    return cls + w * reg, {**parts, kind: _num(reg), "regression": _num(reg), "alpha": w}
+
+
+# --------------------------------------------------------------------------- #
+# prediction
+# --------------------------------------------------------------------------- #
+def refine(spec: ModelSpec, out: dict, dic: DictionaryTensors, bins: torch.Tensor) -> torch.Tensor:
+    """(B, k, 3, 3) the pose of each of the bins (B, k): z_j + delta_j (M_R, M_R+:
+    R~_j exp(delta_j); C: the key pose R~_j), delta_j the bin's own delta (shared
+    models: the one delta)."""
+    if spec.head == "classification":
+        return dic.key_R[bins]
+    delta = out["delta"]
+    d = (delta[torch.arange(len(bins), device=delta.device)[:, None], bins] if delta.dim() == 3
+         else delta[:, None, :].expand(-1, bins.shape[1], -1))
+    if spec.combine == "exp":
+        return dic.key_R[bins] @ so3_exp(d)
+    return so3_exp(dic.centres[bins] + d)
 
 
 def predict(spec: ModelSpec, out: dict, dic: DictionaryTensors | None) -> tuple[torch.Tensor, torch.Tensor | None]:
-    """(R (B, 3, 3), bin probabilities (B, K) or None): the argmax bin's key pose plus its delta."""
+    """(R (B, 3, 3), bin probabilities (B, K) or None): the argmax bin refined by its delta."""
     if spec.head == "regression":
         return so3_exp(out["y"]), None
     probs = torch.softmax(out["logits"], 1)
-    l_hat = probs.argmax(1)
-    if spec.head == "classification":
-        return dic.key_R[l_hat], probs
-    delta = _delta_of(out["delta"], l_hat)
-    if spec.combine == "exp":
-        return dic.key_R[l_hat] @ so3_exp(delta), probs
-    return so3_exp(dic.centres[l_hat] + delta), probs
+    return refine(spec, out, dic, probs.argmax(1, keepdim=True))[:, 0], probs
 
 
 def top_k_poses(spec: ModelSpec, out: dict, dic: DictionaryTensors, k: int = 3):
-    """For bin models: (bins (B, k), probabilities (B, k), refined rotations (B, k, 3, 3)).
-
-    The refined pose of bin j is z_j + delta_j (M_R: R~_j exp(delta_j); C: the key pose
-    R~_j) with delta_j the bin's own delta (shared models: the one delta). Several high
-    bins are the multimodal answer for symmetric objects.
-    """
+    """For bin models: (bins (B, k), probabilities (B, k), refined rotations (B, k, 3, 3)),
+    the most likely bins first. Several high bins are the multimodal answer for symmetric
+    objects."""
     probs = torch.softmax(out["logits"], 1)
-    k = min(k, probs.shape[1])
-    p, bins = probs.topk(k, dim=1)
-    if spec.head == "classification":
-        return bins, p, dic.key_R[bins]
-    delta = out["delta"]
-    d = delta[torch.arange(len(bins), device=delta.device)[:, None], bins] if delta.dim() == 3 \
-        else delta[:, None, :].expand(-1, k, -1)
-    if spec.combine == "exp":
-        return bins, p, dic.key_R[bins] @ so3_exp(d)
-    return bins, p, so3_exp(dic.centres[bins] + d)
+    p, bins = probs.topk(min(k, probs.shape[1]), dim=1)
+    return bins, p, refine(spec, out, dic, bins)

@@ -1,32 +1,87 @@
 """The 11 models of the paper as one table of choices, and the network that runs them.
 
-| name | head           | assignment | delta    | loss on                   | combine        |
-|------|----------------|------------|----------|---------------------------|----------------|
-| R_E  | regression     | -          | -        | pose, Euclidean           | -              |
-| R_G  | regression     | -          | -        | pose, geodesic            | -              |
-| C    | classification | hard       | -        | bin, cross-entropy        | key pose       |
-| M_S  | bin & delta    | hard       | shared   | delta, Euclidean          | add            |
-| M_G  | bin & delta    | hard       | shared   | final pose, geodesic      | add            |
-| M_R  | bin & delta    | hard       | shared   | tangent delta, Euclidean  | R~_k exp(delta)|
-| M_P  | bin & delta    | soft (KL)  | shared   | expected geodesic         | add            |
-| M_S+, M_G+, M_R+, M_P+: the same with one delta network per bin (K = 16)  |
+| name | head           | assignment | delta    | loss on                   | combine        | K   | alpha |
+|------|----------------|------------|----------|---------------------------|----------------|-----|-------|
+| R_E  | regression     | -          | -        | pose, Euclidean           | -              | -   | -     |
+| R_G  | regression     | -          | -        | pose, geodesic            | -              | -   | -     |
+| C    | classification | hard       | -        | bin, cross-entropy        | key pose       | 100 | -     |
+| M_S  | bin & delta    | hard       | shared   | delta, Euclidean          | add            | 100 | 1     |
+| M_G  | bin & delta    | hard       | shared   | final pose, geodesic      | add            | 200 | 1     |
+| M_R  | bin & delta    | hard       | shared   | tangent delta, Euclidean  | R~_k exp(delta)| 100 | 0.1   |
+| M_P  | bin & delta    | soft (KL)  | shared   | expected geodesic         | add            | 100 | 1     |
+| M_S+, M_G+, M_R+, M_P+: the same with one delta network per bin, K = 16; alpha 1, 10, 0.1, 1 |
 
-Choices the paper's notation leaves open follow the authors' released code:
-* the bin that enters a final-pose loss (M_G, M_G+) and every prediction is the
-  argmax predicted bin;
-* M_S and M_R (and their "+" variants) take the residual target, and in the "+"
-  variants the delta network, from the ground-truth bin l*;
-* at test time the pose is z_argmax + delta_argmax (M_R, M_R+: R~_argmax exp(delta));
-* C predicts the key pose of the argmax bin;
-* M_P, M_P+: KL(p* || p) with p = softmax(bin logits), plus alpha sum_k p_k L(R*, exp(z_k +
-  delta_k)) (delta_k = the shared delta in M_P); gradients flow through p_k as written.
-* M_G, M_G+ start from one epoch of M_S, M_S+ (``init_from``).
+Every choice below follows the paper (``shared/paper``, section and equation given);
+where the paper is silent, the authors' released code (JHUVisionLab/multi-modal-regression,
+file and function given). Notation: l* the ground-truth (K-Means) bin, l^ = argmax_k of
+the predicted bin scores, z_k the key poses, R~_k = exp(z_k), delta_k the delta of bin k
+(the one shared delta in the shared models).
 
-Network: a torchvision feature network (ResNet-50 up to the 2048-d pooled feature by
-default) and, per category, the heads of the paper's appendix: regression
-2048-1000-500-3; classification / bin 2048-1000-500-K; shared delta 2048-1000-500-3;
-per-bin delta 2048-100-3 for each of the 16 bins. All categories' heads are batched
-(:mod:`bindelta.train.heads`).
+Losses (one function each in :mod:`bindelta.train.losses`):
+
+* R_E ||y* - y||^2 (eq. 1); R_G L(R*, exp(y)) (eq. 2); C CE(l*, logits) (eq. 3).
+* M_S: CE(l*) + alpha ||(y* - z_l*) - delta||^2 (eq. 4: the residual target uses the
+  ground-truth bin, "delta y*_n = y*_n - z_{l*_n}"). M_S+: the delta network is the
+  predicted bin's, delta_l^ (eq. 8 indexes delta by l_n, the predicted label; so does
+  ``learnSimpleBDModel_multires.py``: ``my_model.forward`` picks the per-bin output
+  by ``torch.max`` of the bin scores).
+* M_G, M_G+: CE(l*) + alpha L(R*, exp(z_l^ + delta_l^)) (eqs. 5, 9; ``binDeltaLosses.py``
+  ``loss_m1``: ``torch.max`` of the scores selects the key pose).
+* M_R, M_R+: CE(l*) + alpha ||log(R~_l^^T R*) - delta_l^||^2: the tangent target is taken
+  at the *predicted* bin (eqs. 7, 10 write R~_{l_n} with l_n the predicted label;
+  ``binDeltaLosses.py`` ``loss_m2`` selects the residual of the argmax bin from the
+  residuals to every key pose, ``dataGenerators.py`` ``get_residuals``).
+* M_P, M_P+: KL(p* || softmax(logits)) + alpha sum_k p_k L(R*, exp(z_k + delta_k)), p the
+  predicted probabilities (eqs. 6, 11; ``loss_m3`` / ``loss_m4``), with the soft target
+  p*_k proportional to exp(-gamma ||y* - z_k||^2) (eq. 6). **gamma = 10**, the authors'
+  value (``binDeltaGenerators.py`` ``XPBDGenerator``: ``np.exp(-10.0*cdist(...))``); the
+  paper gives no number. With gamma = 1 and K = 100 the target is nearly flat (mean
+  max p* about 0.05). ``--gamma`` changes it.
+* Squared norms are summed over the 3 components and the KL divergence over the K bins,
+  as the paper writes them, then averaged over the batch. The authors' ``nn.MSELoss`` and
+  ``nn.KLDivLoss()`` also average over the components / bins (alpha / 3 and 1 / K in
+  effect); the paper is followed.
+
+Prediction (every model, :func:`bindelta.train.losses.predict`): the argmax bin's key
+pose plus its delta, z_l^ + delta_l^ (M_R, M_R+: R~_l^ exp(delta_l^); C: the key pose
+R~_l^), as eq. 6's "the predicted pose is y_n = z_{l_n} + delta y_n" and every
+``testing()`` of the authors' scripts.
+
+K (the pose dictionary). C, M_S, M_R, M_P: 100 (appendix: "2048-1000-500-100 where 100 is
+the size of the K-Means dictionary"). "+" models: 16 (appendix). **M_G: 200.** The
+appendix says 100, but Table 1's M_G row (11.44 / 0.8439) is exactly the K = 200 row of
+the K ablation (Table 3), whose K = 100 row (11.48 / 0.8335) is also the alpha = 1 row of
+the alpha ablation (Table 5); and ``learnGeodesicBDModel.py`` defaults to
+``--dict_size 200``. So Table 1's M_G used K = 200; ``--kmeans 100`` trains the ablation's
+setting, and ``bindelta eval`` then prints the K = 100 row beside it
+(:mod:`bindelta.evaluate.paper_tables` says which K and alpha each published row used).
+
+alpha. Appendix: 1 for M_S, M_G, M_P, M_S+, M_P+; 10 for M_G+; 0.1 for M_R, M_R+. This
+fixed weight is the default (``--preset paper`` included). ``--alpha adaptive`` is the
+weighting of the authors' later ``learnGeodesicBDModel.py``: the regression term is
+weighted by exp(-s) with s = log of the previous step's regression loss (geodesic
+losses), and in the M_S warm-up by 0.5 exp(-2 s) with s = 0.5 log of it (squared
+losses); s starts at 0 in each phase. As far as the evidence goes Table 1 was trained with
+the fixed alphas: the paper's alpha ablations (Tables 5 and 6) vary a fixed alpha, Table
+1's M_G+ row is Table 6's alpha = 10 row, and the paper-era ``*_multires.py`` scripts
+pass fixed weights (``loss_m0(1.0)``, ``loss_m2(0.1, ...)``, the appendix's values).
+
+Initialisation. M_G and M_G+ first train one epoch of M_S and M_S+ (appendix: "we
+initialize the network weights with 1 epoch of training over the models M_S and M_S+"),
+the same network, then their own epochs. One Adam optimiser runs through both phases
+and the learning rate decays by 0.1 per epoch of the main phase, the warm-up at the
+initial rate (``learnGeodesicBDModel_multires.py``: one ``optim.Adam``,
+``scheduler.step()`` at the start of each main epoch). With the paper preset's epoch
+(:mod:`bindelta.train.trainer`) the warm-up is thousands of steps; ``--init-steps``
+sets it. Every other model starts from the ImageNet backbone (appendix).
+
+Network: a feature network from :mod:`bindelta.train.backbones` (ResNet-50 up to its
+2048-d pooled feature in the paper; ``--backbone``) and, per category, the appendix's
+heads: regression 2048-1000-500-3; classification / bin 2048-1000-500-K; shared delta
+2048-1000-500-3; per-bin delta 2048-100-3 for each bin (input size = the backbone's
+feature size). The heads run on every sample with whole-batch BatchNorm, as the authors'
+``OneBinDeltaModel`` (:mod:`bindelta.train.heads`), and always in float32: under CUDA's
+bf16 autocast only the backbone runs in bf16.
 """
 from __future__ import annotations
 
@@ -36,7 +91,7 @@ import torch
 from torch import nn
 
 from bindelta import CATEGORIES
-from bindelta.train.heads import GroupedMLP, Packing, PerBinDelta
+from bindelta.train.heads import GroupedMLP, PerBinDelta
 
 
 @dataclass(frozen=True)
@@ -63,8 +118,8 @@ MODELS: dict[str, ModelSpec] = {m.name: m for m in [
               summary="classification baseline: cross-entropy over 100 K-Means key poses"),
     ModelSpec("M_S", "bindelta", "delta", "hard", "shared", "add", 100, 1.0,
               summary="simple bin & delta: cross-entropy + Euclidean loss on the delta"),
-    ModelSpec("M_G", "bindelta", "final_geodesic", "hard", "shared", "add", 100, 1.0, "M_S",
-              summary="geodesic bin & delta: cross-entropy + geodesic loss on z_l + delta (1 epoch of M_S first)"),
+    ModelSpec("M_G", "bindelta", "final_geodesic", "hard", "shared", "add", 200, 1.0, "M_S",
+              summary="geodesic bin & delta: cross-entropy + geodesic loss on z_l + delta (K 200; M_S first)"),
     ModelSpec("M_R", "bindelta", "tangent", "hard", "shared", "exp", 100, 0.1,
               summary="Riemannian bin & delta: cross-entropy + Euclidean loss to log(R~_l^T R*)"),
     ModelSpec("M_P", "bindelta", "expected_geodesic", "soft", "shared", "add", 100, 1.0,
@@ -72,7 +127,7 @@ MODELS: dict[str, ModelSpec] = {m.name: m for m in [
     ModelSpec("M_S+", "bindelta", "delta", "hard", "per_bin", "add", 16, 1.0,
               summary="M_S with one delta network per bin (16 bins)"),
     ModelSpec("M_G+", "bindelta", "final_geodesic", "hard", "per_bin", "add", 16, 10.0, "M_S+",
-              summary="M_G with one delta network per bin (16 bins, alpha 10; 1 epoch of M_S+ first)"),
+              summary="M_G with one delta network per bin (16 bins, alpha 10; M_S+ first)"),
     ModelSpec("M_R+", "bindelta", "tangent", "hard", "per_bin", "exp", 16, 0.1,
               summary="M_R with one delta network per bin (16 bins)"),
     ModelSpec("M_P+", "bindelta", "expected_geodesic", "soft", "per_bin", "add", 16, 1.0,
@@ -86,57 +141,60 @@ def get_spec(name: str) -> ModelSpec:
     return MODELS[name]
 
 
-def feature_network(backbone: str = "resnet50") -> tuple[nn.Module, int]:
-    """torchvision ``backbone`` without its classifier, and its feature size (2048 for ResNet-50)."""
-    import torchvision
-
-    try:
-        net = torchvision.models.get_model(backbone, weights=None)
-    except ValueError:
-        raise ValueError(f"unknown --backbone {backbone!r}; use a torchvision model such as resnet18, resnet50") from None
-    if hasattr(net, "fc") and isinstance(net.fc, nn.Linear):
-        dim = net.fc.in_features
-        net.fc = nn.Identity()
-    else:
-        raise ValueError(f"--backbone {backbone}: only torchvision ResNet-style networks (with .fc) are supported")
-    return net, dim
-
-
 class PoseNet(nn.Module):
     """Feature network + per-category heads for one ModelSpec.
 
-    forward(images (B, 3, H, W), categories (B,)) -> dict with, by head:
+    categories: the categories the network has heads for (default all 12), in
+    CATEGORIES order; ``forward`` takes indices into CATEGORIES and maps them to heads.
+    features: a built :class:`bindelta.train.backbones.FeatureNetwork` (default: the
+    backbone ``backbone`` with random weights, e.g. to load a checkpoint into).
+
+    forward(images (B, 3, H, W) uint8 or float in [0, 1], categories (B,) int64) -> dict:
       regression: ``y`` (B, 3) axis-angle;
       classification / bindelta: ``logits`` (B, K);
       bindelta: ``delta`` (B, 3) shared, or (B, K, 3) per bin.
     """
 
     def __init__(self, spec: ModelSpec, K: int | None = None, backbone: str = "resnet50",
-                 n_categories: int = len(CATEGORIES)):
+                 categories=CATEGORIES, features: nn.Module | None = None):
         super().__init__()
+        from bindelta.train.backbones import build
+
         self.spec = spec
         self.K = int(K if K is not None else spec.K)
-        self.features, dim = feature_network(backbone)
-        self.n_categories = n_categories
+        self.categories = [c for c in CATEGORIES if c in set(categories)]
+        if not self.categories:
+            raise ValueError("a PoseNet needs at least one category")
+        self.features = features if features is not None else build(backbone, pretrained=False)[0]
+        dim = self.features.dim
+        slot = torch.full((len(CATEGORIES),), -1, dtype=torch.long)
+        slot[[CATEGORIES.index(c) for c in self.categories]] = torch.arange(len(self.categories))
+        self.register_buffer("slot", slot, persistent=False)
+        G = len(self.categories)
         wide = [dim, 1000, 500]
         if spec.head == "regression":
-            self.pose = GroupedMLP(n_categories, wide + [3])
+            self.pose = GroupedMLP(G, wide + [3])
         else:
-            self.bin = GroupedMLP(n_categories, wide + [self.K])
+            self.bin = GroupedMLP(G, wide + [self.K])
             if spec.head == "bindelta":
-                self.delta = (GroupedMLP(n_categories, wide + [3]) if spec.delta == "shared"
-                              else PerBinDelta(n_categories, self.K, [dim, 100, 3]))
+                self.delta = (GroupedMLP(G, wide + [3]) if spec.delta == "shared"
+                              else PerBinDelta(G, self.K, [dim, 100, 3]))
 
     def heads(self, f: torch.Tensor, categories: torch.Tensor) -> dict:
-        p = Packing(categories, self.n_categories)
-        x = p.pack(f)
-        if self.spec.head == "regression":
-            return {"y": p.unpack(self.pose(x, p.mask))}
-        out = {"logits": p.unpack(self.bin(x, p.mask))}
-        if self.spec.head == "bindelta":
-            out["delta"] = p.unpack(self.delta(x, p.mask))
-        return out
+        """The heads on features f (B, D), float32 even under autocast."""
+        groups = self.slot[categories.long()]
+        if not self.training and bool((groups < 0).any()):
+            missing = sorted({CATEGORIES[int(c)] for c in categories[groups < 0]})
+            raise ValueError(f"no head for {', '.join(missing)}: this network was trained on "
+                             f"{', '.join(self.categories)}")
+        with torch.autocast(f.device.type, enabled=False):
+            f = f.float()
+            if self.spec.head == "regression":
+                return {"y": self.pose(f, groups)}
+            out = {"logits": self.bin(f, groups)}
+            if self.spec.head == "bindelta":
+                out["delta"] = self.delta(f, groups)
+            return out
 
     def forward(self, images: torch.Tensor, categories: torch.Tensor) -> dict:
-        f = self.features(images)
-        return self.heads(f.float(), categories)
+        return self.heads(self.features(images), categories)

@@ -1,23 +1,42 @@
-"""One trainer for all 11 models: data, pose dictionary, loop, checkpoints, resume, DDP.
+"""One trainer for all 11 models: set-up, one epoch, checkpoints, resume, DDP.
 
-A run folder holds ``config.json`` (the resolved configuration), ``checkpoint.pt``
-(model, optimiser, scheduler, phase, epoch, step, config, pose dictionary, versions;
-tensors and plain values only, so ``torch.load(weights_only=True)`` reads it),
-``metrics.jsonl`` (one line per step and per epoch) and, with trials, ``trial-k/``
-folders. Training order is a function of the seed (batches by epoch, augmentation by
-(seed, epoch, index)), so ``--resume`` after a kill reaches the same weights as an
-uninterrupted run.
+``train(cfg)`` is a short main over :func:`setup` (data, pose dictionary, network,
+optimiser, resume state), :func:`train_one_epoch` and checkpointing, as torchvision's
+``references/classification/train.py``.
 
-Phases: M_G and M_G+ first train one epoch of M_S / M_S+ (the same network) and then
-their own epochs with a fresh optimiser, as the paper initialises them.
+A run folder holds ``config.json`` (the configuration and, under ``resolved``, what it
+resolved to: K, alpha, gamma, the epoch length and its rule, the warm-up, the weights),
+``checkpoint.pt`` (:mod:`bindelta.train.checkpoint`), ``metrics.jsonl`` (one line per
+step and per epoch) and, with trials, ``trial-k/`` folders. Training order is a function
+of the seed (batches by epoch, augmentation by (seed, epoch, index, draw)), so
+``--resume`` after a kill reaches the same weights as an uninterrupted run.
+
+What an epoch is:
+
+* ``--preset paper``: the authors' epoch. Their loaders yield one image of every
+  category per item, as many items as the largest category has images, 4 items a batch,
+  and an epoch ends with the shorter of the real and rendered loaders; their real set
+  holds all 90 jitter variants of every object (``setupDataAugmented_pascal3d.m``). So
+  an epoch is ``min(ceil(90 max_c n_real_c / 4), ceil(max_c n_rendered_c / 4))`` batches
+  (:class:`bindelta.data.datasets.CategoryBalancedBatchSampler`): tens of thousands of
+  steps on the full Pascal3D+ and Render for CNN sets, and the learning rate falls by
+  0.1 only after each of them.
+* ``--preset quick`` (and any ``--steps-per-epoch N``): N batches.
+
+Phases: M_G and M_G+ first train M_S / M_S+ (the same network) for ``init_steps`` steps
+(default: one epoch), then their own epochs; one Adam optimiser runs through both, the
+learning rate ``lr * lr_decay ** epoch`` in the main phase and ``lr`` in the warm-up
+(:mod:`bindelta.train.models` gives the sources).
 
 Multi-GPU / multi-node: under ``torchrun`` (WORLD_SIZE > 1) each rank takes its share
 of every balanced batch and DistributedDataParallel averages the gradients (gloo on
-the CPU, NCCL on CUDA); rank 0 writes the run folder.
+the CPU, NCCL on CUDA); rank 0 writes the run folder. The heads' BatchNorm runs over
+each rank's whole share (:mod:`bindelta.train.heads`).
 """
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 import time
@@ -27,18 +46,24 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from bindelta import CATEGORIES, __version__
-from bindelta.train.losses import DictionaryTensors, loss, make_targets, predict
+from bindelta import CATEGORIES
+from bindelta.train.checkpoint import CheckpointError, load_model, read_checkpoint, save_checkpoint, versions
+from bindelta.train.losses import DictionaryTensors, RegressionWeight, loss, make_targets, predict
 from bindelta.train.models import PoseNet, get_spec
 
 PRESETS = {
-    # the paper: ResNet-50 at 224 px, 4 real + 4 rendered per category, Adam 1e-4 x 0.1 per epoch
+    # the paper's appendix: ResNet-50 at 224 px, 4 real + 4 rendered per category, Adam 1e-4 x 0.1
+    # per epoch; 3 epochs as the authors' scripts (``num_epochs = 3``), each the authors' epoch
     "paper": {"backbone": "resnet50", "size": 224, "real_per_category": 4, "rendered_per_category": 4,
-              "epochs": 3, "lr": 1e-4, "lr_decay": 0.1, "workers": 4, "steps_per_epoch": None},
-    # a 2-core CPU in minutes: ResNet-18 at 64 px, rendered data only, a few short epochs.
-    # Without ImageNet weights on these machines it starts from random weights, hence lr 1e-3.
-    "quick": {"backbone": "resnet18", "size": 64, "real_per_category": 0, "rendered_per_category": 4,
-              "epochs": 3, "lr": 1e-3, "lr_decay": 0.3, "workers": 2, "steps_per_epoch": 60},
+              "epochs": 3, "lr": 1e-4, "lr_decay": 0.1, "workers": 4, "steps_per_epoch": None,
+              "init_steps": None, "cache_images": False},
+    # a 2-core CPU in minutes: the bundled ImageNet EfficientNet-Lite0 at 64 px, rendered data
+    # only, 16 per category per batch, 3 epochs of 100 steps (M_G, M_G+: after 150 warm-up
+    # steps), decoded images cached in the training process (the Makefile's demo: the sizes
+    # measured there)
+    "quick": {"backbone": "efficientnet_lite0", "size": 64, "real_per_category": 0, "rendered_per_category": 16,
+              "epochs": 3, "lr": 1e-3, "lr_decay": 0.3, "workers": 0, "steps_per_epoch": 100,
+              "init_steps": 150, "cache_images": True},
 }
 
 
@@ -48,25 +73,36 @@ class TrainingError(RuntimeError):
 
 @dataclass
 class TrainConfig:
+    """Everything a run depends on (``config.json``; compared on ``--resume``).
+
+    alpha: a number, "adaptive" (the authors' later weighting,
+    :class:`bindelta.train.losses.RegressionWeight`) or None (the paper's per model).
+    kmeans: K (None: the model's). init_steps: the M_S / M_S+ warm-up of M_G / M_G+
+    (None: one epoch). cache_images: keep decoded renders in memory.
+    """
+
     model: str
     out: str
     rendered: str | None = None
     pascal3d: str | None = None
     preset: str = "quick"
-    backbone: str = "resnet18"
+    backbone: str = "efficientnet_lite0"
     weights: str | None = None
+    pretrained: bool = True
     size: int = 64
     epochs: int = 3
     steps_per_epoch: int | None = None
+    init_steps: int | None = None
     lr: float = 1e-3
     lr_decay: float = 0.3
-    alpha: float | None = None
+    alpha: float | str | None = None
     kmeans: int | None = None
-    gamma: float = 1.0
+    gamma: float = 10.0
     real_per_category: int = 0
-    rendered_per_category: int = 4
+    rendered_per_category: int = 8
     jitter: str = "grid"
-    workers: int = 2
+    workers: int = 0
+    cache_images: bool = False
     seed: int = 0
     checkpoint_every: int = 50
     device: str | None = None
@@ -88,10 +124,10 @@ class TrainConfig:
 
 
 # --------------------------------------------------------------------------- #
-# data
+# set-up
 # --------------------------------------------------------------------------- #
 def build_data(cfg: TrainConfig):
-    """(TrainingSet, sampler, all training rotations (N, 3, 3))."""
+    """(TrainingSet, sampler, all training rotations (N, 3, 3), categories present)."""
     from bindelta.data.datasets import CategoryBalancedBatchSampler, Pascal3DCrops, RenderedImages, TrainingSet
 
     real, rendered = [], []
@@ -116,87 +152,25 @@ def build_data(cfg: TrainConfig):
             raise TrainingError(str(exc)) from None
     if not real and not rendered:
         raise TrainingError("no training data: give --rendered DATA (bindelta render's output) and/or --pascal3d ROOT")
-    dataset = TrainingSet(Pascal3DCrops(real, cfg.size, train=True, jitter=cfg.jitter, seed=cfg.seed),
-                          RenderedImages(rendered, cfg.size))
+    real_set = Pascal3DCrops(real, cfg.size, train=True, jitter=cfg.jitter, seed=cfg.seed)
+    dataset = TrainingSet(real_set, RenderedImages(rendered, cfg.size, cache=cfg.cache_images))
     sampler = CategoryBalancedBatchSampler(
         [CATEGORIES.index(s.category) for s in real], [CATEGORIES.index(s.category) for s in rendered],
         real_per_category=cfg.real_per_category if real else 0, rendered_per_category=cfg.rendered_per_category,
-        batches=cfg.steps_per_epoch, seed=cfg.seed, encode_epoch=True)
+        batches=cfg.steps_per_epoch, seed=cfg.seed, encode_epoch=True, real_variants=real_set.variants)
     rotations = np.array([s.rotation for s in real] + [s.rotation for s in rendered])
-    return dataset, sampler, rotations
+    present = [c for c in CATEGORIES if c in {s.category for s in real} | {s.category for s in rendered}]
+    return dataset, sampler, rotations, present
 
 
-def load_backbone_weights(net: PoseNet, cfg: TrainConfig, log) -> str:
-    """ImageNet weights from --weights or the torch hub cache; never downloaded."""
-    from bindelta.train.weights import cached_weights_file
-
-    path = Path(cfg.weights) if cfg.weights else cached_weights_file(cfg.backbone)
-    if path is None:
-        msg = (f"WARNING: no ImageNet weights for {cfg.backbone} (pass --weights PATH, a torchvision state_dict, or put "
-               f"them in the torch hub cache): the feature network starts from RANDOM weights")
-        log(msg)
-        return "random"
-    if not path.is_file():
-        raise TrainingError(f"--weights {path}: no such file")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - torch raises many kinds for foreign files
-        raise TrainingError(f"--weights {path}: not a state_dict that loads safely ({type(exc).__name__})") from None
-    state = {k: v for k, v in state.items() if not k.startswith("fc.")}
-    missing, unexpected = net.features.load_state_dict(state, strict=False)
-    if [m for m in missing if not m.startswith("fc.")] or unexpected:
-        raise TrainingError(f"--weights {path}: does not match {cfg.backbone} "
-                            f"({len(missing)} missing, {len(unexpected)} unexpected keys)")
-    return str(path)
+def epoch_rule(cfg: TrainConfig, sampler) -> str:
+    """What this run's epoch is, in words (config.json and the log)."""
+    if cfg.steps_per_epoch:
+        return f"{cfg.steps_per_epoch} batches (--steps-per-epoch / the {cfg.preset} preset)"
+    return (f"the authors' epoch: {len(sampler)} batches = min over the real and rendered sources of "
+            f"ceil(largest category x variants / per category)")
 
 
-# --------------------------------------------------------------------------- #
-# checkpoints
-# --------------------------------------------------------------------------- #
-def _versions() -> dict:
-    import torchvision
-
-    return {"bindelta": __version__, "torch": str(torch.__version__), "torchvision": str(torchvision.__version__)}
-
-
-def save_checkpoint(path: Path, state: dict) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(state, tmp)
-    os.replace(tmp, path)
-
-
-def read_checkpoint(path: str | Path) -> dict:
-    """A checkpoint's contents, loaded safely (weights_only=True)."""
-    path = Path(path)
-    if path.is_dir():
-        path = path / "checkpoint.pt"
-    if not path.is_file():
-        raise TrainingError(f"{path}: no checkpoint (train one with: bindelta train MODEL --out RUN)")
-    try:
-        return torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001
-        raise TrainingError(f"{path}: not a bindelta checkpoint that loads safely ({type(exc).__name__}: {exc})") from None
-
-
-def load_model(path: str | Path, device: str = "cpu"):
-    """(PoseNet in eval mode, DictionaryTensors or None, config dict) from a run folder or checkpoint."""
-    from bindelta.data.dictionary import PoseDictionary
-
-    ck = read_checkpoint(path)
-    cfg = ck["config"]
-    spec = get_spec(cfg["model"])
-    dic = None
-    if ck.get("dictionary") is not None:
-        d = PoseDictionary.from_state_dict({k: (v.numpy() if torch.is_tensor(v) else v) for k, v in ck["dictionary"].items()})
-        dic = DictionaryTensors.from_dictionary(d, device)
-    net = PoseNet(spec, K=dic.centres.shape[0] if dic is not None else None, backbone=cfg["backbone"])
-    net.load_state_dict(ck["model"])
-    return net.to(device).eval(), dic, cfg
-
-
-# --------------------------------------------------------------------------- #
-# the loop
-# --------------------------------------------------------------------------- #
 def _distributed() -> tuple[int, int]:
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if world > 1 and not torch.distributed.is_initialized():
@@ -214,10 +188,231 @@ def _device(cfg: TrainConfig, rank: int) -> torch.device:
     return torch.device("cpu")
 
 
-def _phases(cfg: TrainConfig) -> list[tuple[str, str, int]]:
+def phases(cfg: TrainConfig, steps_per_epoch: int) -> list[dict]:
+    """The run's phases: [warm-up (M_G, M_G+ only), main], each {name, model, epochs, steps}."""
     spec = get_spec(cfg.model)
-    phases = [("init", spec.init_from, 1)] if spec.init_from else []
-    return phases + [("main", cfg.model, cfg.epochs)]
+    out = []
+    if spec.init_from:
+        out.append({"name": "init", "model": spec.init_from, "epochs": 1,
+                    "steps": int(cfg.init_steps or steps_per_epoch)})
+    out.append({"name": "main", "model": cfg.model, "epochs": int(cfg.epochs), "steps": int(steps_per_epoch)})
+    return out
+
+
+@dataclass
+class Run:
+    """A set-up run: what :func:`train_one_epoch` needs."""
+
+    cfg: TrainConfig
+    out: Path
+    net: PoseNet
+    model: torch.nn.Module  # net, or net wrapped in DDP
+    optimizer: torch.optim.Optimizer
+    loader: object
+    sampler: object
+    dic: DictionaryTensors | None
+    dictionary: object
+    device: torch.device
+    rank: int
+    world: int
+    phases: list
+    resolved: dict
+    say: object
+    metrics: object = None
+    steps_done: int = 0
+
+
+def adam(params, lr: float) -> torch.optim.Optimizer:
+    """Adam (the paper's optimiser), the fused kernel where this torch has one (the same
+    update, fewer passes over the weights: the per-bin heads hold tens of millions)."""
+    params = list(params)
+    try:
+        return torch.optim.Adam(params, lr=lr, fused=True)
+    except (RuntimeError, TypeError, ValueError):
+        return torch.optim.Adam(params, lr=lr)
+
+
+def resolved_settings(cfg: TrainConfig, sampler, dataset, K, weights_from, present, run_phases) -> dict:
+    """What the config resolved to, for config.json, the checkpoint and ``bindelta eval``."""
+    spec = get_spec(cfg.model)
+    alpha = cfg.alpha if cfg.alpha is not None else spec.alpha
+    return {"K": K, "alpha": alpha if spec.head == "bindelta" else None,
+            "gamma": cfg.gamma if spec.assignment == "soft" else None,
+            "steps_per_epoch": len(sampler), "epoch": epoch_rule(cfg, sampler), "batch": sampler.batch_size,
+            "samples": {"real": len(dataset.real), "rendered": len(dataset.rendered)},
+            "real_variants": dataset.real.variants if len(dataset.real) else None,
+            "phases": run_phases, "backbone_weights": weights_from, "categories": present,
+            "lr_schedule": f"{cfg.lr:g} x {cfg.lr_decay:g}^epoch in the main phase, {cfg.lr:g} in the warm-up"}
+
+
+def setup(cfg: TrainConfig, state: dict | None, log) -> Run:
+    """Data, dictionary, network (ImageNet weights), optimiser and, on resume, their state."""
+    from bindelta.data.datasets import make_loader
+    from bindelta.data.dictionary import PoseDictionary
+    from bindelta.geometry import so3_log
+    from bindelta.train.backbones import BackboneError, build
+
+    rank, world = _distributed()
+    say = log if rank == 0 else (lambda msg: None)
+    torch.manual_seed(cfg.seed)
+    np.random.seed(cfg.seed)
+    device = _device(cfg, rank)
+    spec = get_spec(cfg.model)
+    dataset, sampler, rotations, present = build_data(cfg)
+    K = cfg.kmeans or spec.K
+    dictionary = None
+    if spec.head != "regression":
+        dictionary = PoseDictionary.fit(so3_log(rotations), K=K, seed=cfg.seed, gamma=cfg.gamma)
+    dic = DictionaryTensors.from_dictionary(dictionary, device) if dictionary is not None else None
+    try:
+        features, weights_from = build(cfg.backbone, cfg.weights, pretrained=cfg.pretrained and state is None)
+    except BackboneError as exc:
+        raise TrainingError(str(exc)) from None
+    if weights_from == "random" and state is None:
+        say(f"WARNING: no ImageNet weights for {cfg.backbone} (pass --weights PATH, or bindelta train "
+            f"--list-backbones): the feature network starts from RANDOM weights")
+    net = PoseNet(spec, K=K if dictionary is not None else None, backbone=cfg.backbone, categories=present,
+                  features=features)
+    if state is not None:
+        net.load_state_dict(state["model"])
+        weights_from = state.get("resolved", {}).get("backbone_weights", weights_from)
+    # channels_last on the GPU and the CPU alike: EfficientNet-Lite0 trains 1.6x faster in it
+    # on this project's 2-core CPU (benchmarks/train_step.py)
+    net = net.to(device, memory_format=torch.channels_last)
+    cuda = device.type == "cuda"
+    model = net
+    if world > 1:
+        model = torch.nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if cuda else None)
+    optimizer = adam(net.parameters(), cfg.lr)
+    if state is not None:
+        optimizer.load_state_dict(state["optimizer"])
+    run_phases = phases(cfg, len(sampler))
+    resolved = resolved_settings(cfg, sampler, dataset, K if dictionary is not None else None, weights_from, present,
+                                 run_phases)
+    say(f"training {cfg.model} ({spec.summary}) on {device}, {world} process(es): {len(dataset)} samples of "
+        f"{', '.join(present)}; batches of {sampler.batch_size}; epoch = {resolved['epoch']}; "
+        + (f"K {resolved['K']}, " if resolved["K"] else "") + (f"alpha {resolved['alpha']}, " if resolved["alpha"] is not None else "")
+        + (f"gamma {resolved['gamma']:g}, " if resolved["gamma"] is not None else "")
+        + f"backbone {cfg.backbone} ({weights_from})")
+    loader = make_loader(dataset, sampler, workers=cfg.workers, pin_memory=cuda)
+    return Run(cfg, Path(cfg.out), net, model, optimizer, loader, sampler, dic, dictionary, device, rank, world,
+               run_phases, resolved, say)
+
+
+# --------------------------------------------------------------------------- #
+# the loop
+# --------------------------------------------------------------------------- #
+def _lr(cfg: TrainConfig, phase: dict, epoch: int) -> float:
+    return cfg.lr if phase["name"] == "init" else cfg.lr * cfg.lr_decay ** epoch
+
+
+def _state(run: Run, phase: int, epoch: int, step: int, weight: RegressionWeight | None, finished: bool) -> dict:
+    dic = None
+    if run.dictionary is not None:
+        dic = {k: (torch.as_tensor(v) if isinstance(v, np.ndarray) else v) for k, v in run.dictionary.state_dict().items()}
+    return {"model": run.net.state_dict(), "optimizer": run.optimizer.state_dict(), "phase": phase, "epoch": epoch,
+            "step_in_epoch": step, "weight_s": weight.s if weight is not None else 0.0, "config": asdict(run.cfg),
+            "resolved": run.resolved, "dictionary": dic, "versions": versions(), "finished": bool(finished),
+            "categories": list(run.net.categories)}
+
+
+def _checkpoint(run: Run, *position, weight, finished: bool = False) -> None:
+    """Save the run (rank 0), refusing non-finite weights: the last finite checkpoint stays."""
+    if run.rank != 0:
+        return
+    bad = [k for k, v in run.net.state_dict().items() if v.is_floating_point() and not bool(torch.isfinite(v).all())]
+    if bad:
+        raise TrainingError(f"{len(bad)} weight tensors became non-finite (first: {bad[0]}); stopped, "
+                            f"{_kept(run)}")
+    save_checkpoint(run.out / "checkpoint.pt", _state(run, *position, weight, finished))
+
+
+def _kept(run: Run) -> str:
+    path = run.out / "checkpoint.pt"
+    return f"the last good checkpoint is kept at {path}" if path.is_file() else "no checkpoint was written"
+
+
+def train_one_epoch(run: Run, p_index: int, epoch: int, start_step: int, weight: RegressionWeight | None,
+                    stop_after_steps: int | None = None) -> bool:
+    """One epoch of phase ``p_index`` from batch ``start_step``; False when stopped early
+    (``stop_after_steps``: as a killed run, without a final checkpoint)."""
+    cfg, phase = run.cfg, run.phases[p_index]
+    pspec = get_spec(phase["model"])
+    for g in run.optimizer.param_groups:
+        g["lr"] = _lr(cfg, phase, epoch)
+    run.sampler.batches = phase["steps"]
+    # the data epoch counts the epochs of every phase, so the warm-up and the main epochs draw
+    # their own batches and augmentation; it rides in the indices to the workers
+    run.sampler.set_epoch(sum(p["epochs"] for p in run.phases[:p_index]) + epoch)
+    run.net.train()
+    cuda = run.device.type == "cuda"
+    t0, seen, losses = time.perf_counter(), 0, []
+    batches = iter(run.loader)
+    for step in range(phase["steps"]):
+        batch = next(batches)
+        if step < start_step:
+            continue  # resumed: these batches were trained on before the kill
+        sl = slice(run.rank, None, run.world)
+        images = batch["image"][sl].to(run.device, non_blocking=True).contiguous(memory_format=torch.channels_last)
+        with torch.autocast(run.device.type, dtype=torch.bfloat16, enabled=cuda):
+            outputs = run.model(images, batch["category"][sl].to(run.device))
+        t = make_targets(batch["rotation"][sl].to(run.device), batch["axis_angle"][sl].to(run.device), run.dic)
+        total, parts = loss(pspec, outputs, t, run.dic, weight if weight is not None else pspec.alpha)
+        value = float(total.detach())
+        if not math.isfinite(value):
+            raise TrainingError(f"the {phase['name']} loss became {value} at epoch {epoch} step {step}; stopped, "
+                                f"{_kept(run)}")
+        run.optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        grad_norm = float(torch.nn.utils.clip_grad_norm_(run.net.parameters(), float("inf")))
+        if not math.isfinite(grad_norm):
+            raise TrainingError(f"the {phase['name']} gradients became {grad_norm} at epoch {epoch} step {step}; "
+                                f"stopped, {_kept(run)}")
+        run.optimizer.step()
+        if weight is not None:
+            weight.observe(parts.get("regression", 0.0))
+        seen += len(images) * run.world
+        losses.append(value)
+        run.steps_done += 1
+        if stop_after_steps is not None and run.steps_done >= stop_after_steps:
+            return False
+        if run.metrics:
+            run.metrics.write(json.dumps({"phase": phase["name"], "model": phase["model"], "epoch": epoch, "step": step,
+                                          "loss": value, **parts, "lr": run.optimizer.param_groups[0]["lr"]}) + "\n")
+        if (step + 1) % cfg.checkpoint_every == 0 and step + 1 < phase["steps"]:
+            _checkpoint(run, p_index, epoch, step + 1, weight=weight)
+        if run.rank == 0 and (step % 10 == 0 or step + 1 == phase["steps"]):
+            rate = seen / max(time.perf_counter() - t0, 1e-9)
+            run.say(f"  [{phase['name']} {phase['model']}] epoch {epoch + 1}/{phase['epochs']} step {step + 1}/"
+                    f"{phase['steps']} loss {value:.4f}  {rate:.1f} img/s")
+    if run.metrics:
+        run.metrics.write(json.dumps({"phase": phase["name"], "model": phase["model"], "epoch": epoch, "epoch_end": True,
+                                      "mean_loss": float(np.mean(losses)) if losses else None,
+                                      "seconds": round(time.perf_counter() - t0, 2)}) + "\n")
+        run.metrics.flush()
+    return True
+
+
+def _resume_state(cfg: TrainConfig, resume: bool, say) -> tuple[dict | None, bool]:
+    """(the checkpoint to continue from or None, whether the run is already finished)."""
+    out = Path(cfg.out)
+    ckpt_path = out / "checkpoint.pt"
+    if not ckpt_path.is_file():
+        return None, False
+    if not resume:
+        raise TrainingError(f"{out} already holds a run; pass --resume to continue it, or use another --out")
+    try:
+        state = read_checkpoint(ckpt_path)
+    except CheckpointError as exc:
+        raise TrainingError(str(exc)) from None
+    if state["config"] != asdict(cfg):
+        old, new = state["config"], asdict(cfg)
+        diff = sorted(k for k in new if old.get(k) != new.get(k))
+        raise TrainingError(f"{out} was trained with other settings ({', '.join(diff)}); resume with the same ones")
+    if state.get("finished"):
+        say(f"{out}: already finished")
+        return state, True
+    return state, False
 
 
 def train(cfg: TrainConfig, resume: bool = False, log=None, stop_after_steps: int | None = None) -> Path:
@@ -226,144 +421,36 @@ def train(cfg: TrainConfig, resume: bool = False, log=None, stop_after_steps: in
     stop_after_steps: leave after that many optimiser steps of this call, without a
     final checkpoint, as a killed run would (resume continues from the last one).
     """
-    from bindelta.data.datasets import make_loader
-    from bindelta.data.dictionary import PoseDictionary
-
-    rank, world = _distributed()
-    out = Path(cfg.out)
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
-    say = log if rank == 0 else (lambda msg: None)
-    ckpt_path = out / "checkpoint.pt"
-    if rank == 0:
+    out = Path(cfg.out)
+    state, finished = _resume_state(cfg, resume, log)
+    if finished:
+        return out / "checkpoint.pt"
+    run = setup(cfg, state, log)
+    if run.rank == 0:
         out.mkdir(parents=True, exist_ok=True)
-    state = None
-    if ckpt_path.is_file():
-        if not resume:
-            raise TrainingError(f"{out} already holds a run; pass --resume to continue it, or use another --out")
-        state = read_checkpoint(ckpt_path)
-        if state["config"] != asdict(cfg):
-            old, new = state["config"], asdict(cfg)
-            diff = sorted(k for k in new if old.get(k) != new.get(k))
-            raise TrainingError(f"{out} was trained with other settings ({', '.join(diff)}); resume with the same ones")
-        if state.get("finished"):
-            say(f"{out}: already finished")
-            return ckpt_path
-    if rank == 0:
-        (out / "config.json").write_text(json.dumps(asdict(cfg), indent=1) + "\n")
-    torch.manual_seed(cfg.seed)
-    np.random.seed(cfg.seed)
-    device = _device(cfg, rank)
-    spec = get_spec(cfg.model)
-
-    dataset, sampler, rotations = build_data(cfg)
-    K = cfg.kmeans or spec.K
-    dictionary = None
-    if spec.head != "regression":
-        from bindelta.geometry import so3_log
-
-        dictionary = PoseDictionary.fit(so3_log(rotations), K=K, seed=cfg.seed, gamma=cfg.gamma)
-    dic = DictionaryTensors.from_dictionary(dictionary, device) if dictionary is not None else None
-    net = PoseNet(spec, K=K if dictionary is not None else None, backbone=cfg.backbone)
-    weights_from = load_backbone_weights(net, cfg, say)
-    net.to(device)
-    cuda = device.type == "cuda"
-    if cuda:
-        net = net.to(memory_format=torch.channels_last)
-    model = net
-    if world > 1:
-        model = torch.nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if cuda else None)
-    if state is not None:
-        net.load_state_dict(state["model"])
-    say(f"training {cfg.model} ({spec.summary}) on {device}, {world} process(es): "
-        f"{len(dataset)} samples, batches of {sampler.batch_size}, {len(sampler)} steps/epoch, "
-        f"backbone {cfg.backbone} ({weights_from})")
-
-    loader = make_loader(dataset, sampler, workers=cfg.workers, pin_memory=cuda)
-    metrics = open(out / "metrics.jsonl", "a") if rank == 0 else None
+        (out / "config.json").write_text(json.dumps({**asdict(cfg), "resolved": run.resolved}, indent=1) + "\n")
+        run.metrics = open(out / "metrics.jsonl", "a")
     try:
-        phases = _phases(cfg)
-        start_phase = state["phase"] if state else 0
-        steps_done = 0
-        for p_index in range(start_phase, len(phases)):
-            phase, model_name, epochs = phases[p_index]
-            pspec = get_spec(model_name)
-            alpha = cfg.alpha if (cfg.alpha is not None and phase == "main") else pspec.alpha
-            optimizer = torch.optim.Adam(net.parameters(), lr=cfg.lr)
-            scheduler = torch.optim.lr_scheduler.StepLR(optimizer, step_size=1, gamma=cfg.lr_decay)
-            epoch0, step0 = 0, 0
-            if state is not None and state["phase"] == p_index:
-                optimizer.load_state_dict(state["optimizer"])
-                scheduler.load_state_dict(state["scheduler"])
-                epoch0, step0 = state["epoch"], state["step_in_epoch"]
-            state = None
-            for epoch in range(epoch0, epochs):
-                sampler.set_epoch(epoch)  # the epoch rides in the indices to the workers
-                net.train()
-                t_epoch, seen, losses = time.perf_counter(), 0, []
-                batches = iter(loader)
-                for step in range(len(sampler)):
-                    batch = next(batches)
-                    if step < step0:
-                        continue  # resumed: these batches were trained on before the kill
-                    sl = slice(rank, None, world)
-                    images = batch["image"][sl].to(device, non_blocking=True)
-                    if cuda:
-                        images = images.to(memory_format=torch.channels_last)
-                    cats = batch["category"][sl].to(device)
-                    R = batch["rotation"][sl].to(device)
-                    y = batch["axis_angle"][sl].to(device)
-                    with torch.autocast(device.type, dtype=torch.bfloat16, enabled=cuda):
-                        outputs = model(images, cats)
-                    outputs = {k: v.float() for k, v in outputs.items()}
-                    total, parts_log = loss(pspec, outputs, make_targets(R, y, dic), dic, alpha)
-                    value = float(total.detach())
-                    if not np.isfinite(value):
-                        raise TrainingError(
-                            f"the {phase} loss became {value} at epoch {epoch} step {step}; stopped, the last "
-                            f"good checkpoint is kept at {ckpt_path}")
-                    optimizer.zero_grad(set_to_none=True)
-                    total.backward()
-                    optimizer.step()
-                    seen += len(images) * world
-                    losses.append(value)
-                    steps_done += 1
-                    if stop_after_steps is not None and steps_done >= stop_after_steps:
-                        return ckpt_path
-                    if metrics:
-                        metrics.write(json.dumps({"phase": phase, "model": model_name, "epoch": epoch, "step": step,
-                                                  "loss": value, **parts_log,
-                                                  "lr": scheduler.get_last_lr()[0]}) + "\n")
-                    if rank == 0 and (step + 1) % cfg.checkpoint_every == 0 and step + 1 < len(sampler):
-                        save_checkpoint(ckpt_path, _state(net, optimizer, scheduler, p_index, epoch, step + 1, cfg,
-                                                          dictionary, False))
-                    if rank == 0 and (step % 10 == 0 or step + 1 == len(sampler)):
-                        rate = seen / max(time.perf_counter() - t_epoch, 1e-9)
-                        say(f"  [{phase} {model_name}] epoch {epoch + 1}/{epochs} step {step + 1}/{len(sampler)} "
-                            f"loss {value:.4f}  {rate:.1f} img/s")
-                step0 = 0
-                scheduler.step()
-                if metrics:
-                    metrics.write(json.dumps({"phase": phase, "model": model_name, "epoch": epoch, "epoch_end": True,
-                                              "mean_loss": float(np.mean(losses)) if losses else None,
-                                              "seconds": round(time.perf_counter() - t_epoch, 2)}) + "\n")
-                    metrics.flush()
-                last = p_index == len(phases) - 1 and epoch + 1 == epochs
-                if rank == 0:
-                    nxt = (p_index, epoch + 1, 0) if epoch + 1 < epochs else (p_index + 1, 0, 0)
-                    save_checkpoint(ckpt_path, _state(net, optimizer, scheduler, *nxt, cfg, dictionary, last))
-        return ckpt_path
+        start = (state["phase"], state["epoch"], state["step_in_epoch"]) if state else (0, 0, 0)
+        for p_index in range(start[0], len(run.phases)):
+            phase = run.phases[p_index]
+            pspec = get_spec(phase["model"])
+            weight = None
+            if pspec.head == "bindelta":
+                alpha = cfg.alpha if (cfg.alpha is not None and phase["name"] == "main") else pspec.alpha
+                weight = RegressionWeight(alpha, pspec.loss, state["weight_s"] if state and p_index == start[0] else 0.0)
+            for epoch in range(start[1] if p_index == start[0] else 0, phase["epochs"]):
+                first = start[2] if (p_index, epoch) == start[:2] else 0
+                if not train_one_epoch(run, p_index, epoch, first, weight, stop_after_steps):
+                    return out / "checkpoint.pt"
+                last = p_index == len(run.phases) - 1 and epoch + 1 == phase["epochs"]
+                nxt = (p_index, epoch + 1, 0) if epoch + 1 < phase["epochs"] else (p_index + 1, 0, 0)
+                _checkpoint(run, *nxt, weight=weight, finished=last)
+        return out / "checkpoint.pt"
     finally:
-        if metrics:
-            metrics.close()
-
-
-def _state(net, optimizer, scheduler, phase, epoch, step, cfg, dictionary, finished) -> dict:
-    dic = None
-    if dictionary is not None:
-        dic = {k: (torch.as_tensor(v) if isinstance(v, np.ndarray) else v) for k, v in dictionary.state_dict().items()}
-    return {"model": net.state_dict(), "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(),
-            "phase": phase, "epoch": epoch, "step_in_epoch": step, "config": asdict(cfg), "dictionary": dic,
-            "versions": _versions(), "finished": bool(finished), "categories": list(CATEGORIES)}
+        if run.metrics:
+            run.metrics.close()
 
 
 def train_trials(cfg: TrainConfig, trials: int = 1, resume: bool = False, log=None) -> list[Path]:
@@ -378,4 +465,4 @@ def train_trials(cfg: TrainConfig, trials: int = 1, resume: bool = False, log=No
 
 
 __all__ = ["TrainConfig", "TrainingError", "PRESETS", "train", "train_trials", "load_model", "read_checkpoint",
-           "predict"]
+           "predict", "setup", "train_one_epoch"]

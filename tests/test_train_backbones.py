@@ -1,0 +1,107 @@
+"""train/backbones.py: the registry, and the bundled EfficientNet-Lite0 is the ImageNet network."""
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from bindelta.train.backbones import BACKBONES, BackboneError, build, describe, get_backbone, lite_state_dict
+
+REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference"
+
+
+def reference_lite0():
+    """The 2020 efficientnet-lite-pytorch implementation the checkpoint was made for."""
+    ref = pytest.importorskip("efficientnet_lite_pytorch", reason="the reference implementation (dev extra)")
+    path = get_backbone("efficientnet_lite0").weights_here()
+    return ref.EfficientNet.from_pretrained("efficientnet-lite0", weights_path=str(path)).eval()
+
+
+def bundled_lite0_classifier():
+    """timm's tf_efficientnet_lite0 with the bundled weights, classifier kept."""
+    import timm
+
+    spec = get_backbone("efficientnet_lite0")
+    net = timm.create_model("tf_efficientnet_lite0", pretrained=False).eval()
+    state = torch.load(spec.weights_here(), map_location="cpu", weights_only=True)
+    net.load_state_dict(lite_state_dict(state, net))
+    return net
+
+
+def test_lite0_weights_are_bundled_and_listed():
+    row = {r["name"]: r for r in describe()}["efficientnet_lite0"]
+    assert row["features"] == 1280 and row["mean"] == (0.5, 0.5, 0.5) and row["std"] == (0.5, 0.5, 0.5)
+    assert "ImageNet, bundled" in row["weights"] and row["here"] and Path(row["here"]).is_file()
+    out = subprocess.run([str(Path(sys.executable).parent / "bindelta"), "train", "--list-backbones"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0
+    line = [l for l in out.stdout.splitlines() if l.startswith("efficientnet_lite0 ")][0]
+    assert "ImageNet, bundled" in line and "here:" in line
+
+
+def test_lite0_logits_equal_the_reference_implementation():
+    ref = reference_lite0()
+    net = bundled_lite0_classifier()
+    torch.manual_seed(0)
+    x = torch.randn(2, 3, 224, 224)
+    with torch.no_grad():
+        a, b = net(x), ref(x)
+    torch.testing.assert_close(a, b, atol=1e-4, rtol=0)
+    assert a.abs().max() > 1.0  # real logits, not an untrained network's
+
+
+def test_lite0_top1_on_a_real_photo_equals_the_reference(reference_dir):
+    from PIL import Image
+
+    ref = reference_lite0()
+    net = bundled_lite0_classifier()
+    for photo in sorted((reference_dir / "backgrounds").glob("*.jpg"))[:3]:
+        img = Image.open(photo).convert("RGB").resize((224, 224), Image.BICUBIC)
+        x = torch.from_numpy((np.asarray(img, np.float32) / 255 - 0.5) / 0.5).permute(2, 0, 1)[None]
+        with torch.no_grad():
+            pa, pb = net(x).softmax(1), ref(x).softmax(1)
+        assert pa.argmax() == pb.argmax()
+        torch.testing.assert_close(pa, pb, atol=1e-5, rtol=0)
+
+
+def test_build_feature_network_and_normalisation():
+    net, source = build("efficientnet_lite0")
+    assert source.endswith(".pth") and net.dim == 1280
+    clf = bundled_lite0_classifier()
+    images = torch.randint(0, 255, (2, 3, 64, 64), dtype=torch.uint8)
+    with torch.no_grad():
+        f = net.eval()(images)
+        expected = clf.forward_head(clf.forward_features((images.float() / 255 - 0.5) / 0.5), pre_logits=True)
+    assert f.shape == (2, 1280)
+    torch.testing.assert_close(f, expected)
+    _, source = build("efficientnet_lite0", pretrained=False)
+    assert source == "random"
+
+
+def test_resnet_weights_from_a_file_never_downloaded(tmp_path, monkeypatch):
+    import torchvision
+
+    monkeypatch.setenv("TORCH_HOME", str(tmp_path / "empty-torch-home"))  # no cached weights
+    assert get_backbone("resnet18").weights_here() is None
+    net, source = build("resnet18")
+    assert source == "random"
+    ref = torchvision.models.resnet18(weights=None)
+    torch.save(ref.state_dict(), tmp_path / "r18.pth")
+    net, source = build("resnet18", weights=tmp_path / "r18.pth")
+    assert source == str(tmp_path / "r18.pth")
+    torch.testing.assert_close(net.net.conv1.weight, ref.conv1.weight)
+    torch.save(torchvision.models.resnet34(weights=None).state_dict(), tmp_path / "r34.pth")
+    with pytest.raises(BackboneError, match="does not match resnet18"):
+        build("resnet18", weights=tmp_path / "r34.pth")
+    torch.save({"model": [1, 2]}, tmp_path / "list.pth")
+    with pytest.raises(BackboneError, match="not a state_dict"):
+        build("resnet18", weights=tmp_path / "list.pth")
+    with pytest.raises(BackboneError, match="unknown --backbone 'vgg'"):
+        build("vgg")
+
+
+def test_registry_names():
+    assert {"efficientnet_lite0", "resnet18", "resnet50"} <= set(BACKBONES)
+    assert get_backbone("resnet50").features == 2048

@@ -1,0 +1,169 @@
+"""train/losses.py: every model's loss and prediction rule against hand-computed values.
+
+A 3-bin dictionary with z_0 = 0, z_1 = (1, 0, 0), z_2 = (0, 1, 0); one sample whose
+ground truth y* = (0.1, 0, 0) lies in bin l* = 0, and bin scores whose argmax is bin 2,
+so that every term shows which bin it indexes. References use scipy's Rotation.
+"""
+import math
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial.transform import Rotation
+
+from bindelta.data.dictionary import PoseDictionary
+from bindelta.train.losses import (DictionaryTensors, RegressionWeight, kl_divergence, loss, make_targets, predict,
+                                   top_k_poses)
+from bindelta.train.models import MODELS
+
+Z = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+Y_TRUE = np.array([0.1, 0.0, 0.0])
+LOGITS = torch.tensor([[0.0, 0.0, 2.0]], dtype=torch.float64)  # argmax: bin 2
+CE = math.log(2.0 + math.exp(2.0))  # -log softmax(LOGITS)[0]: the cross-entropy with l* = 0
+DELTAS = np.array([[0.1, 0.0, 0.0], [0.0, 0.2, 0.0], [0.3, -0.1, 0.05]])  # per-bin deltas delta_0..2
+
+
+def rot(v):
+    return Rotation.from_rotvec(v).as_matrix()
+
+
+def angle(R1, R2):
+    return Rotation.from_matrix(R1.T @ R2).magnitude()
+
+
+@pytest.fixture
+def dic():
+    c = torch.tensor(Z)
+    return DictionaryTensors(c, torch.tensor(np.stack([rot(z) for z in Z])), 10.0)
+
+
+@pytest.fixture
+def targets(dic):
+    R = torch.tensor(rot(Y_TRUE))[None]
+    return make_targets(R, torch.tensor(Y_TRUE)[None], dic)
+
+
+def out_for(name):
+    per_bin = name.endswith("+")
+    delta = torch.tensor(DELTAS)[None] if per_bin else torch.tensor(DELTAS[2])[None]
+    return {"logits": LOGITS, "delta": delta}
+
+
+def test_make_targets_equal_the_numpy_pose_dictionary(dic):
+    rng = np.random.default_rng(0)
+    y = rng.normal(scale=1.0, size=(50, 3))
+    pd = PoseDictionary(Z, gamma=10.0)
+    t = make_targets(torch.tensor(rot(y)), torch.tensor(y), dic)
+    np.testing.assert_array_equal(t.labels.numpy(), pd.assign(y))
+    np.testing.assert_allclose(t.soft.numpy(), pd.soft(y), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(t.residual.numpy(), pd.residual(y), atol=1e-12)
+
+
+def test_targets_of_the_sample(targets):
+    assert targets.labels.tolist() == [0]
+    np.testing.assert_allclose(targets.residual.numpy()[0], Y_TRUE - Z[0])
+    d2 = ((Y_TRUE - Z) ** 2).sum(1)
+    p = np.exp(-10.0 * d2) / np.exp(-10.0 * d2).sum()
+    np.testing.assert_allclose(targets.soft.numpy()[0], p, rtol=1e-12)
+
+
+def test_M_S_residual_target_is_the_ground_truth_bins_and_M_S_plus_uses_the_predicted_bins_delta(dic, targets):
+    total, parts = loss(MODELS["M_S"], out_for("M_S"), targets, dic, 1.0)
+    shared = DELTAS[2]  # the one shared delta
+    assert total.item() == pytest.approx(CE + ((shared - (Y_TRUE - Z[0])) ** 2).sum(), rel=1e-12)
+    total, parts = loss(MODELS["M_S+"], out_for("M_S+"), targets, dic, 1.0)
+    # delta_l^ = delta_2 (the argmax bin), target y* - z_l* = y* - z_0 (the ground-truth bin)
+    assert parts["delta"] == pytest.approx(((DELTAS[2] - (Y_TRUE - Z[0])) ** 2).sum(), rel=1e-12)
+    assert parts["cross_entropy"] == pytest.approx(CE, rel=1e-12)
+
+
+def test_M_G_geodesic_of_the_argmax_key_pose_plus_its_delta(dic, targets):
+    for name, alpha in (("M_G", 1.0), ("M_G+", 10.0)):
+        total, parts = loss(MODELS[name], out_for(name), targets, dic, alpha)
+        expected = angle(rot(Z[2] + DELTAS[2]), rot(Y_TRUE))  # z_2 + delta_2, never z_l* = z_0
+        assert parts["final_geodesic"] == pytest.approx(expected, rel=1e-9)
+        assert total.item() == pytest.approx(CE + alpha * expected, rel=1e-9)
+
+
+def test_M_R_tangent_target_is_taken_at_the_predicted_bin(dic, targets):
+    tangent = Rotation.from_matrix(rot(Z[2]).T @ rot(Y_TRUE)).as_rotvec()  # log(R~_2^T R*)
+    for name in ("M_R", "M_R+"):
+        _, parts = loss(MODELS[name], out_for(name), targets, dic, 0.1)
+        assert parts["tangent"] == pytest.approx(((DELTAS[2] - tangent) ** 2).sum(), rel=1e-9)
+        assert parts["alpha"] == 0.1
+
+
+def test_M_P_expected_geodesic_and_kl(dic, targets):
+    p = torch.softmax(LOGITS, 1).numpy()[0]
+    p_true = targets.soft.numpy()[0]
+    kl = float((p_true * (np.log(p_true) - np.log(p))).sum())  # KL(p* || p)
+    for name, shared in (("M_P", True), ("M_P+", False)):
+        deltas = np.repeat(DELTAS[2:3], 3, 0) if shared else DELTAS
+        expected = sum(p[k] * angle(rot(Z[k] + deltas[k]), rot(Y_TRUE)) for k in range(3))
+        total, parts = loss(MODELS[name], out_for(name), targets, dic, 1.0)
+        assert parts["expected_geodesic"] == pytest.approx(expected, rel=1e-9)
+        assert parts["kl"] == pytest.approx(kl, rel=1e-9)
+        assert total.item() == pytest.approx(kl + expected, rel=1e-9)
+
+
+def test_kl_direction_is_target_to_prediction():
+    p_true = torch.tensor([[0.7, 0.2, 0.1]], dtype=torch.float64)
+    logits = torch.tensor([[0.0, 1.0, 0.5]], dtype=torch.float64)
+    p = torch.softmax(logits, 1)
+    forward = (p_true * (p_true.log() - p.log())).sum()
+    backward = (p * (p.log() - p_true.log())).sum()
+    assert kl_divergence(p_true, logits).item() == pytest.approx(forward.item(), rel=1e-12)
+    assert abs(forward - backward) > 0.01  # the two directions differ here
+
+
+def test_regression_baselines_and_C(dic, targets):
+    y = torch.tensor([[0.0, 0.0, 0.3]], dtype=torch.float64)
+    total, _ = loss(MODELS["R_E"], {"y": y}, targets, dic, 1.0)
+    assert total.item() == pytest.approx(((y.numpy()[0] - Y_TRUE) ** 2).sum(), rel=1e-12)
+    total, _ = loss(MODELS["R_G"], {"y": y}, targets, dic, 1.0)
+    assert total.item() == pytest.approx(angle(rot(y.numpy()[0]), rot(Y_TRUE)), rel=1e-9)
+    total, _ = loss(MODELS["C"], {"logits": LOGITS}, targets, dic, 1.0)
+    assert total.item() == pytest.approx(CE, rel=1e-12)
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_predict_rule(name, dic):
+    spec = MODELS[name]
+    if spec.head == "regression":
+        y = torch.tensor([[0.0, 0.2, 0.3]], dtype=torch.float64)
+        R, probs = predict(spec, {"y": y}, None)
+        np.testing.assert_allclose(R.numpy()[0], rot(y.numpy()[0]), atol=1e-12)
+        assert probs is None
+        return
+    out = out_for(name) if spec.head == "bindelta" else {"logits": LOGITS}
+    R, probs = predict(spec, out, dic)
+    d2 = DELTAS[2]  # the argmax bin's delta (the shared delta is DELTAS[2] too)
+    expected = {"key": rot(Z[2]), "add": rot(Z[2] + d2), "exp": rot(Z[2]) @ rot(d2)}[spec.combine]
+    np.testing.assert_allclose(R.numpy()[0], expected, atol=1e-12)
+    np.testing.assert_allclose(probs.sum(1).numpy(), [1.0])
+    bins, p, Rk = top_k_poses(spec, out, dic, k=2)
+    assert bins.tolist() == [[2, 0]]  # scores 2 > 0 = 0: bin 2, then the first of the ties
+    np.testing.assert_allclose(Rk.numpy()[0, 0], expected, atol=1e-12)
+
+
+def test_the_papers_K_and_alpha_per_model():
+    table = {name: (m.K, m.alpha if m.head == "bindelta" else None) for name, m in MODELS.items()}
+    assert table == {"R_E": (0, None), "R_G": (0, None), "C": (100, None), "M_S": (100, 1.0), "M_G": (200, 1.0),
+                     "M_R": (100, 0.1), "M_P": (100, 1.0), "M_S+": (16, 1.0), "M_G+": (16, 10.0), "M_R+": (16, 0.1),
+                     "M_P+": (16, 1.0)}
+    assert {n for n, m in MODELS.items() if m.init_from} == {"M_G", "M_G+"}
+    assert MODELS["M_G"].init_from == "M_S" and MODELS["M_G+"].init_from == "M_S+"
+
+
+def test_adaptive_weight_is_one_over_the_previous_loss():
+    w = RegressionWeight("adaptive", "final_geodesic")
+    assert w.value == 1.0  # s = 0 at the first step
+    w.observe(0.25)
+    assert w.value == pytest.approx(4.0) and w.s == pytest.approx(math.log(0.25))
+    sq = RegressionWeight("adaptive", "delta")
+    assert sq.value == 0.5
+    sq.observe(0.04)
+    assert sq.value == pytest.approx(0.5 / 0.04)
+    fixed = RegressionWeight(10.0, "final_geodesic")
+    fixed.observe(0.25)
+    assert fixed.value == 10.0

@@ -1,0 +1,82 @@
+"""Checkpoints: written atomically, read safely, and turned back into a network.
+
+A checkpoint (``RUN/checkpoint.pt``) holds tensors and plain values only (model,
+optimiser, phase, epoch, step, the regression weight's state, config, resolved
+settings, pose dictionary, categories, versions), so ``torch.load(weights_only=True)``
+reads it: nothing in it is unpickled as code.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import torch
+
+from bindelta import CATEGORIES, __version__
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint cannot be read or used (one line)."""
+
+
+def versions() -> dict:
+    """bindelta, torch and torchvision versions, as recorded in checkpoints and manifests."""
+    import torchvision
+
+    return {"bindelta": __version__, "torch": str(torch.__version__), "torchvision": str(torchvision.__version__)}
+
+
+def save_checkpoint(path: Path, state: dict) -> None:
+    """Write ``state`` to ``path`` through a temporary file and a rename (never half-written)."""
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(state, tmp)
+    os.replace(tmp, path)
+
+
+def read_checkpoint(path: str | Path) -> dict:
+    """A checkpoint's contents, loaded safely (weights_only=True); ``path`` a run folder or file."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "checkpoint.pt"
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no checkpoint (train one with: bindelta train MODEL --out RUN)")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - torch raises many kinds for foreign files
+        raise CheckpointError(f"{path}: not a bindelta checkpoint that loads safely ({type(exc).__name__}; "
+                              f"bindelta reads only checkpoints it wrote, with weights_only=True)") from None
+    missing = [k for k in ("model", "config") if not isinstance(state, dict) or k not in state]
+    if missing:
+        raise CheckpointError(f"{path}: not a bindelta checkpoint (no {', '.join(missing)})")
+    return state
+
+
+def load_model(path: str | Path, device: str = "cpu"):
+    """(PoseNet in eval mode, DictionaryTensors or None, config dict) from a run folder or checkpoint.
+
+    The config dict is the training config plus ``categories`` (those the network has
+    heads for) and ``resolved`` (K, alpha, gamma, epoch length, ... as trained).
+    """
+    from bindelta.data.dictionary import PoseDictionary
+    from bindelta.train.losses import DictionaryTensors
+    from bindelta.train.models import PoseNet, get_spec
+
+    ck = read_checkpoint(path)
+    cfg = dict(ck["config"])
+    try:
+        spec = get_spec(cfg["model"])
+        dic = None
+        if ck.get("dictionary") is not None:
+            d = PoseDictionary.from_state_dict({k: (v.numpy() if torch.is_tensor(v) else v)
+                                                for k, v in ck["dictionary"].items()})
+            dic = DictionaryTensors.from_dictionary(d, device)
+        cats = list(ck.get("categories") or CATEGORIES)
+        net = PoseNet(spec, K=dic.centres.shape[0] if dic is not None else None, backbone=cfg["backbone"],
+                      categories=cats)
+        net.load_state_dict(ck["model"])
+    except (KeyError, ValueError, RuntimeError) as exc:
+        raise CheckpointError(f"{path}: checkpoint does not fit this bindelta ({type(exc).__name__}: "
+                              f"{str(exc).splitlines()[0][:200]})") from None
+    cfg["categories"] = net.categories
+    cfg["resolved"] = ck.get("resolved", {})
+    return net.to(device, memory_format=torch.channels_last).eval(), dic, cfg
