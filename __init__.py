@@ -15,3 +15,18 @@ CATEGORIES = (
     "chair", "diningtable", "motorbike", "sofa", "train", "tvmonitor",
 )
 """The 12 Pascal3D+ rigid categories, in the paper's table order."""
+
+
+def package_versions(*dists: str) -> dict:
+    """{name: version} of bindelta, Python and the given distributions that are installed
+    (what manifests and checkpoints record)."""
+    import sys
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"bindelta": __version__, "python": sys.version.split()[0]}
+    for dist in dists:
+        try:
+            out[dist] = version(dist)
+        except PackageNotFoundError:
+            out[dist] = "not installed"
+    return out

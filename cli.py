@@ -1,7 +1,10 @@
-"""bindelta's command line: a thin typer layer, one command per stage, no logic of its own.
+"""bindelta's command line: a thin typer layer. Each command parses its options, calls one
+library function of its stage and prints; no logic of its own.
 
-Installed as the ``bindelta`` console script; ``python cli.py ...`` from a checkout
-works the same.
+Installed as the ``bindelta`` console script; ``python cli.py ...`` from a checkout works
+the same. Every expected bad input or failure is a :class:`bindelta.errors.BindeltaError`:
+:func:`main` prints it as one line (``error: ...``) and exits with its code (2: bad input,
+1: the work failed). Anything else is a bug and keeps its traceback.
 """
 from __future__ import annotations
 
@@ -29,6 +32,8 @@ from typing import Optional
 
 import typer
 
+from bindelta.errors import BindeltaError
+
 app = typer.Typer(
     name="bindelta",
     help="Synthetic CAD renders and the bin & delta 3D pose estimators (Mahendran, Ali, Vidal, BMVC 2018).",
@@ -43,21 +48,23 @@ def _root() -> None:
     """bindelta: render CAD models offscreen, train and evaluate bin & delta pose models."""
 
 
-def _fail(message: str, code: int = 1) -> None:
-    """Print one line to stderr and exit."""
-    typer.echo(f"error: {message}", err=True)
-    raise typer.Exit(code)
+def _echo_err(msg: str) -> None:
+    typer.echo(msg, err=True)
 
 
-def _version(dist: str) -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version(dist)
-    except PackageNotFoundError:
-        return "not installed"
+def _warn(msg: str) -> None:
+    typer.echo(f"warning: {msg}", err=True)
 
 
+def _image_file(option: str, path: Optional[Path]) -> None:
+    """Refuse, before any work, a picture to write that is not .png / .jpg."""
+    if path is not None and path.suffix.lower() not in (".png", ".jpg", ".jpeg"):
+        raise BindeltaError(f"{option} {path}: give a .png or .jpg file name")
+
+
+# --------------------------------------------------------------------------- #
+# info
+# --------------------------------------------------------------------------- #
 @app.command()
 def info(
     root: Optional[Path] = typer.Option(None, help="Pascal3D+ release 1.1 root (default: $BINDELTA_PASCAL3D)."),
@@ -72,76 +79,50 @@ def info(
     """
     import platform
 
-    import bindelta
+    from bindelta import __version__, package_versions
     from bindelta.data.pascal3d import DOWNLOAD_HINT, ENV_VAR, check_layout, resolve_root
     from bindelta.render.backend import RenderBackendError, select_backend
+    from bindelta.render.testscene import check_offscreen
 
-    typer.echo(f"bindelta     {bindelta.__version__}  (python {platform.python_version()}, {sys.platform})")
-    for dist in ("torch", "torchvision", "pyrender2", "PyOpenGL", "trimesh", "numpy", "scikit-learn"):
-        typer.echo(f"{dist:<12} {_version(dist)}")
-
-    # --- renderer -----------------------------------------------------------
+    _image_file("--sheet", sheet)
+    typer.echo(f"bindelta     {__version__}  (python {platform.python_version()}, {sys.platform})")
+    dists = ("torch", "torchvision", "timm", "pyrender2", "PyOpenGL", "trimesh", "numpy", "scikit-learn")
+    versions = package_versions(*dists)
+    for dist in dists:
+        typer.echo(f"{dist:<12} {versions[dist]}")
     render_error = None
     try:
         name = select_backend(backend)
         typer.echo(f"renderer     backend {name} (PYOPENGL_PLATFORM={name}; choose with --backend osmesa|egl)")
-        render_ok_line = _check_offscreen(name, sheet)
-        typer.echo(f"offscreen    ok: {render_ok_line}")
+        typer.echo(f"offscreen    ok: {check_offscreen(name, sheet)}")
     except RenderBackendError as exc:
         render_error = str(exc)
         typer.echo(f"offscreen    FAILED: {render_error}")
 
-    # --- torch --------------------------------------------------------------
     import torch
 
     devices = ["cpu"]
     if torch.cuda.is_available():
         devices += [f"cuda:{i} ({torch.cuda.get_device_name(i)})" for i in range(torch.cuda.device_count())]
-    cuda_build = torch.version.cuda or "none"
-    typer.echo(f"torch        devices: {', '.join(devices)}  (CUDA build: {cuda_build}, threads: {torch.get_num_threads()})")
-
-    # --- data and weights ---------------------------------------------------
+    typer.echo(f"torch        devices: {', '.join(devices)}  (CUDA build: {torch.version.cuda or 'none'}, "
+               f"threads: {torch.get_num_threads()})")
     p3d = resolve_root(root)
     if p3d is None:
         typer.echo(f"pascal3d     not set: pass --root or set {ENV_VAR}. {DOWNLOAD_HINT}")
     elif not p3d.is_dir():
         typer.echo(f"pascal3d     {p3d}: no such folder")
     else:
-        layout = check_layout(p3d)
-        missing = [k for k, ok in layout.items() if not ok]
-        state = "layout ok" if not missing else "missing " + ", ".join(missing)
-        typer.echo(f"pascal3d     {p3d}: {state}")
-    from bindelta.train.weights import cached_weights_file, hub_checkpoint_dir
+        missing = [k for k, ok in check_layout(p3d).items() if not ok]
+        typer.echo(f"pascal3d     {p3d}: {'layout ok' if not missing else 'missing ' + ', '.join(missing)}")
+    from bindelta.train.backbones import describe
 
-    cached = cached_weights_file("resnet50")
-    typer.echo(
-        f"weights      --weights PATH, else the torch hub cache {hub_checkpoint_dir()}: "
-        + (f"resnet50 found ({cached.name})" if cached else "no resnet50 weights there (never downloaded)")
-    )
+    for row in describe():
+        if row["here"]:
+            typer.echo(f"weights      {row['name']}: {row['weights']} ({row['here']})")
+    typer.echo("weights      other backbones: --weights PATH or the torch hub cache (never downloaded; "
+               "bindelta train --list-backbones)")
     if render_error:
-        _fail(f"offscreen rendering does not work: {render_error}")
-
-
-def _check_offscreen(backend: str, sheet: Optional[Path]) -> str:
-    """Render the test scene; returns a one-line summary (raises RenderBackendError)."""
-    import time
-
-    from bindelta.render.backend import RenderBackendError
-    from bindelta.render.offscreen import OffscreenRenderer
-    from bindelta.render.testscene import TEST_DISTANCE, TEST_YFOV_DEG, orientation_scene, write_test_sheet
-
-    t0 = time.perf_counter()
-    with OffscreenRenderer(64, 64, backend=backend) as renderer:
-        view = renderer.render(orientation_scene(), 30, 15, 0, TEST_DISTANCE, TEST_YFOV_DEG)
-        gl = renderer.gl_renderer_name()
-    seconds = time.perf_counter() - t0
-    if not view.mask.any():
-        raise RenderBackendError("the test scene rendered as an empty image")
-    line = f"rendered a 64x64 test scene in {seconds:.2f} s on {gl} ({view.mask.mean():.0%} object pixels)"
-    if sheet is not None:
-        path = write_test_sheet(sheet, backend=backend)
-        line += f"; contact sheet written to {path}"
-    return line
+        raise RenderBackendError(f"offscreen rendering does not work: {render_error}")
 
 
 # --------------------------------------------------------------------------- #
@@ -154,18 +135,6 @@ app.add_typer(assets_app, name="assets")
 _LIBRARY_OPT = typer.Option(None, help="Library folder (default: $BINDELTA_LIBRARY or assets/library).")
 
 
-def _library(library: Optional[Path], variants: int = 10) -> Path:
-    """The library folder, built first (with a progress line) when missing or stale."""
-    from bindelta.assets.library import LibraryError, ensure_library, is_current
-
-    if not is_current(library, variants):
-        typer.echo("building the procedural CAD library (first use or generator changed) ...", err=True)
-    try:
-        return ensure_library(library, variants=variants)
-    except LibraryError as exc:
-        _fail(str(exc))
-
-
 @assets_app.command("list")
 def assets_list(
     category: Optional[str] = typer.Option(None, help="Only this category."),
@@ -173,17 +142,12 @@ def assets_list(
     library: Optional[Path] = _LIBRARY_OPT,
     as_json: bool = typer.Option(False, "--json", help="One JSON object per model."),
 ) -> None:
-    """List the library's models: id, category, split, faces, kind."""
+    """List the library's models: id, category, split, faces, kind (never writes)."""
     import json as _json
 
-    from bindelta.assets.library import LibraryError, library_models, read_manifest
+    from bindelta.assets.library import default_library_dir, listing
 
-    lib = _library(library)
-    variants = read_manifest(lib)["variants"]
-    try:
-        models = library_models(lib, category=category, split=split)
-    except LibraryError as exc:
-        _fail(str(exc))
+    models, variants, built = listing(library, category, split)
     if as_json:
         for m in models:
             typer.echo(_json.dumps({"id": m.id, "category": m.category, "split": m.split, "file": str(m.path),
@@ -193,50 +157,43 @@ def assets_list(
     for m in models:
         kind = m.params.get("style") or m.params.get("kind") or m.params.get("shape") or ""
         typer.echo(f"{m.id:<18}{m.category:<13}{m.split:<7}{m.faces:>7}  {kind}")
-    cats = sorted({m.category for m in models})
     n_train = sum(m.split == "train" for m in models)
-    typer.echo(f"{len(models)} models in {len(cats)} categories ({n_train} train, {len(models) - n_train} test); "
-               f"{variants} per category in {lib}")
+    where = library or default_library_dir()
+    typer.echo(f"{len(models)} models in {len({m.category for m in models})} categories ({n_train} train, "
+               f"{len(models) - n_train} test); {variants} per category "
+               + (f"in {where}" if built else f"(not built yet: bindelta assets build writes them to {where})"))
 
 
 @assets_app.command("build")
 def assets_build(
     variants: int = typer.Option(10, help="Models per category (the first 10 are the same for any N)."),
     out: Optional[Path] = typer.Option(None, help="Where to write it (default: the library folder)."),
-    check: bool = typer.Option(False, help="Rebuild in a temporary folder and compare bytes with the existing library."),
+    check: bool = typer.Option(False, help="Rebuild in a temporary folder and compare with the files on disk."),
 ) -> None:
     """Regenerate the procedural library from code (deterministic, bit-for-bit)."""
-    import tempfile
-
-    from bindelta.assets.library import LibraryError, build_library, default_library_dir, read_manifest
+    from bindelta.assets.library import LibraryError, build_library, check_library, default_library_dir, read_manifest
 
     target = out or default_library_dir()
-    try:
-        if check:
-            old = read_manifest(target)
-            with tempfile.TemporaryDirectory() as tmp:
-                new = read_manifest(build_library(Path(tmp) / "lib", variants=old["variants"]).parent)
-            a = {e["id"]: e["sha256"] for e in old["models"]}
-            b = {e["id"]: e["sha256"] for e in new["models"]}
-            differ = sorted(k for k in a.keys() | b.keys() if a.get(k) != b.get(k))
-            if differ:
-                _fail(f"{len(differ)} of {len(a)} models differ from a rebuild (e.g. {', '.join(differ[:5])}); "
-                      f"run: bindelta assets build")
-            typer.echo(f"{len(a)} models in {target}: bit-for-bit identical to a rebuild from code")
-            return
-        last = {"cat": None}
+    if check:
+        bad = check_library(target)
+        if bad:
+            for line in bad:
+                _echo_err(line)
+            raise LibraryError(f"{len(bad)} models in {target} differ from a rebuild from code (listed above); "
+                               f"run: bindelta assets build" + (f" --out {out}" if out else ""))
+        typer.echo(f"{len(read_manifest(target)['models'])} models in {target}: bit-for-bit identical to a "
+                   f"rebuild from code")
+        return
+    last = {"cat": None}
 
-        def progress(done, total, mid):
-            cat = mid.rsplit("_", 1)[0]
-            if cat != last["cat"]:
-                last["cat"] = cat
-                typer.echo(f"  [{done:>4}/{total}] {cat}")
+    def progress(done, total, mid):
+        cat = mid.rsplit("_", 1)[0]
+        if cat != last["cat"]:
+            last["cat"] = cat
+            typer.echo(f"  [{done:>4}/{total}] {cat}")
 
-        manifest = build_library(target, variants=variants, progress=progress)
-    except LibraryError as exc:
-        _fail(str(exc))
-    m = read_manifest(manifest.parent)
-    typer.echo(f"wrote {len(m['models'])} models ({variants} per category) and {manifest}")
+    manifest = build_library(target, variants=variants, progress=progress)
+    typer.echo(f"wrote {len(read_manifest(manifest.parent)['models'])} models ({variants} per category) and {manifest}")
 
 
 @assets_app.command("sheet")
@@ -252,35 +209,12 @@ def assets_sheet(
     backend: Optional[str] = typer.Option(None, help="osmesa or egl."),
 ) -> None:
     """A contact sheet of every model (default view: azimuth 30, elevation 15)."""
-    from bindelta.assets.library import LibraryError, library_models
-    from bindelta.assets.loaders import AssetError, list_models, load_model
-    from bindelta.render.backend import RenderBackendError
-    from bindelta.render.preview import models_sheet, parse_views
+    from bindelta.render.preview import sheet
 
-    try:
-        view_list = parse_views(views)
-        if models is not None:
-            refs = list_models(models)
-            loaded = []
-            for ref in refs:
-                try:
-                    loaded.append(load_model(ref, frame=frame))
-                except AssetError as exc:
-                    typer.echo(f"skipped: {exc}", err=True)
-            for lm in loaded:
-                for w in lm.warnings:
-                    typer.echo(f"warning: {w}", err=True)
-            labels = [Path(lm.path).stem if "#" not in lm.path else Path(lm.path).name for lm in loaded]
-        else:
-            entries = library_models(_library(library), category=category, variants=per_category)
-            loaded = [load_model(e.path, frame="pascal3d") for e in entries]
-            labels = [f"{e.id}{' (test)' if e.split == 'test' else ''}" for e in entries]
-        if not loaded:
-            _fail("no usable models to draw")
-        path = models_sheet(loaded, labels, out, views=view_list, size=size, backend=backend)
-    except (ValueError, AssetError, LibraryError, RenderBackendError) as exc:
-        _fail(str(exc))
-    typer.echo(f"wrote {path} ({len(loaded)} models x {len(view_list)} views)")
+    _image_file("--out", out)
+    path, n_models, n_views = sheet(out, models=models, frame=frame, library=library, category=category,
+                                    per_category=per_category, views=views, size=size, backend=backend, warn=_warn)
+    typer.echo(f"wrote {path} ({n_models} models x {n_views} views)")
 
 
 # --------------------------------------------------------------------------- #
@@ -298,12 +232,17 @@ def render(
     backgrounds: Optional[Path] = typer.Option(None, help="SUN397-style folder of photos (default: procedural clutter)."),
     size: int = typer.Option(224, help="Output image side in pixels."),
     seed: int = typer.Option(0, help="Seed: sample i depends only on (seed, category, i)."),
-    workers: int = typer.Option(1, help="Local render processes (one GL context each)."),
+    workers: int = typer.Option(1, help="Local render processes (one GL context each; at most the CPU count)."),
+    force_workers: bool = typer.Option(False, help="Allow more --workers than CPUs."),
     ray: Optional[str] = typer.Option(None, help="Run the shard tasks on a Ray cluster at this address ('local' starts one)."),
     shard_size: int = typer.Option(1000, help="Samples per shard."),
     save_masks: bool = typer.Option(False, help="Also write {key}.mask.png."),
-    viewpoints: str = typer.Option("prior", help="prior (built-in), kde (fitted to --pascal3d) or uniform (SO(3))."),
-    pascal3d: Optional[Path] = typer.Option(None, help="Pascal3D+ root: fit the viewpoint and truncation KDEs to VOC train."),
+    viewpoints: str = typer.Option("prior", help="prior (built-in), kde (fitted to --pascal3d / --kde) or uniform (SO(3))."),
+    crop: str = typer.Option("truncated", help="truncated (Render for CNN's truncation crops, for training) or box "
+                                               "(the object's tight box, as Pascal3D+ test crops)."),
+    pascal3d: Optional[Path] = typer.Option(None, help="Pascal3D+ root: fit the viewpoint and truncation KDEs to VOC "
+                                                       "train first (written to OUT/pascal3d-kde/)."),
+    kde: Optional[Path] = typer.Option(None, help="A folder of {category}.json KDE files (from an earlier --pascal3d)."),
     preview: Optional[Path] = typer.Option(None, help="Write a labelled contact sheet of the first 64 samples (PNG)."),
     image_format: str = typer.Option("jpg", "--format", help="jpg or png."),
     supersample: int = typer.Option(1, help="Render at k x size and average (anti-aliasing)."),
@@ -311,21 +250,22 @@ def render(
 ) -> None:
     """Render Render-for-CNN-style training images of CAD models, resumably, in shards."""
     from bindelta import CATEGORIES
-    from bindelta.assets.library import LibraryError
-    from bindelta.render.job import RenderConfig, RenderJobError, run_render_job
+    from bindelta.render.job import RenderConfig, run_render_job
 
+    _image_file("--preview", preview)
     cats = list(CATEGORIES) if category == "all" else [c.strip() for c in category.split(",") if c.strip()]
+    if pascal3d is not None:
+        from bindelta.data.pascal3d_fit import write_kde_files
+
+        kde = write_kde_files(pascal3d, cats, out / "pascal3d-kde")
     config = RenderConfig(
         categories=cats, n=n, out=out, models=str(models) if models else None, frame=frame,
         backgrounds=str(backgrounds) if backgrounds else None, size=size, seed=seed, workers=workers,
-        ray_address=ray, shard_size=shard_size, save_masks=save_masks, viewpoints=viewpoints,
-        pascal3d=str(pascal3d) if pascal3d else None, image_format=image_format, supersample=supersample,
+        force_workers=force_workers, ray_address=ray, shard_size=shard_size, save_masks=save_masks,
+        viewpoints=viewpoints, crop=crop, kde=str(kde) if kde else None, image_format=image_format, supersample=supersample,
         backend=backend,
     )
-    try:
-        manifests = run_render_job(config)
-    except (RenderJobError, LibraryError) as exc:
-        _fail(str(exc))
+    manifests = run_render_job(config, warn=_warn)
     for c, m in manifests.items():
         typer.echo(f"{c}: {m['n']} samples in {len(m['shards'])} shards, {len(m['models'])} models -> {out / c}")
     if preview is not None:
@@ -340,86 +280,78 @@ def render(
 # --------------------------------------------------------------------------- #
 data_app = typer.Typer(help="Datasets: Pascal3D+ splits as released and rendered data.", no_args_is_help=True)
 app.add_typer(data_app, name="data")
-_SPLIT_OPT = typer.Option(..., help="imagenet-train, imagenet-val, pascal-train, pascal-val, train "
-                                    "(= imagenet-train + imagenet-val + pascal-train), or rendered.")
-_ROOT_OPT = typer.Option(None, help="Pascal3D+ root (default $BINDELTA_PASCAL3D), or the DATA folder for --split rendered.")
-_CATEGORY_OPT = typer.Option(None, help="Only this category.")
-_KEEP_DIFFICULT_OPT = typer.Option(False, help="Keep difficult objects in pascal-val (the paper's own code did).")
-_STRICT_OPT = typer.Option(False, help="Fail on the first unreadable annotation or missing image.")
-_MODELS_OPT = typer.Option(None, help="--split rendered: only samples of train or test models.")
+def _split_selection(command):
+    """Give ``command`` the six options that pick a split's objects (data summary and data list
+    share them), passed to it as one dict ``selection``."""
+    import functools
+    import inspect
 
+    options = {
+        "split": (str, typer.Option(..., help="imagenet-train, imagenet-val, pascal-train, pascal-val, train "
+                                             "(= imagenet-train + imagenet-val + pascal-train), or rendered.")),
+        "root": (Optional[Path], typer.Option(None, help="Pascal3D+ root (default $BINDELTA_PASCAL3D), or the DATA "
+                                                        "folder for --split rendered.")),
+        "category": (Optional[str], typer.Option(None, help="Only this category.")),
+        "keep_difficult": (bool, typer.Option(False, help="Keep difficult objects in pascal-val (the paper's own code "
+                                                          "did).")),
+        "strict": (bool, typer.Option(False, help="Fail on the first unreadable annotation, missing image or damaged "
+                                                  "shard.")),
+        "models": (Optional[str], typer.Option(None, help="--split rendered: only samples of train or test models.")),
+    }
+    own = [p.replace(kind=inspect.Parameter.KEYWORD_ONLY) for p in inspect.signature(command).parameters.values()
+           if p.name != "selection"]
+    extra = [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=opt, annotation=kind)
+             for name, (kind, opt) in options.items()]
 
-def _load_data_split(split, root, category, keep_difficult, strict, models):
-    """(samples as JSON dicts, skipped lines) of a Pascal3D+ split or of rendered data; skipped
-    files are named on stderr."""
-    cats = [category] if category else None
-    if split == "rendered":
-        from bindelta.data.rendered import RenderedDataError, load_rendered
+    @functools.wraps(command)
+    def wrapper(**kw):
+        from bindelta.data.catalog import load_samples
 
-        if root is None:
-            _fail("--split rendered needs --root DATA (the folder bindelta render wrote)")
-        try:
-            return [s.to_json() for s in load_rendered(root, cats, models)], []
-        except RenderedDataError as exc:
-            _fail(str(exc))
-    from bindelta.data.pascal3d import Pascal3DError, load_split
+        sel = {name: kw.pop(name) for name in options}
+        cats = [sel["category"]] if sel["category"] else None
+        rows, skipped = load_samples(sel["split"], sel["root"], cats, sel["keep_difficult"], sel["strict"],
+                                     sel["models"], warn=_echo_err)
+        return command(selection={**sel, "categories": cats, "rows": rows, "skipped": skipped}, **kw)
 
-    try:
-        result = load_split(root, split, cats, keep_difficult=keep_difficult, strict=strict)
-    except Pascal3DError as exc:
-        _fail(str(exc))
-    for line in result.skipped:
-        typer.echo(f"skipped: {line}", err=True)
-    return [s.to_json() for s in result.samples], result.skipped
+    wrapper.__signature__ = inspect.Signature(extra + own)
+    return wrapper
 
 
 @data_app.command("summary")
+@_split_selection
 def data_summary(
-    split: str = _SPLIT_OPT,
-    root: Optional[Path] = _ROOT_OPT,
-    category: Optional[str] = _CATEGORY_OPT,
-    keep_difficult: bool = _KEEP_DIFFICULT_OPT,
-    strict: bool = _STRICT_OPT,
-    models: Optional[str] = _MODELS_OPT,
+    selection: dict,
     as_json: bool = typer.Option(False, "--json", help="Print {split, counts, total, skipped} as JSON."),
 ) -> None:
     """Objects per category and in total (pascal-val: beside the full release's standard counts)."""
     import json as _json
 
-    from bindelta import CATEGORIES
-    from bindelta.data.pascal3d import PASCAL_VAL_COUNTS
+    from bindelta.data.catalog import count_by_category, standard_counts
 
-    samples, skipped = _load_data_split(split, root, category, keep_difficult, strict, models)
-    counts = {c: 0 for c in ([category] if category else CATEGORIES)}
-    for s in samples:
-        counts[s["category"]] = counts.get(s["category"], 0) + 1
+    counts = count_by_category(selection["rows"], selection["categories"])
+    skipped = len(selection["skipped"])
     if as_json:
-        typer.echo(_json.dumps({"split": split, "counts": counts, "total": sum(counts.values()), "skipped": len(skipped)}))
+        typer.echo(_json.dumps({"split": selection["split"], "counts": counts, "total": sum(counts.values()),
+                                "skipped": skipped}))
         return
-    standard = split == "pascal-val" and not keep_difficult
+    standard = standard_counts(selection["split"], selection["keep_difficult"])
     typer.echo(f"{'category':<13}{'objects':>8}" + (f"{'release 1.1':>13}" if standard else ""))
-    for c, n in counts.items():
-        typer.echo(f"{c:<13}{n:>8}" + (f"{PASCAL_VAL_COUNTS[c]:>13}" if standard else ""))
-    total = sum(counts.values())
-    ref = sum(PASCAL_VAL_COUNTS[c] for c in counts)
-    typer.echo(f"{'total':<13}{total:>8}" + (f"{ref:>13}" if standard else "") + f"   ({len(skipped)} skipped)")
+    for c, k in counts.items():
+        typer.echo(f"{c:<13}{k:>8}" + (f"{standard[c]:>13}" if standard else ""))
+    ref = f"{sum(standard[c] for c in counts):>13}" if standard else ""
+    typer.echo(f"{'total':<13}{sum(counts.values()):>8}{ref}   ({skipped} skipped)")
 
 
 @data_app.command("list")
+@_split_selection
 def data_list(
-    split: str = _SPLIT_OPT,
-    root: Optional[Path] = _ROOT_OPT,
-    category: Optional[str] = _CATEGORY_OPT,
-    keep_difficult: bool = _KEEP_DIFFICULT_OPT,
-    strict: bool = _STRICT_OPT,
-    models: Optional[str] = _MODELS_OPT,
+    selection: dict,
     as_json: bool = typer.Option(False, "--json", help="One JSON object per line."),
 ) -> None:
     """One line per object: id, category, image, box and viewpoint (--json adds the rotation)."""
     import json as _json
 
-    samples, _ = _load_data_split(split, root, category, keep_difficult, strict, models)
-    for s in samples:
+    for s in selection["rows"]:
         if as_json:
             typer.echo(_json.dumps(s))
         else:
@@ -428,10 +360,28 @@ def data_list(
                        f"t={s['theta']:.1f} d={s['distance']:.2f}  box={box}  {s['image']}")
 
 
+@data_app.command("verify")
+def data_verify(
+    root: Path = typer.Argument(..., help="A DATA folder (bindelta render's or bindelta data jitter's --out)."),
+    category: Optional[str] = typer.Option(None, help="Only this category."),
+) -> None:
+    """Check every shard and member against the manifest's checksums; name each damaged one."""
+    from bindelta.data.rendered import RenderedDataError, verify_data
+
+    problems, checked = verify_data(root, [category] if category else None)
+    for line in problems:
+        typer.echo(line)
+    summary = ", ".join(f"{c} {k}" for c, k in checked.items())
+    if problems:
+        raise RenderedDataError(f"{len(problems)} problem(s) in {root} (listed above); re-render those shards: run "
+                                f"the same bindelta render command again, it replaces shards that fail the check")
+    typer.echo(f"{root}: every shard and member matches its checksum (shards checked: {summary})")
+
+
 @data_app.command("jitter")
 def data_jitter(
     split: str = typer.Option("train", help="A Pascal3D+ training split."),
-    root: Optional[Path] = _ROOT_OPT,
+    root: Optional[Path] = typer.Option(None, help="Pascal3D+ root (default $BINDELTA_PASCAL3D)."),
     out: Path = typer.Option(..., help="Folder to write OUT/{category}/shard-*.tar (read back as --split rendered)."),
     variants: str = typer.Option("paper", help="paper (the authors' 90 per object) or a number of continuous draws."),
     category: Optional[str] = typer.Option(None, help="Only this category."),
@@ -442,21 +392,20 @@ def data_jitter(
     from tqdm import tqdm
 
     from bindelta.data.offline import write_jitter_variants
-    from bindelta.data.pascal3d import Pascal3DError, load_split
+    from bindelta.data.pascal3d import load_split
 
-    if variants != "paper" and not variants.isdigit():
-        _fail(f"--variants must be paper or a positive number (got {variants!r})")
-    try:
-        result = load_split(root, split, [category] if category else None)
-    except Pascal3DError as exc:
-        _fail(str(exc))
+    if variants != "paper" and not (variants.isdigit() and int(variants) > 0):
+        raise BindeltaError(f"--variants must be paper or a positive number (got {variants!r})")
+    if size < 16 or seed < 0:
+        raise BindeltaError(f"--size must be at least 16 and --seed 0 or more (got {size}, {seed})")
+    result = load_split(root, split, [category] if category else None)
     for line in result.skipped:
-        typer.echo(f"skipped: {line}", err=True)
+        _echo_err(f"skipped: {line}")
     with tqdm(total=len(result.samples), unit="obj", file=sys.stderr) as bar:
         written = write_jitter_variants(result.samples, out, variants if variants == "paper" else int(variants),
                                         size=size, seed=seed, progress=bar.update)
-    for c, n in written.items():
-        typer.echo(f"{c}: {n} variants -> {out / c}")
+    for c, k in written.items():
+        typer.echo(f"{c}: {k} variants -> {out / c}")
 
 
 # --------------------------------------------------------------------------- #
@@ -500,9 +449,9 @@ def train(
     device: Optional[str] = typer.Option(None, help="cpu, cuda, cuda:1 (default: CUDA when present)."),
 ) -> None:
     """Train one of the paper's models (on one CPU/GPU, or many under torchrun)."""
-    from bindelta.train.models import MODELS
-
     if list_models:
+        from bindelta.train.models import MODELS
+
         for name, spec in MODELS.items():
             k = f"K {spec.K:<3}" if spec.K else "     "
             a = f"alpha {spec.alpha:g}" if spec.head == "bindelta" else ""
@@ -516,28 +465,21 @@ def train(
             here = f"here: {row['here']}" if row["here"] else "not here"
             typer.echo(f"{row['name']:<20} {row['features']:>5}-d  {norm:<48} {row['weights']}; {here}")
         return
+    given = dict(locals())
     if model is None or out is None:
-        _fail("give a MODEL and --out RUN (bindelta train --list shows the models)")
-    from bindelta.train.trainer import TrainConfig, TrainingError, train_trials
+        raise BindeltaError("give a MODEL and --out RUN (bindelta train --list shows the models)")
+    from bindelta.train.trainer import TrainConfig, train_trials
 
-    alpha_value = None
-    if alpha is not None:
+    if alpha not in (None, "adaptive"):
         try:
-            alpha_value = alpha if alpha == "adaptive" else float(alpha)
+            given["alpha"] = float(alpha)
         except ValueError:
-            _fail(f"--alpha {alpha!r}: give a number or 'adaptive'", code=2)
-    try:
-        cfg = TrainConfig.resolve(
-            model, str(out), preset, rendered=str(rendered) if rendered else None,
-            pascal3d=str(pascal3d) if pascal3d else None, epochs=epochs, steps_per_epoch=steps_per_epoch,
-            init_steps=init_steps, alpha=alpha_value, gamma=gamma, kmeans=kmeans, backbone=backbone,
-            weights=str(weights) if weights else None, pretrained=pretrained, size=size, lr=lr, lr_decay=lr_decay,
-            real_per_category=real_per_category, rendered_per_category=rendered_per_category, workers=workers,
-            cache_images=cache_images, seed=seed, device=device)
-        paths = train_trials(cfg, trials=trials, resume=resume)
-    except (TrainingError, KeyError, ValueError) as exc:
-        _fail(str(exc).strip("'\""))
-    for p in paths:
+            raise BindeltaError(f"--alpha {alpha!r}: give a number or 'adaptive'") from None
+    # every option of this command that is a TrainConfig field, as given (None: the preset's)
+    overrides = {k: v for k, v in given.items() if k in TrainConfig.__dataclass_fields__ and k not in ("model", "out")}
+    overrides.update({k: str(overrides[k]) for k in ("rendered", "pascal3d", "weights") if overrides[k] is not None})
+    cfg = TrainConfig.resolve(model, str(out), **overrides)
+    for p in train_trials(cfg, trials=trials, resume=resume):
         typer.echo(f"checkpoint: {p}")
 
 
@@ -562,25 +504,22 @@ def eval_(
     """MedErr and Acc_pi/6 per category and mean, in the paper's layout (beside its numbers on pascal-val)."""
     import json as _json
 
-    from bindelta.evaluate.evaluator import EvaluationError, evaluate_run
+    from bindelta.evaluate.evaluator import evaluate_run
 
-    try:
-        m = evaluate_run(checkpoint, split, root, out, models=None if models == "all" else models,
-                         keep_difficult=keep_difficult, batch=batch, top_k=top_k, device=device, pictures=pictures,
-                         log=lambda msg: typer.echo(msg, err=True))
-    except EvaluationError as exc:
-        _fail(str(exc))
+    m = evaluate_run(checkpoint, split, root, out, models=None if models == "all" else models,
+                     keep_difficult=keep_difficult, batch=batch, top_k=top_k, device=device, pictures=pictures,
+                     log=_echo_err)
     table = m.pop("table")
     if as_json:
         typer.echo(_json.dumps(m))
-    else:
-        typer.echo(f"{m['model']} on {split}:")
-        typer.echo(table, nl=False)
-        if m.get("paper"):
-            typer.echo(f"(paper rows: {m['paper']['citation']}, {m['paper']['source']}: K {m['paper']['K']}, "
-                       f"alpha {m['paper']['alpha']}, as this run)")
-        elif split == "pascal-val":
-            typer.echo(f"(no published row was trained with this run's K {m.get('K')} and alpha {m.get('alpha')})")
+        return
+    typer.echo(f"{m['model']} on {split}:")
+    typer.echo(table, nl=False)
+    if m.get("paper"):
+        typer.echo(f"(paper rows: {m['paper']['citation']}, {m['paper']['source']}: K {m['paper']['K']}, "
+                   f"alpha {m['paper']['alpha']}, as this run)")
+    elif split == "pascal-val":
+        typer.echo(f"(no published row was trained with this run's K {m.get('K')} and alpha {m.get('alpha')})")
 
 
 @app.command()
@@ -590,12 +529,9 @@ def compare(
     out: Optional[Path] = typer.Option(None, help="Also write the tables (markdown) and the models figure here."),
 ) -> None:
     """One table across models (the paper's Table 1 and 2 layout; mean +- std over trials)."""
-    from bindelta.evaluate.evaluator import EvaluationError, compare_runs
+    from bindelta.evaluate.evaluator import compare_runs
 
-    try:
-        typer.echo(compare_runs(runs, split, out), nl=False)
-    except EvaluationError as exc:
-        _fail(str(exc))
+    typer.echo(compare_runs(runs, split, out), nl=False)
 
 
 @app.command()
@@ -604,15 +540,13 @@ def report(
     split: str = typer.Option("rendered", help="Which evaluation (RUN/eval-SPLIT)."),
     out: Path = typer.Option(..., help="The markdown file to write."),
 ) -> None:
-    """A markdown report: each run's table and pictures, and a random-pose reference."""
+    """A markdown report: each run's table and pictures beside the two references."""
     from bindelta.evaluate.report import write_report
 
-    try:
-        path = write_report(runs, split, out, commands=[f"bindelta {' '.join(sys.argv[1:])}"])
-    except FileNotFoundError as exc:
-        _fail(str(exc))
+    path, margins = write_report(runs, split, out, commands=[f"bindelta {' '.join(sys.argv[1:])}"])
     typer.echo(f"report: {path}")
-    typer.echo(path.read_text().split("## Against the random reference")[-1].strip())
+    for line in margins:
+        typer.echo(line)
 
 
 @app.command("predict")
@@ -628,13 +562,11 @@ def predict_(
     """The 3D pose of one object: azimuth, elevation, theta, axis-angle, R and the top-k hypotheses."""
     import json as _json
 
-    from bindelta.evaluate.predict import PredictInputError, overlay as draw_overlay, predict_image
-    from bindelta.train.checkpoint import CheckpointError
+    from bindelta.evaluate.predict import overlay as draw_overlay
+    from bindelta.evaluate.predict import predict_image
 
-    try:
-        result = predict_image(image, category, checkpoint, bbox, top_k)
-    except (PredictInputError, CheckpointError) as exc:
-        _fail(str(exc), code=2)
+    _image_file("--overlay", overlay)
+    result = predict_image(image, category, checkpoint, bbox, top_k, note=_echo_err)
     if overlay is not None:
         draw_overlay(image, result, overlay)
     if as_json:
@@ -653,8 +585,12 @@ def predict_(
 
 
 def main() -> None:
-    """Entry point of the ``bindelta`` console script."""
-    app()
+    """Entry point of the ``bindelta`` console script: a BindeltaError is one line and its exit code."""
+    try:
+        app()
+    except BindeltaError as exc:
+        typer.echo(f"error: {' '.join(str(exc).split())}", err=True)
+        sys.exit(exc.exit_code)
 
 
 if __name__ == "__main__":

@@ -328,3 +328,15 @@ def default_model_path(category: str) -> Path:
     """The OBJ of the category's first bundled model: what evaluation pictures draw when a
     sample names no CAD model of its own (Pascal3D+ photos, `bindelta predict`)."""
     return library_models(ensure_library(), category=category)[0].path
+
+
+def listing(library: Path | str | None = None, category: str | None = None,
+            split: str | None = None) -> tuple[list[LibraryModel], int, bool]:
+    """(models, variants per category, whether the library is built) for ``bindelta assets
+    list``. Never writes: a library not built yet (or built by other code) is listed from
+    the generators in memory, as a build would write it."""
+    library = Path(library) if library is not None else default_library_dir()
+    if is_current(library):
+        return library_models(library, category, split), read_manifest(library)["variants"], True
+    entries = planned_models(DEFAULT_VARIANTS)
+    return library_models(library, category, split, entries=entries), DEFAULT_VARIANTS, False

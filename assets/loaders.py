@@ -33,12 +33,14 @@ from pathlib import Path
 
 import numpy as np
 
+from bindelta.errors import BindeltaError
+
 MESH_SUFFIXES = (".obj", ".glb", ".gltf", ".ply", ".stl", ".off")
 NAMED_FRAMES = {"pascal3d": "+z,-y", "shapenet": "+y,+x"}
 _SYNSET = re.compile(r"^\d{8}$")
 
 
-class AssetError(RuntimeError):
+class AssetError(BindeltaError):
     """A model file cannot be used (message: one line naming the file and the reason)."""
 
 
@@ -142,7 +144,12 @@ def list_models(path: str | Path) -> list[str]:
     """
     p, idx = _split_mat_ref(path)
     if idx is not None:
-        return [str(path)]
+        if not p.is_file():
+            raise AssetError(f"{p}: no such file")
+        n = len(read_pascal3d_mat(p))
+        if not 1 <= idx <= n:
+            raise AssetError(f"{p}: has {n} models (#1 to #{n}), no #{idx}")
+        return [f"{p}#{idx}"]
     if not p.exists():
         raise AssetError(f"{p}: no such file or folder")
     if p.is_file():

@@ -23,8 +23,9 @@ from PIL import Image
 from torch.utils.data import Dataset, Sampler
 
 from bindelta import CATEGORIES
-from bindelta.data.jitter import (CadModel, JitterSpec, apply_jitter, paper_grid, pascal3d_box_edges,
-                                  pascal3d_intrinsics, sample_jitter)
+from bindelta.data.jitter import (JitterSpec, apply_jitter, paper_grid, pascal3d_box_edges, pascal3d_intrinsics,
+                                  sample_jitter)
+from bindelta.data.pascal3d import cad_model
 from bindelta.geometry import so3_log
 
 #: draws of one sample within an epoch that get their own augmentation (TrainingSet codes)
@@ -92,21 +93,6 @@ class Pascal3DCrops(Dataset):
             return JitterSpec(flip=bool(self.flip and rng.uniform() < 0.5))
         return sample_jitter(rng, self.jitter, flip_probability=0.5 if self.flip else 0.0)
 
-    def cad_model(self, index: int) -> CadModel | None:
-        """The sample's CAD model (vertices of CAD/{cls}.mat #cad_index), or None."""
-        s = self.samples[index]
-        if getattr(s, "cad_file", None) is None or not s.cad_index:
-            return None
-        if s.cad_file not in self._cad:
-            from bindelta.assets.loaders import AssetError, read_pascal3d_mat
-
-            try:
-                self._cad[s.cad_file] = [v for v, _ in read_pascal3d_mat(s.cad_file)]
-            except AssetError:
-                self._cad[s.cad_file] = []
-        models = self._cad[s.cad_file]
-        return CadModel(models[s.cad_index - 1], s.distance) if s.cad_index <= len(models) else None
-
     def __getitem__(self, index: int) -> dict:
         return self.get(index, self.epoch)
 
@@ -124,7 +110,7 @@ class Pascal3DCrops(Dataset):
             return _item(crop, s.rotation, s.category, True, index)
         crop, R_new, _, _ = apply_jitter(image, pascal3d_intrinsics(s.camera), s.rotation, box,
                                          (s.azimuth, s.elevation, s.theta), spec, self.size,
-                                         cad=self.cad_model(index), what=f"{s.category} {s.id}")
+                                         cad=cad_model(s, self._cad), what=f"{s.category} {s.id}")
         return _item(crop, R_new, s.category, True, index)
 
 

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from bindelta.errors import BindeltaError
+
 ENV_VAR = "BINDELTA_PASCAL3D"
 
 #: folders a release 1.1 root holds, relative to the root
@@ -46,7 +48,7 @@ VIEWPOINT_FIELDS = ("azimuth", "elevation", "theta", "distance", "focal", "px", 
                     "azimuth_coarse", "elevation_coarse")
 
 
-class Pascal3DError(RuntimeError):
+class Pascal3DError(BindeltaError):
     """A Pascal3D+ file or folder cannot be read (one line naming it)."""
 
 
@@ -313,3 +315,22 @@ def load_split(root, split: str, categories=None, keep_difficult: bool = False, 
                         camera={"focal": v["focal"], "viewport": v.get("viewport", 3000.0), "px": v["px"], "py": v["py"]},
                         difficult=o.difficult, cad_file=cad_file, cad_index=o.cad_index if cad_file else None))
     return SplitResult(samples, skipped)
+
+
+def cad_model(sample: Pascal3DSample, cache: dict):
+    """The sample's CAD model for 3D pose jitter (:class:`bindelta.data.jitter.CadModel`: the
+    vertices of ``CAD/{cls}.mat`` entry ``cad_index`` and the annotated distance), or None
+    when the release copy has no CAD file or the index does not exist. ``cache`` keeps each
+    .mat read once."""
+    from bindelta.assets.loaders import AssetError, read_pascal3d_mat
+    from bindelta.data.jitter import CadModel
+
+    if getattr(sample, "cad_file", None) is None or not sample.cad_index:
+        return None
+    if sample.cad_file not in cache:
+        try:
+            cache[sample.cad_file] = [v for v, _ in read_pascal3d_mat(sample.cad_file)]
+        except AssetError:
+            cache[sample.cad_file] = []
+    models = cache[sample.cad_file]
+    return CadModel(models[sample.cad_index - 1], sample.distance) if sample.cad_index <= len(models) else None

@@ -20,11 +20,12 @@ import numpy as np
 import torch
 
 from bindelta import CATEGORIES
+from bindelta.errors import BindeltaError
 from bindelta.evaluate.metrics import angle_errors_deg, combine_trials, format_table, summarize, table_rows
 from bindelta.evaluate.paper_tables import CITATION, paper_row
 
 
-class EvaluationError(RuntimeError):
+class EvaluationError(BindeltaError):
     """The evaluation cannot run (one line)."""
 
 
@@ -54,9 +55,9 @@ def test_set(split: str, root, size: int, models: str = "test", keep_difficult: 
     if split == "rendered":
         from bindelta.data.datasets import RenderedImages
         from bindelta.data.rendered import RenderedDataError, load_rendered
-        from bindelta.render.shards import read_manifest
+        from bindelta.shards import categories_present, read_manifest
 
-        present = [c for c in (categories or CATEGORIES) if (Path(root) / c / "manifest.json").is_file()]
+        present = categories_present(root, categories or CATEGORIES)
         if not present:
             raise EvaluationError(f"{root}: no rendered data of the checkpoint's categories "
                                   f"(DATA/{{category}}/manifest.json)")
@@ -78,7 +79,7 @@ def run_inference(net, spec, dic, dataset, batch: int = 64, top_k: int = 3, devi
     """(R_pred (N, 3, 3), R_true (N, 3, 3), top-k list or None) over the dataset."""
     from torch.utils.data import DataLoader
 
-    from bindelta.train.losses import predict, top_k_poses
+    from bindelta.train.predict import predict, top_k_poses
 
     preds, truths, tops = [], [], []
     for b in DataLoader(dataset, batch_size=batch, shuffle=False, num_workers=0):
@@ -99,12 +100,22 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
                  log=print) -> dict:
     """Evaluate every trial of ``run``; returns the metrics dict (also written to ``out``)."""
     from bindelta.train.checkpoint import CheckpointError, load_model
-    from bindelta.train.models import get_spec
 
     device = device or ("cuda" if torch.cuda.is_available() else "cpu")
+    if batch < 1 or top_k < 1:
+        raise EvaluationError(f"--batch and --top-k must be at least 1 (got {batch}, {top_k})")
+    if split not in ("pascal-val", "rendered"):
+        raise EvaluationError(f"unknown --split {split!r}; use pascal-val or rendered")
+    if split == "rendered" and root is None:
+        raise EvaluationError("--split rendered needs --root DATA (the folder bindelta render wrote)")
     trials = find_trials(run)
     out = Path(out) if out else Path(run) / f"eval-{split}"
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise EvaluationError(f"--out {out}: exists and is not a folder; give a folder for the evaluation")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise EvaluationError(f"--out {out}: cannot write there ({exc.strerror})") from None
     per_trial, pred_lines, model_name, gallery_rows, resolved = [], [], None, None, {}
     sets: dict = {}
     for k, trial in enumerate(trials):
@@ -112,7 +123,7 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
             net, dic, cfg = load_model(trial, device)
         except CheckpointError as exc:
             raise EvaluationError(str(exc)) from None
-        spec = get_spec(cfg["model"])
+        spec = net.spec
         model_name, resolved = cfg["model"], cfg.get("resolved") or {}
         key = (cfg["size"], tuple(cfg.get("categories", CATEGORIES)))
         if key not in sets:  # trials of one run share their test set: read it once

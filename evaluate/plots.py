@@ -85,7 +85,7 @@ def gallery(rows: list[dict], path: Path, size: int = 96, backend: str | None = 
     from PIL import Image
 
     from bindelta.render.offscreen import OffscreenRenderer
-    from bindelta.render.scene import add_default_lights, model_scene
+    from bindelta.render.scene import display_scene
     from bindelta.render.sheet import contact_sheet
 
     tiles, labels = [], []
@@ -94,8 +94,7 @@ def gallery(rows: list[dict], path: Path, size: int = 96, backend: str | None = 
         for row in rows:
             key = id(row["model"])
             if key not in scenes:
-                scenes[key] = model_scene(row["model"], ambient=0.5, backend=backend)
-                add_default_lights(scenes[key], backend=backend)
+                scenes[key] = display_scene(row["model"], ambient=0.5, backend=backend)
             img = np.asarray(Image.fromarray(row["image"]).resize((size, size)))
             tiles += [img, model_figure(r, scenes[key], row["R_pred"]), model_figure(r, scenes[key], row["R_true"])]
             labels += [f"{row['label']} {row['error']:.0f} deg", "predicted", "ground truth"]

@@ -13,15 +13,24 @@ import torch
 from PIL import Image
 
 from bindelta import CATEGORIES
+from bindelta.errors import BindeltaError
 from bindelta.geometry import rotation_to_viewpoint, so3_log
 
 
-class PredictInputError(ValueError):
+class PredictInputError(BindeltaError):
     """Bad input to predict (one line; exit code 2)."""
 
 
-def read_box(spec: str | None, size: tuple[int, int]) -> tuple[float, float, float, float]:
-    """'x1,y1,x2,y2' (pixel edges, 0-based) checked against the image size; None: the whole image."""
+#: the largest photo predict decodes (its pixels are decoded once; a larger one is refused)
+MAX_PIXELS = 100_000_000
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+
+
+def read_box(spec: str | None, size: tuple[int, int], note=None) -> tuple[float, float, float, float]:
+    """'x1,y1,x2,y2' (pixel edges, 0-based) against the image size; None: the whole image.
+
+    A box that lies partly outside the image is clipped to it (and ``note`` is told); one
+    with no area inside is an error."""
     w, h = size
     if spec is None:
         return (0.0, 0.0, float(w), float(h))
@@ -29,33 +38,66 @@ def read_box(spec: str | None, size: tuple[int, int]) -> tuple[float, float, flo
         x1, y1, x2, y2 = (float(v) for v in spec.split(","))
     except ValueError:
         raise PredictInputError(f"--bbox {spec!r}: give four numbers x1,y1,x2,y2") from None
-    if not (0 <= x1 < x2 <= w and 0 <= y1 < y2 <= h):
-        raise PredictInputError(f"--bbox {spec}: outside the {w}x{h} image (or empty)")
-    return (x1, y1, x2, y2)
+    if not all(np.isfinite([x1, y1, x2, y2])) or x1 >= x2 or y1 >= y2:
+        raise PredictInputError(f"--bbox {spec}: give x1 < x2 and y1 < y2 (pixels)")
+    clipped = (max(0.0, x1), max(0.0, y1), min(float(w), x2), min(float(h), y2))
+    if clipped[0] >= clipped[2] or clipped[1] >= clipped[3]:
+        raise PredictInputError(f"--bbox {spec}: entirely outside the {w}x{h} image")
+    if clipped != (x1, y1, x2, y2) and note:
+        note(f"--bbox {spec} reaches outside the {w}x{h} image: clipped to "
+             f"{','.join(f'{v:g}' for v in clipped)}")
+    return clipped
+
+
+def check_image_out(option: str, path) -> None:
+    """PredictInputError unless ``path`` names a PNG or JPEG file to write."""
+    from pathlib import Path
+
+    if Path(path).suffix.lower() not in IMAGE_SUFFIXES:
+        raise PredictInputError(f"{option} {path}: give a .png or .jpg file name")
+
+
+def open_photo(image_path) -> Image.Image:
+    """The photo, opened lazily (decoded by the crop), after checking it is a readable image
+    of at most MAX_PIXELS pixels."""
+    try:
+        image = Image.open(image_path)
+        image.size  # noqa: B018 - parses the header
+    except FileNotFoundError:
+        raise PredictInputError(f"{image_path}: no such file") from None
+    except IsADirectoryError:
+        raise PredictInputError(f"{image_path}: a folder, not an image") from None
+    except Exception as exc:  # noqa: BLE001 - PIL raises many kinds
+        raise PredictInputError(f"{image_path}: not an image ({type(exc).__name__})") from None
+    w, h = image.size
+    if w * h > MAX_PIXELS:
+        raise PredictInputError(f"{image_path}: {w}x{h} pixels is more than {MAX_PIXELS // 1_000_000} megapixels; "
+                                f"cut or shrink the photo around the object first")
+    return image
 
 
 def predict_image(image_path, category: str, checkpoint, bbox: str | None = None, top_k: int = 3,
-                  device: str = "cpu") -> dict:
+                  device: str = "cpu", note=None) -> dict:
     """The prediction as a JSON-able dict."""
     from bindelta.data.datasets import to_tensor
-    from bindelta.train.losses import predict, top_k_poses
-    from bindelta.train.models import get_spec
     from bindelta.train.checkpoint import load_model
+    from bindelta.train.predict import predict, top_k_poses
 
-    try:
-        with Image.open(image_path) as im:
-            image = im.convert("RGB")
-    except FileNotFoundError:
-        raise PredictInputError(f"{image_path}: no such file") from None
-    except Exception as exc:  # noqa: BLE001 - PIL raises many kinds
-        raise PredictInputError(f"{image_path}: not an image ({type(exc).__name__})") from None
+    if top_k < 1:
+        raise PredictInputError(f"--top-k must be at least 1 (got {top_k})")
+    image = open_photo(image_path)
     net, dic, cfg = load_model(checkpoint, device)
     trained = cfg.get("categories", list(CATEGORIES))
     if category not in trained:
         raise PredictInputError(f"--category {category!r}: the checkpoint was trained on {', '.join(trained)}")
-    box = read_box(bbox, image.size)
-    crop = image.resize((cfg["size"], cfg["size"]), Image.BILINEAR, box=box)
-    spec = get_spec(cfg["model"])
+    box = read_box(bbox, image.size, note)
+    try:
+        if image.mode not in ("RGB", "L"):
+            image = image.convert("RGB")
+        crop = image.resize((cfg["size"], cfg["size"]), Image.BILINEAR, box=box).convert("RGB")
+    except Exception as exc:  # noqa: BLE001 - a truncated file fails only when decoded
+        raise PredictInputError(f"{image_path}: the image data is damaged ({type(exc).__name__})") from None
+    spec = net.spec
     with torch.no_grad():
         out = net(to_tensor(crop)[None].to(device), torch.tensor([CATEGORIES.index(category)], device=device))
         out = {k: v.float() for k, v in out.items()}
@@ -76,19 +118,19 @@ def predict_image(image_path, category: str, checkpoint, bbox: str | None = None
 
 
 def overlay(image_path, result: dict, out_path, backend: str | None = None) -> None:
-    """The category's CAD model at the predicted pose, blended over the box."""
+    """The category's CAD model at the predicted pose, blended over the box (``out_path``:
+    a .png or .jpg file)."""
+    check_image_out("--overlay", out_path)
     from bindelta.assets.library import default_model_path
     from bindelta.assets.loaders import load_model as load_cad
     from bindelta.evaluate.plots import model_figure
     from bindelta.render.offscreen import OffscreenRenderer
-    from bindelta.render.scene import add_default_lights, model_scene
+    from bindelta.render.scene import display_scene
 
     image = Image.open(image_path).convert("RGB")
     x1, y1, x2, y2 = (int(round(v)) for v in result["bbox"])
     side = max(64, min(512, max(x2 - x1, y2 - y1)))
-    scene = model_scene(load_cad(default_model_path(result["category"])).scene,
-                        ambient=0.5, backend=backend)
-    add_default_lights(scene, backend=backend)
+    scene = display_scene(load_cad(default_model_path(result["category"])).scene, ambient=0.5, backend=backend)
     with OffscreenRenderer(side, side, backend=backend) as r:
         fig, m = model_figure(r, scene, np.asarray(result["rotation"]), with_mask=True)
     # the model's own tight box is fitted to the object's box, as a crop is fitted in training
@@ -98,4 +140,7 @@ def overlay(image_path, result: dict, out_path, backend: str | None = None) -> N
     drawn = Image.fromarray(fig).resize(size, box=tight)
     mask = Image.fromarray((m * 160).astype(np.uint8)).resize(size, box=tight)  # 60% opaque over the photo
     image.paste(drawn, (x1, y1), mask)
-    image.save(out_path)
+    try:
+        image.save(out_path)
+    except OSError as exc:
+        raise PredictInputError(f"--overlay {out_path}: cannot write it ({exc.strerror or type(exc).__name__})") from None

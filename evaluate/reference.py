@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bindelta import CATEGORIES
 from bindelta.evaluate.metrics import angle_errors_deg, summarize
 
 
@@ -67,8 +68,9 @@ def training_rotations(config: dict) -> dict:
     cats = config.get("categories")
     if config.get("rendered"):
         from bindelta.data.rendered import load_rendered
+        from bindelta.shards import categories_present
 
-        present = [c for c in (cats or []) if (Path(config["rendered"]) / c / "manifest.json").is_file()]
+        present = categories_present(config["rendered"], cats or CATEGORIES)
         for s in load_rendered(config["rendered"], present or None, models="train"):
             out.setdefault(s.category, []).append(s.rotation)
     if config.get("pascal3d") and config.get("real_per_category", 0) > 0:

@@ -6,15 +6,20 @@ import json
 import os
 from pathlib import Path
 
+from bindelta.errors import BindeltaError
 from bindelta.evaluate.metrics import format_table, table_rows
 from bindelta.evaluate.reference import constant_guess_reference, random_pose_reference, training_rotations
+
+
+class ReportError(BindeltaError):
+    """A report cannot be written (one line)."""
 
 
 def _run_config(run: Path) -> dict:
     for folder in [run, *sorted(run.glob("trial-*"))]:
         if (folder / "config.json").is_file():
             return json.loads((folder / "config.json").read_text())
-    raise FileNotFoundError(f"{run}: no config.json (is it a bindelta train run folder?)")
+    raise ReportError(f"{run}: no config.json (is it a bindelta train run folder?)")
 
 
 def references(run: Path, split: str) -> dict:
@@ -33,8 +38,9 @@ def margin_line(name: str, mean: dict, refs: dict) -> str:
             f"and {r['acc']:.3f}.")
 
 
-def write_report(runs: list, split: str, out: str | Path, commands: list[str] | None = None) -> Path:
-    """Write ``out`` (markdown) for runs evaluated on ``split`` (RUN/eval-SPLIT/)."""
+def write_report(runs: list, split: str, out: str | Path, commands: list[str] | None = None) -> tuple[Path, list[str]]:
+    """Write ``out`` (markdown) for runs evaluated on ``split`` (RUN/eval-SPLIT/); returns
+    (the file, each run's margin line against the references)."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     lines = [f"# bindelta report: {split}", ""]
@@ -46,7 +52,7 @@ def write_report(runs: list, split: str, out: str | Path, commands: list[str] | 
         ev = run / f"eval-{split}"
         metrics_path = ev / "metrics.json"
         if not metrics_path.is_file():
-            raise FileNotFoundError(f"{metrics_path}: missing; run first: bindelta eval --split {split} --checkpoint {run}")
+            raise ReportError(f"{metrics_path}: missing; run first: bindelta eval --split {split} --checkpoint {run}")
         m = json.loads(metrics_path.read_text())
         if refs is None:
             refs = references(run, split)
@@ -66,6 +72,7 @@ def write_report(runs: list, split: str, out: str | Path, commands: list[str] | 
                        ("random", "a uniformly random rotation for every test object")):
         header, rows = table_rows(refs[key])
         lines += [f"## Reference: {title}", "", format_table(header, rows, markdown=True)]
-    lines += ["## Against the references", ""] + [margin_line(n, mean, refs) for n, mean in means.items()]
+    margins = [margin_line(n, mean, refs) for n, mean in means.items()]
+    lines += ["## Against the references", ""] + margins
     out.write_text("\n".join(lines) + "\n")
-    return out
+    return out, margins

@@ -18,6 +18,8 @@ import ctypes.util
 import os
 import sys
 
+from bindelta.errors import BindeltaError
+
 BACKENDS = ("osmesa", "egl")
 DEFAULT_BACKEND = "osmesa"
 ENV_VAR = "PYOPENGL_PLATFORM"
@@ -25,7 +27,7 @@ ENV_VAR = "PYOPENGL_PLATFORM"
 OSMESA_INSTALL_HINT = "sudo apt-get install -y libosmesa6"
 
 
-class RenderBackendError(RuntimeError):
+class RenderBackendError(BindeltaError):
     """Offscreen rendering cannot work with the requested backend (message says why and what to do)."""
 
 

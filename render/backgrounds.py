@@ -15,10 +15,12 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from bindelta.errors import BindeltaError
+
 PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png")
 
 
-class BackgroundError(RuntimeError):
+class BackgroundError(BindeltaError):
     """The background folder cannot be used (one line: what and what to do)."""
 
 

@@ -1,45 +1,56 @@
 """A rendering job: models -> shards of samples, resumable, on local processes or Ray.
 
 ``run_render_job(config)`` renders ``config.n`` samples per category into
-``config.out/{category}/`` (see :mod:`bindelta.render.shards`). Sample i depends
+``config.out/{category}/`` (the shard format of :mod:`bindelta.shards`). Sample i depends
 only on (seed, category, i): the same command gives the same bytes, shards can be
-rendered in any order or place, and a killed job started again renders only the
-shards its manifest does not list as complete (a larger ``n`` extends the set).
+rendered in any order or place, and a killed job started again renders only the shards
+its manifest does not list as complete and intact (size and sha256 checked; a larger
+``n`` extends the set).
 
-Work is split by shard: ``workers`` local processes (spawned, one GL context each)
-or the tasks of a Ray cluster (``ray_address``), each returning the shard's bytes to
-this process, the only writer of ``out``. Nothing here imports torch.
+A category's :class:`Recipe` is everything that decides its bytes (compared with the
+manifest on resume); a :class:`ShardTask` is one shard of it, a frozen, picklable value
+sent to a local process (spawned, one GL context each, dying with this process) or a
+Ray task, each returning the shard's bytes to this process, the only writer of
+``out`` (:class:`bindelta.shards.ShardWriter`, which locks each category folder).
+Viewpoint and truncation KDEs come as files (``kde``: a folder of ``{category}.json``
+written by ``bindelta.data.pascal3d_fit``): render reads files, never another stage's
+code. Nothing here imports torch.
 """
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import os
 import sys
+import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from bindelta import CATEGORIES, __version__
-from bindelta.render import shards as sh
-from bindelta.render.recipe import VIEWPOINT_MODES, TruncationKDE, ViewpointKDE, draw_sample
+from bindelta import CATEGORIES, package_versions
+from bindelta import shards as sh
+from bindelta.errors import BindeltaError
+from bindelta.render.recipe import CROPS, VIEWPOINT_MODES, TruncationKDE, ViewpointKDE, draw_sample
 
 SHAPENET_SYNSETS = {
     "aeroplane": "02691156", "bicycle": "02834778", "boat": "04530566", "bottle": "02876657",
     "bus": "02924116", "car": "02958343", "chair": "03001627", "diningtable": "04379243",
     "motorbike": "03790512", "sofa": "04256520", "train": "04468005", "tvmonitor": "03211117",
 }
+RAY_CONNECT_TIMEOUT_S = 15.0
 
 
-class RenderJobError(RuntimeError):
+class RenderJobError(BindeltaError):
     """The job cannot run as asked (one line: what is wrong and what to do)."""
 
 
 @dataclass
 class RenderConfig:
-    """What to render. ``models`` None means the bundled procedural library."""
+    """What to render. ``models`` None means the bundled procedural library; ``kde`` a
+    folder of per-category KDE files (``{category}.json``, from ``bindelta.data.pascal3d_fit``)."""
 
     categories: list[str]
     n: int
@@ -50,11 +61,13 @@ class RenderConfig:
     size: int = 224
     seed: int = 0
     workers: int = 1
+    force_workers: bool = False
     ray_address: str | None = None
     shard_size: int = 1000
     save_masks: bool = False
     viewpoints: str = "prior"
-    pascal3d: str | None = None
+    crop: str = "truncated"
+    kde: str | None = None
     image_format: str = "jpg"
     jpeg_quality: int = 90
     supersample: int = 1
@@ -62,16 +75,74 @@ class RenderConfig:
     library: str | None = None
 
 
-@dataclass
+@dataclass(frozen=True)
 class ModelRef:
     """A model to render: id, the file (or ``file.mat#k``), its frame, split, and to_object."""
 
     model_id: str
     path: str
     frame: str | None
-    split: str
-    to_object: list = field(default_factory=list)
+    split: str = "train"
+    to_object: tuple = ()
     faces: int = 0
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """Everything that decides the bytes of a category's samples.
+
+    kdes: the viewpoint and truncation KDEs as JSON-ready dicts (``data``, ``bandwidth``,
+    ...) or None. ``generation()`` is the manifest's record of it, compared on resume.
+    """
+
+    category: str
+    seed: int
+    size: int
+    viewpoints: str
+    image_format: str
+    jpeg_quality: int
+    supersample: int
+    save_masks: bool
+    shard_size: int
+    models: tuple[ModelRef, ...]
+    photos: tuple[str, ...] = ()
+    backend: str | None = None
+    backgrounds: str | None = None
+    crop: str = "truncated"
+    viewpoint_kde: dict | None = field(default=None, hash=False)
+    truncation_kde: dict | None = field(default=None, hash=False)
+
+    @property
+    def renderer_key(self) -> tuple:
+        """What a worker's SampleRenderer depends on (kept between shards of equal keys)."""
+        return (self.category, tuple(m.path for m in self.models), self.size, self.supersample, self.image_format,
+                self.jpeg_quality, self.save_masks, self.photos, self.backend)
+
+    def generation(self) -> dict:
+        def kde_summary(k):
+            return None if k is None else {key: v for key, v in k.items() if key != "data"} | {"n": len(k["data"])}
+
+        return {
+            "format_version": sh.FORMAT_VERSION, "category": self.category, "seed": self.seed, "size": self.size,
+            "viewpoints": self.viewpoints, "image_format": self.image_format, "jpeg_quality": self.jpeg_quality,
+            "supersample": self.supersample, "save_masks": self.save_masks, "shard_size": self.shard_size,
+            "models": [m.model_id for m in self.models],
+            "backgrounds": {"folder": self.backgrounds, "photos": len(self.photos),
+                            "names_sha256": hashlib.sha256("\n".join(self.photos).encode()).hexdigest()[:16]}
+            if self.photos else None,
+            "viewpoint_kde": kde_summary(self.viewpoint_kde), "truncation_kde": kde_summary(self.truncation_kde),
+            **({"crop": self.crop} if self.crop != "truncated" else {}),
+        }
+
+
+@dataclass(frozen=True)
+class ShardTask:
+    """One shard to render: samples [first, first + count) of the recipe's category."""
+
+    recipe: Recipe
+    shard: int
+    first: int
+    count: int
 
 
 # --------------------------------------------------------------------------- #
@@ -109,7 +180,6 @@ def resolve_models(config: RenderConfig, category: str, warn) -> list[ModelRef]:
     """
     from bindelta.assets.loaders import AssetError, list_models, load_model
 
-    refs: list[ModelRef] = []
     if config.models is None:
         from bindelta.assets.library import ensure_library, library_models
 
@@ -117,7 +187,7 @@ def resolve_models(config: RenderConfig, category: str, warn) -> list[ModelRef]:
         entries = [(str(e.path), e.id, e.split, "pascal3d") for e in library_models(lib, category=category)]
     else:
         root = Path(config.models).expanduser()
-        if not root.exists():
+        if not root.exists() and "#" not in root.name:  # CAD/car.mat#5 names an entry of a file
             raise RenderJobError(f"--models {root}: no such file or folder")
         # a folder of categories (Pascal3D+ CAD/, a ShapeNetCore root, {category}/ folders)
         # gives each category its own part; otherwise a single category takes the whole path
@@ -125,10 +195,7 @@ def resolve_models(config: RenderConfig, category: str, warn) -> list[ModelRef]:
             where = category_model_files(root, category)
         else:
             where = root
-        try:
-            files = list_models(where)
-        except AssetError as exc:
-            raise RenderJobError(str(exc)) from None
+        files = list_models(where)
         from bindelta.assets.library import split_of
 
         entries = []
@@ -139,6 +206,7 @@ def resolve_models(config: RenderConfig, category: str, warn) -> list[ModelRef]:
             if seen[mid] > 1:
                 mid = f"{mid}_{seen[mid]}"
             entries.append((ref, mid, split_of(i), config.frame))
+    refs: list[ModelRef] = []
     for ref, mid, split, frame in entries:
         try:
             lm = load_model(ref, frame=frame)
@@ -147,7 +215,8 @@ def resolve_models(config: RenderConfig, category: str, warn) -> list[ModelRef]:
             continue
         for w in lm.warnings:
             warn(w)
-        refs.append(ModelRef(mid, ref, lm.frame, split, np.round(lm.to_object, 12).tolist(), lm.faces))
+        refs.append(ModelRef(mid, ref, lm.frame, split, tuple(map(tuple, np.round(lm.to_object, 12).tolist())),
+                             lm.faces))
     if not refs:
         raise RenderJobError(f"no usable {category} model (every file was skipped; see the warnings above)")
     return refs
@@ -159,53 +228,80 @@ def resolve_models(config: RenderConfig, category: str, warn) -> list[ModelRef]:
 _WORKER: dict = {}
 
 
-def _worker_init(progress_queue=None, threads: int | None = None):
-    """Process initializer: llvmpipe threads per process, and the progress channel."""
+def _die_with_parent(parent: int) -> None:
+    """End this worker when the process that started it ends (SIGTERM, SIGKILL or a crash).
+
+    Linux: the kernel sends SIGTERM (prctl PR_SET_PDEATHSIG); anywhere: a watchdog thread
+    sees the parent change."""
+    try:
+        import ctypes
+        import signal
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+
+    def watch():
+        while True:
+            if os.getppid() != parent:
+                os._exit(1)
+            time.sleep(1.0)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _worker_init(progress_queue=None, threads: int | None = None, parent: int | None = None):
+    """Process initializer: llvmpipe threads per process, the progress channel, and the
+    rule that a worker never outlives the job that started it."""
     if threads:
         os.environ["LP_NUM_THREADS"] = str(threads)
+    if parent is not None:
+        _die_with_parent(parent)
     _WORKER["queue"] = progress_queue
 
 
-def _renderer_for(task: dict):
-    """This process's SampleRenderer for the task's models (kept between shards)."""
+def _renderer_for(recipe: Recipe):
+    """This process's SampleRenderer for the recipe's models (kept between shards)."""
     from bindelta.assets.loaders import load_model
     from bindelta.render.backgrounds import PhotoBackgrounds
     from bindelta.render.engine import RenderModel, SampleRenderer
 
-    key = (task["category"], tuple(m["path"] for m in task["models"]), task["size"], task["supersample"],
-           task["image_format"], task["save_masks"], tuple(task["photos"] or ()), task["backend"])
-    if _WORKER.get("key") != key:
+    if _WORKER.get("key") != recipe.renderer_key:
         if _WORKER.get("renderer") is not None:
             _WORKER["renderer"].close()
         models = []
-        for m in task["models"]:
-            lm = load_model(m["path"], frame=m["frame"])
+        for m in recipe.models:
+            lm = load_model(m.path, frame=m.frame)
             verts = np.concatenate([g.vertices for g in lm.scene.geometry.values()])
-            models.append(RenderModel(m["model_id"], lm.scene, verts))
-        photos = PhotoBackgrounds([Path(p) for p in task["photos"]]) if task["photos"] else None
-        _WORKER["renderer"] = SampleRenderer(models, size=task["size"], supersample=task["supersample"],
-                                             photos=photos, image_format=task["image_format"],
-                                             jpeg_quality=task["jpeg_quality"], save_masks=task["save_masks"],
-                                             backend=task["backend"])
-        _WORKER["key"] = key
+            models.append(RenderModel(m.model_id, lm.scene, verts))
+        photos = PhotoBackgrounds([Path(p) for p in recipe.photos]) if recipe.photos else None
+        _WORKER["renderer"] = SampleRenderer(models, size=recipe.size, supersample=recipe.supersample,
+                                             photos=photos, image_format=recipe.image_format,
+                                             jpeg_quality=recipe.jpeg_quality, save_masks=recipe.save_masks,
+                                             backend=recipe.backend)
+        _WORKER["key"] = recipe.renderer_key
     return _WORKER["renderer"]
 
 
-def render_shard(task: dict, progress=None) -> dict:
+def render_shard(task: ShardTask, progress=None) -> dict:
     """Render one shard; returns {'shard', 'data' (tar bytes), 'members', 'count'}.
 
     ``progress``: callable(n) told every few samples how many were finished.
     """
-    renderer = _renderer_for(task)
+    recipe = task.recipe
+    renderer = _renderer_for(recipe)
     queue = _WORKER.get("queue")
     report = progress or ((lambda n: queue.put(n)) if queue is not None else None)
     samples, pending = [], 0
-    vkde = ViewpointKDE(**task["viewpoint_kde"]) if task["viewpoint_kde"] else None
-    tkde = TruncationKDE(**task["truncation_kde"]) if task["truncation_kde"] else None
-    for i in range(task["first"], task["first"] + task["count"]):
-        spec = draw_sample(task["seed"], task["category"], i, len(task["models"]), task["viewpoints"], vkde, tkde,
-                           have_photos=bool(task["photos"]))
-        key = sh.sample_key(task["category"], i)
+    vkde = ViewpointKDE.from_json(recipe.viewpoint_kde) if recipe.viewpoint_kde else None
+    tkde = TruncationKDE.from_json(recipe.truncation_kde) if recipe.truncation_kde else None
+    for i in range(task.first, task.first + task.count):
+        spec = draw_sample(recipe.seed, recipe.category, i, len(recipe.models), recipe.viewpoints, vkde, tkde,
+                           have_photos=bool(recipe.photos), crop=recipe.crop)
+        key = sh.sample_key(recipe.category, i)
         samples.append((key, renderer.render(spec, key).files))
         pending += 1
         if report and pending >= 8:
@@ -216,7 +312,7 @@ def render_shard(task: dict, progress=None) -> dict:
     t0 = time.perf_counter()
     data, members = sh.pack_shard(samples)
     renderer.timings["shard pack"] += time.perf_counter() - t0
-    return {"shard": task["shard"], "data": data, "members": members, "count": len(samples)}
+    return {"shard": task.shard, "data": data, "members": members, "count": len(samples)}
 
 
 def _ray_render_shard(task):  # module-level so Ray can pickle it by reference
@@ -226,71 +322,63 @@ def _ray_render_shard(task):  # module-level so Ray can pickle it by reference
 # --------------------------------------------------------------------------- #
 # the driver side
 # --------------------------------------------------------------------------- #
-def _photos(config: RenderConfig) -> list[str]:
+def _photos(config: RenderConfig) -> tuple[str, ...]:
+    """The background photos; at least one of them must open (the others are skipped
+    with a warning when they are met)."""
     if not config.backgrounds:
-        return []
-    from bindelta.render.backgrounds import BackgroundError, list_photos
+        return ()
+    from PIL import Image
 
-    try:
-        return [str(p) for p in list_photos(config.backgrounds)]
-    except BackgroundError as exc:
-        raise RenderJobError(str(exc)) from None
+    from bindelta.render.backgrounds import list_photos
 
-
-def _kdes(config: RenderConfig, category: str):
-    if config.viewpoints != "kde" and not config.pascal3d:
-        return None, None
-    if not config.pascal3d:
-        raise RenderJobError("--viewpoints kde needs --pascal3d ROOT (a Pascal3D+ release 1.1 folder)")
-    from bindelta.render.pascal3d_fit import Pascal3DFitError, fit_kdes
-
-    try:
-        vkde, tkde = fit_kdes(config.pascal3d, category)
-    except Pascal3DFitError as exc:
-        raise RenderJobError(str(exc)) from None
-    return (vkde if config.viewpoints == "kde" else None), tkde
-
-
-def _generation_config(config: RenderConfig, category: str, refs: list[ModelRef], photos: list[str],
-                       vkde, tkde) -> dict:
-    """Everything that decides the bytes of a sample (compared on resume)."""
-    return {
-        "format_version": sh.FORMAT_VERSION, "category": category, "seed": config.seed, "size": config.size,
-        "viewpoints": config.viewpoints, "image_format": config.image_format, "jpeg_quality": config.jpeg_quality,
-        "supersample": config.supersample, "save_masks": config.save_masks, "shard_size": config.shard_size,
-        "models": [m.model_id for m in refs],
-        "backgrounds": {"folder": config.backgrounds, "photos": len(photos),
-                        "names_sha256": hashlib.sha256("\n".join(photos).encode()).hexdigest()[:16]} if photos else None,
-        "viewpoint_kde": vkde.to_json() if vkde else None,
-        "truncation_kde": tkde.to_json() if tkde else None,
-    }
-
-
-def _versions() -> dict:
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {"bindelta": __version__, "python": sys.version.split()[0]}
-    for dist in ("pyrender2", "PyOpenGL", "trimesh", "numpy", "pillow"):
+    photos = list_photos(config.backgrounds)
+    for p in photos:
         try:
-            out[dist] = version(dist)
-        except PackageNotFoundError:
-            pass
-    return out
+            with Image.open(p) as im:
+                im.size  # noqa: B018 - reads the header
+            break
+        except Exception:  # noqa: BLE001 - PIL raises many kinds for bad files
+            continue
+    else:
+        raise RenderJobError(f"--backgrounds {config.backgrounds}: none of its {len(photos)} photos is a readable "
+                             f"image")
+    return tuple(str(p) for p in photos)
 
 
-def plan_category(config: RenderConfig, category: str, warn) -> tuple[dict, list[dict]]:
-    """The category's manifest (existing or new) and the shard tasks still to render."""
-    if config.n <= 0:
-        raise RenderJobError(f"--n must be positive (got {config.n})")
-    folder = Path(config.out) / category
-    refs = resolve_models(config, category, warn)
-    photos = _photos(config)
-    vkde, tkde = _kdes(config, category)
-    gen = _generation_config(config, category, refs, photos, vkde, tkde)
+def read_kde_file(folder: str | Path, category: str) -> tuple[dict | None, dict | None]:
+    """(viewpoint KDE, truncation KDE) JSON dicts of ``folder/{category}.json`` (either may be None)."""
+    path = Path(folder) / f"{category}.json"
     try:
-        manifest = sh.read_manifest(folder)
-    except RuntimeError as exc:
-        raise RenderJobError(str(exc)) from None
+        d = json.loads(path.read_text())
+        return d.get("viewpoint"), d.get("truncation")
+    except FileNotFoundError:
+        raise RenderJobError(f"--kde {folder}: no {category}.json (fit one with: bindelta render --pascal3d ROOT, "
+                             f"or bindelta.data.pascal3d_fit.write_kde_files)") from None
+    except (OSError, ValueError, AttributeError) as exc:
+        raise RenderJobError(f"{path}: not a KDE file ({type(exc).__name__})") from None
+
+
+def recipe_for(config: RenderConfig, category: str, warn) -> Recipe:
+    refs = resolve_models(config, category, warn)
+    vkde = tkde = None
+    if config.viewpoints == "kde" and not config.kde:
+        raise RenderJobError("--viewpoints kde needs --pascal3d ROOT (a Pascal3D+ release 1.1 folder) or --kde FOLDER")
+    if config.kde:
+        vkde, tkde = read_kde_file(config.kde, category)
+        if config.viewpoints == "kde" and vkde is None:
+            raise RenderJobError(f"--kde {config.kde}: {category}.json has no viewpoint KDE")
+        vkde = vkde if config.viewpoints == "kde" else None
+    return Recipe(category, config.seed, config.size, config.viewpoints, config.image_format, config.jpeg_quality,
+                  config.supersample, config.save_masks, config.shard_size, tuple(refs), _photos(config),
+                  config.backend, config.backgrounds, config.crop, vkde, tkde)
+
+
+def plan_category(config: RenderConfig, category: str, warn) -> tuple[dict, list[ShardTask]]:
+    """The category's manifest (existing or new) and the shard tasks still to render."""
+    folder = Path(config.out) / category
+    recipe = recipe_for(config, category, warn)
+    gen = recipe.generation()
+    manifest = sh.read_manifest(folder)
     if manifest is not None and manifest.get("generation") != gen:
         old = manifest.get("generation") or {}
         diff = sorted(k for k in set(old) | set(gen) if old.get(k) != gen.get(k))
@@ -301,147 +389,142 @@ def plan_category(config: RenderConfig, category: str, warn) -> tuple[dict, list
         manifest = {"generation": gen, "shards": []}
     manifest.update({
         "category": category, "config": {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(config).items()},
-        "seed": config.seed, "versions": _versions(),
+        "seed": config.seed, "versions": package_versions("pyrender2", "PyOpenGL", "trimesh", "numpy", "pillow"),
         "models": {m.model_id: {"path": str(Path(m.path.split("#")[0]).resolve()) + ("#" + m.path.split("#")[1] if "#" in m.path else ""),
-                                "to_object": m.to_object, "split": m.split, "frame": m.frame, "faces": m.faces}
-                   for m in refs},
-        "model_order": [m.model_id for m in refs],
+                                "to_object": [list(r) for r in m.to_object], "split": m.split, "frame": m.frame,
+                                "faces": m.faces}
+                   for m in recipe.models},
+        "model_order": [m.model_id for m in recipe.models],
         "labels": "per-sample {key}.json: Pascal3D+ azimuth/elevation/theta (degrees), rotation R "
                   "(object to camera, CONVENTIONS.md), K/R_cv/t_cv (OpenCV, saved-image pixels)",
     })
     done = {s["shard"]: s for s in manifest["shards"]}
     tasks = []
     S = config.shard_size
-    model_dicts = [{"model_id": m.model_id, "path": m.path, "frame": m.frame} for m in refs]
     for k in range(math.ceil(config.n / S)):
         first = k * S
         count = min(S, config.n - first)
         have = done.get(k)
-        if have and have["count"] >= count and (folder / have["file"]).is_file() \
-                and (folder / have["file"]).stat().st_size == have["bytes"]:
+        if have and have["count"] >= count and sh.shard_is_intact(folder, have):
             continue
-        tasks.append({
-            "category": category, "shard": k, "first": first, "count": max(count, have["count"] if have else 0),
-            "seed": config.seed, "size": config.size, "supersample": config.supersample,
-            "image_format": config.image_format, "jpeg_quality": config.jpeg_quality, "save_masks": config.save_masks,
-            "viewpoints": config.viewpoints, "models": model_dicts, "photos": photos, "backend": config.backend,
-            "viewpoint_kde": {"data": vkde.data, "bandwidth": vkde.bandwidth} if vkde else None,
-            "truncation_kde": {"data": tkde.data, "bandwidth": tkde.bandwidth} if tkde else None,
-        })
+        tasks.append(ShardTask(recipe, k, first, max(count, have["count"] if have else 0)))
     return manifest, tasks
 
 
-MANIFEST_EVERY_S = 10.0  # a killed job re-renders at most this much work that its manifest missed
-
-
-def _record_shard(folder: Path, manifest: dict, result: dict, last_write: dict) -> None:
-    """Write a finished shard (atomically) and list it in the manifest.
-
-    The manifest (which holds every shard's member index) is rewritten after the first
-    shard and then at most every MANIFEST_EVERY_S seconds, not after every shard, so a
-    large job does not rewrite a growing file thousands of times; run_render_job writes
-    it once more at the end.
-    """
-    name = sh.shard_name(result["shard"])
-    sh.write_atomic(folder / name, result["data"])
-    shards = [s for s in manifest["shards"] if s["shard"] != result["shard"]]
-    shards.append({"shard": result["shard"], "file": name, "count": result["count"], "bytes": len(result["data"]),
-                   "first": result["shard"] * manifest["generation"]["shard_size"], "members": result["members"]})
-    manifest["shards"] = sorted(shards, key=lambda s: s["shard"])
-    manifest["n"] = sum(s["count"] for s in manifest["shards"])
-    now = time.monotonic()
-    if now - last_write.get(str(folder), -1e9) >= MANIFEST_EVERY_S:
-        sh.write_manifest(folder, manifest)
-        last_write[str(folder)] = now
+def check_config(config: RenderConfig, warn) -> RenderConfig:
+    """One line for every option out of range; caps --workers at the CPU count."""
+    for c in config.categories:
+        if c not in CATEGORIES:
+            raise RenderJobError(f"unknown category {c!r}; valid: {', '.join(CATEGORIES)} or all")
+    if not config.categories:
+        raise RenderJobError("--category: give a category, several (car,chair) or all")
+    checks = [(config.n > 0, f"--n must be positive (got {config.n})"),
+              (config.seed >= 0, f"--seed must be 0 or more (got {config.seed})"),
+              (config.size >= 8, f"--size must be at least 8 pixels (got {config.size})"),
+              (config.shard_size >= 1, f"--shard-size must be at least 1 (got {config.shard_size})"),
+              (config.workers >= 1, f"--workers must be at least 1 (got {config.workers})"),
+              (config.supersample >= 1, f"--supersample must be at least 1 (got {config.supersample})"),
+              (1 <= config.jpeg_quality <= 100, f"JPEG quality must be 1-100 (got {config.jpeg_quality})"),
+              (config.viewpoints in VIEWPOINT_MODES,
+               f"unknown --viewpoints {config.viewpoints!r}; use one of {', '.join(VIEWPOINT_MODES)}"),
+              (config.image_format in ("jpg", "png"), f"unknown --format {config.image_format!r}; use jpg or png"),
+              (config.crop in CROPS, f"unknown --crop {config.crop!r}; use {' or '.join(CROPS)}")]
+    for ok, message in checks:
+        if not ok:
+            raise RenderJobError(message)
+    out = Path(config.out)
+    if out.exists() and not out.is_dir():
+        raise RenderJobError(f"--out {out}: exists and is not a folder; give a folder for the data")
+    cpus = os.cpu_count() or 1
+    if config.workers > cpus and not config.force_workers and not config.ray_address:
+        warn(f"--workers {config.workers}: this machine has {cpus} CPUs; using {cpus} (--force-workers to insist)")
+        config = RenderConfig(**{**asdict(config), "workers": cpus})
+    return config
 
 
 def run_render_job(config: RenderConfig, progress_bar: bool = True, warn=None) -> dict:
     """Render every category of ``config``; returns {category: manifest}."""
-    warn = warn or (lambda msg: print(f"warning: {msg}", file=sys.stderr))
-    for c in config.categories:
-        if c not in CATEGORIES:
-            raise RenderJobError(f"unknown category {c!r}; valid: {', '.join(CATEGORIES)} or all")
-    if config.viewpoints not in VIEWPOINT_MODES:
-        raise RenderJobError(f"unknown --viewpoints {config.viewpoints!r}; use one of {', '.join(VIEWPOINT_MODES)}")
-    if config.image_format not in ("jpg", "png"):
-        raise RenderJobError(f"unknown image format {config.image_format!r}; use jpg or png")
-    if config.size < 8 or config.shard_size < 1 or config.workers < 1 or config.supersample < 1:
-        raise RenderJobError("--size must be >= 8 and --shard-size, --workers, --supersample >= 1")
-    from bindelta.render.backend import RenderBackendError, backend_library_problem, select_backend
+    from contextlib import ExitStack
 
-    try:
-        problem = backend_library_problem(select_backend(config.backend))
-    except RenderBackendError as exc:
-        raise RenderJobError(str(exc)) from None
+    warn = warn or (lambda msg: print(f"warning: {msg}", file=sys.stderr))
+    config = check_config(config, warn)
+    from bindelta.render.backend import backend_library_problem, select_backend
+
+    backend = select_backend(config.backend)
+    problem = backend_library_problem(backend)
     if problem:
         raise RenderJobError(problem)
+    if backend == "egl" and not config.ray_address:  # a GPU context here first: one line when there is none
+        from bindelta.render.offscreen import OffscreenRenderer
 
-    plans = {}
-    for c in config.categories:
-        folder = Path(config.out) / c
-        folder.mkdir(parents=True, exist_ok=True)
-        for stale in folder.glob("*.tmp"):
-            stale.unlink()
-        plans[c] = plan_category(config, c, warn)
-    total = sum(t["count"] for _, tasks in plans.values() for t in tasks)
-    already = sum(m.get("n", 0) for m, _ in plans.values())
-    from tqdm import tqdm
+        with OffscreenRenderer(8, 8, backend=backend):
+            pass
+    with ExitStack() as stack:
+        plans, writers = {}, {}
+        for c in config.categories:
+            manifest, tasks = plan_category(config, c, warn)
+            writers[c] = stack.enter_context(sh.ShardWriter(Path(config.out) / c, manifest, "bindelta render"))
+            plans[c] = (manifest, tasks)
+        total = sum(t.count for _, tasks in plans.values() for t in tasks)
+        already = sum(m.get("n", 0) for m, _ in plans.values())
+        from tqdm import tqdm
 
-    bar = tqdm(total=total, unit="img", disable=not progress_bar, dynamic_ncols=True, file=sys.stderr,
-               desc=f"render {','.join(config.categories) if len(config.categories) < 4 else 'all'}")
-    if already and total:
-        bar.write(f"resuming: {already} samples already rendered, {total} to go", file=sys.stderr)
-    t0 = time.perf_counter()
-    all_tasks = [t for _, tasks in plans.values() for t in tasks]
-    folder_of = {c: Path(config.out) / c for c in config.categories}
+        bar = tqdm(total=total, unit="img", disable=not progress_bar, dynamic_ncols=True, file=sys.stderr,
+                   mininterval=0.5 if sys.stderr.isatty() else 10.0,
+                   desc=f"render {','.join(config.categories) if len(config.categories) < 4 else 'all'}")
+        if already and total:
+            bar.write(f"resuming: {already} samples already rendered, {total} to go", file=sys.stderr)
+        t0 = time.perf_counter()
+        all_tasks = [t for _, tasks in plans.values() for t in tasks]
 
-    last_write: dict = {}
+        def finish(result, category):
+            writers[category].add_shard(result["shard"], result["data"], result["members"], result["count"])
 
-    def finish(result, category):
-        _record_shard(folder_of[category], plans[category][0], result, last_write)
-
-    try:
-        if config.ray_address and all_tasks:
-            _run_ray(config, all_tasks, finish, bar)
-        elif config.workers == 1 or len(all_tasks) <= 1:
-            for task in all_tasks:
-                finish(render_shard(task, progress=bar.update), task["category"])
-        else:
-            _run_processes(config, all_tasks, finish, bar)
-    finally:
-        bar.close()
-        # also on an error or Ctrl-C: list every shard that reached the disk
-        elapsed = time.perf_counter() - t0
-        for c, (manifest, tasks) in plans.items():
-            manifest["last_run"] = {"planned": sum(t["count"] for t in tasks), "seconds": round(elapsed, 2)}
-            sh.write_manifest(folder_of[c], manifest)
+        try:
+            if config.ray_address and all_tasks:
+                _run_ray(config, all_tasks, finish, bar)
+            elif config.workers == 1 or len(all_tasks) <= 1:
+                for task in all_tasks:
+                    finish(render_shard(task, progress=bar.update), task.recipe.category)
+            else:
+                _run_processes(config, all_tasks, finish, bar)
+        finally:
+            bar.close()
+            elapsed = time.perf_counter() - t0
+            for manifest, tasks in plans.values():  # the writers list every shard that reached the disk on close
+                manifest["last_run"] = {"planned": sum(t.count for t in tasks), "seconds": round(elapsed, 2)}
     return {c: m for c, (m, _) in plans.items()}
 
 
-def _run_processes(config: RenderConfig, tasks: list[dict], finish, bar) -> None:
+def _run_processes(config: RenderConfig, tasks: list[ShardTask], finish, bar) -> None:
     import multiprocessing as mp
     import queue as queue_mod
     from concurrent.futures import ProcessPoolExecutor
 
     ctx = mp.get_context("spawn")  # a fresh interpreter per worker: no GL state inherited
-    q = ctx.Manager().Queue()
+    q = ctx.Queue()  # handed to the workers as they start (no Manager process that could outlive us)
     threads = max(1, (os.cpu_count() or 1) // config.workers)
     with ProcessPoolExecutor(max_workers=config.workers, mp_context=ctx, initializer=_worker_init,
-                             initargs=(q, threads)) as pool:
-        futures = {pool.submit(render_shard, t): t["category"] for t in tasks}
+                             initargs=(q, threads, os.getpid())) as pool:
+        futures = {pool.submit(render_shard, t): t.recipe.category for t in tasks}
         pending = set(futures)
-        while pending:
-            try:
-                while True:
-                    bar.update(q.get_nowait())
-            except queue_mod.Empty:
-                pass
-            done = [f for f in pending if f.done()]
-            for f in done:
-                pending.discard(f)
-                finish(f.result(), futures[f])
-            if not done:
-                time.sleep(0.05)
+        try:
+            while pending:
+                try:
+                    while True:
+                        bar.update(q.get_nowait())
+                except queue_mod.Empty:
+                    pass
+                done = [f for f in pending if f.done()]
+                for f in done:
+                    pending.discard(f)
+                    finish(f.result(), futures[f])
+                if not done:
+                    time.sleep(0.05)
+        except BaseException:
+            for f in pending:
+                f.cancel()
+            raise
         try:
             while True:
                 bar.update(q.get_nowait())
@@ -449,7 +532,24 @@ def _run_processes(config: RenderConfig, tasks: list[dict], finish, bar) -> None
             pass
 
 
-def _run_ray(config: RenderConfig, tasks: list[dict], finish, bar) -> None:
+def _check_ray_address(address: str) -> None:
+    """A RenderJobError within RAY_CONNECT_TIMEOUT_S when nothing listens at ``address``
+    (ray.init itself waits for minutes)."""
+    import socket
+
+    hostport = address.split("://", 1)[-1]
+    host, _, port = hostport.rpartition(":")
+    if not host or not port.isdigit():
+        raise RenderJobError(f"--ray {address}: give HOST:PORT, ray://HOST:PORT, auto or local")
+    try:
+        socket.create_connection((host, int(port)), timeout=RAY_CONNECT_TIMEOUT_S).close()
+    except OSError as exc:
+        raise RenderJobError(f"--ray {address}: no Ray cluster answers there within {RAY_CONNECT_TIMEOUT_S:.0f} s "
+                             f"({exc.strerror or type(exc).__name__}); start one with `ray start --head`, or use "
+                             f"--ray local") from None
+
+
+def _run_ray(config: RenderConfig, tasks: list[ShardTask], finish, bar) -> None:
     try:
         import ray
     except ImportError:
@@ -457,6 +557,8 @@ def _run_ray(config: RenderConfig, tasks: list[dict], finish, bar) -> None:
     started = False
     if not ray.is_initialized():
         address = None if config.ray_address == "local" else config.ray_address
+        if address not in (None, "auto"):
+            _check_ray_address(address)
         ray.init(address=address, include_dashboard=False, log_to_driver=False,
                  runtime_env={"env_vars": {"PYOPENGL_PLATFORM": os.environ.get("PYOPENGL_PLATFORM", "osmesa")}})
         started = True
@@ -468,7 +570,7 @@ def _run_ray(config: RenderConfig, tasks: list[dict], finish, bar) -> None:
             ready, pending = ray.wait(pending, num_returns=1)
             for r in ready:
                 result = ray.get(r)
-                finish(result, refs[r]["category"])
+                finish(result, refs[r].recipe.category)
                 bar.update(result["count"])
     finally:
         if started:

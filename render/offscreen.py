@@ -50,8 +50,11 @@ class OffscreenRenderer:
         try:
             self._renderer = pyrender.OffscreenRenderer(self.width, self.height)
         except Exception as exc:  # noqa: BLE001 - any GL failure becomes one clear line
+            hint = ("; EGL needs a GPU with its driver's libEGL (use --backend osmesa on a CPU)"
+                    if self.backend == "egl" else "")
             raise RenderBackendError(
-                f"could not create an offscreen {self.backend} OpenGL context: {type(exc).__name__}: {exc}"
+                f"could not create an offscreen {self.backend} OpenGL context ({type(exc).__name__}: "
+                f"{str(exc).splitlines()[0][:160] if str(exc) else 'no detail'}){hint}"
             ) from exc
 
     def gl_renderer_name(self) -> str:

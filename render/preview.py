@@ -6,6 +6,13 @@ from typing import Sequence
 
 import numpy as np
 
+from bindelta.errors import BindeltaError
+
+
+class PreviewError(BindeltaError):
+    """A sheet or preview cannot be drawn as asked (one line)."""
+
+
 #: named views for sheets: (azimuth, elevation, theta) in degrees
 VIEWS = {
     "default": (30.0, 15.0, 0.0),
@@ -32,7 +39,7 @@ def parse_views(spec: str) -> list[tuple[float, float, float]]:
         except ValueError:
             nums = []
         if len(nums) not in (2, 3):
-            raise ValueError(f"bad view {token!r}: use {', '.join(VIEWS)} or AZIMUTH:ELEVATION[:THETA]")
+            raise PreviewError(f"bad view {token!r}: use {', '.join(VIEWS)} or AZIMUTH:ELEVATION[:THETA]")
         views.append((nums[0], nums[1], nums[2] if len(nums) == 3 else 0.0))
     return views
 
@@ -41,14 +48,13 @@ def render_models(loaded_models: Sequence, views, size: int = 112, background=(2
                   backend: str | None = None) -> list[np.ndarray]:
     """Render every model (LoadedModel) at every view: a flat list, model-major, (size, size, 3) uint8."""
     from bindelta.render.offscreen import OffscreenRenderer
-    from bindelta.render.scene import add_default_lights, model_scene
+    from bindelta.render.scene import display_scene
 
     bg = np.asarray(background, dtype=np.float32)
     images = []
     with OffscreenRenderer(size, size, backend=backend) as renderer:
         for lm in loaded_models:
-            scene = model_scene(lm.scene, backend=backend)
-            add_default_lights(scene, backend=backend)
+            scene = display_scene(lm.scene, backend=backend)
             for a, e, t in views:
                 v = renderer.render(scene, a, e, t, SHEET_DISTANCE, SHEET_YFOV_DEG)
                 m = v.mask[..., None]
@@ -84,17 +90,17 @@ def dataset_preview(folder: str | Path, out: str | Path, n: int = 64, columns: i
 
     from PIL import Image
 
-    from bindelta.render.shards import read_manifest, read_member
     from bindelta.render.sheet import contact_sheet
+    from bindelta.shards import read_manifest, read_member
 
     folder = Path(folder)
     manifest = read_manifest(folder)
     if manifest is None:
-        raise ValueError(f"{folder}: no manifest.json (not a rendered category folder)")
+        raise PreviewError(f"{folder}: no manifest.json (not a rendered category folder)")
     fmt = manifest["generation"]["image_format"]
     images, labels = [], []
     for shard in manifest["shards"]:
-        for name, _, _ in shard["members"]:
+        for name, *_ in shard["members"]:
             if not name.endswith(".json") or len(images) >= n:
                 continue
             key = name[: -len(".json")]
@@ -107,3 +113,34 @@ def dataset_preview(folder: str | Path, out: str | Path, n: int = 64, columns: i
     out.parent.mkdir(parents=True, exist_ok=True)
     contact_sheet(images, labels, columns=columns).save(out)
     return out
+
+
+def sheet(out: str | Path, models: str | Path | None = None, frame: str | None = None, library=None,
+          category: str | None = None, per_category: int | None = None, views: str = "default", size: int = 112,
+          backend: str | None = None, warn=None) -> tuple[Path, int, int]:
+    """The contact sheet of ``bindelta assets sheet``: every file under ``models`` (read in
+    ``frame``; unusable ones skipped with a warning each), or the library's models (of a
+    category, the first ``per_category`` of each). Returns (path, models drawn, views)."""
+    from bindelta.assets.library import ensure_library, library_models
+    from bindelta.assets.loaders import AssetError, list_models, load_model
+
+    warn = warn or (lambda msg: None)
+    view_list = parse_views(views)
+    if models is not None:
+        loaded = []
+        for ref in list_models(models):
+            try:
+                loaded.append(load_model(ref, frame=frame))
+            except AssetError as exc:
+                warn(f"skipped: {exc}")
+        for lm in loaded:
+            for w in lm.warnings:
+                warn(w)
+        labels = [Path(lm.path).stem if "#" not in lm.path else Path(lm.path).name for lm in loaded]
+    else:
+        entries = library_models(ensure_library(library), category=category, variants=per_category)
+        loaded = [load_model(e.path, frame="pascal3d") for e in entries]
+        labels = [f"{e.id}{' (test)' if e.split == 'test' else ''}" for e in entries]
+    if not loaded:
+        raise PreviewError("no usable models to draw")
+    return models_sheet(loaded, labels, out, views=view_list, size=size, backend=backend), len(loaded), len(view_list)

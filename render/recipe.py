@@ -94,28 +94,26 @@ ALL_CLASS_THETA_MEAN = 0.0
 
 @dataclass
 class ViewpointKDE:
-    """A product-Gaussian KDE over (azimuth, elevation, theta, distance) samples (n, 4)."""
+    """A product-Gaussian KDE over (azimuth, elevation, theta, distance) samples (n, 4),
+    fitted by the data stage (``bindelta.data.pascal3d_fit``) and read from its file."""
 
     data: np.ndarray
     bandwidth: np.ndarray
     elev_mean_all: float = ALL_CLASS_ELEV_MEAN
     theta_mean_all: float = ALL_CLASS_THETA_MEAN
 
-    @classmethod
-    def fit(cls, samples: np.ndarray, **kw) -> "ViewpointKDE":
-        """Silverman-style bandwidth 1.06 std n^(-1/5) per dimension (as Render for CNN)."""
-        x = np.asarray(samples, dtype=np.float64)
-        if x.ndim != 2 or len(x) < 2:
-            raise ValueError("a KDE needs at least two samples")
-        bw = 1.06 * x.std(0) * len(x) ** (-0.2)
-        return cls(x, np.maximum(bw, 1e-6), **kw)
-
     def sample(self, rng: np.random.Generator) -> np.ndarray:
         return self.data[rng.integers(len(self.data))] + rng.normal(size=self.data.shape[1]) * self.bandwidth
 
     def to_json(self) -> dict:
-        return {"n": len(self.data), "bandwidth": self.bandwidth.round(6).tolist(),
-                "mean": self.data.mean(0).round(6).tolist()}
+        """Everything to rebuild it (the KDE file the data stage writes, bindelta.data.pascal3d_fit)."""
+        return {"data": self.data.tolist(), "bandwidth": self.bandwidth.tolist(),
+                "elev_mean_all": float(self.elev_mean_all), "theta_mean_all": float(self.theta_mean_all)}
+
+    @classmethod
+    def from_json(cls, d: dict) -> "ViewpointKDE":
+        return cls(np.asarray(d["data"], np.float64), np.asarray(d["bandwidth"], np.float64),
+                   float(d.get("elev_mean_all", ALL_CLASS_ELEV_MEAN)), float(d.get("theta_mean_all", 0.0)))
 
 
 def _fold(x: float) -> float:
@@ -170,15 +168,12 @@ class TruncationKDE:
     data: np.ndarray
     bandwidth: np.ndarray
 
-    @classmethod
-    def fit(cls, offsets: np.ndarray) -> "TruncationKDE":
-        x = np.asarray(offsets, dtype=np.float64)
-        bw = 1.06 * x.std(0) * len(x) ** (-0.2)
-        return cls(x, np.maximum(bw, 1e-6))
-
     def to_json(self) -> dict:
-        return {"n": len(self.data), "bandwidth": self.bandwidth.round(6).tolist(),
-                "mean": self.data.mean(0).round(6).tolist()}
+        return {"data": self.data.tolist(), "bandwidth": self.bandwidth.tolist()}
+
+    @classmethod
+    def from_json(cls, d: dict) -> "TruncationKDE":
+        return cls(np.asarray(d["data"], np.float64), np.asarray(d["bandwidth"], np.float64))
 
 
 def _outlier_offsets(rng) -> np.ndarray:
@@ -246,14 +241,24 @@ def sample_rng(seed: int, category: str, index: int) -> np.random.Generator:
     return np.random.default_rng([int(seed), CATEGORIES.index(category), int(index)])
 
 
+CROPS = ("truncated", "box")
+
+
 def draw_sample(seed: int, category: str, index: int, n_models: int, viewpoints: str = "prior",
                 viewpoint_kde: ViewpointKDE | None = None, truncation_kde: TruncationKDE | None = None,
-                have_photos: bool = False) -> SampleSpec:
-    """All random choices of sample ``index`` (model ``index % n_models``: each model gets an equal share)."""
+                have_photos: bool = False, crop: str = "truncated") -> SampleSpec:
+    """All random choices of sample ``index`` (model ``index % n_models``: each model gets an equal share).
+
+    crop: "truncated" (Render for CNN's truncation crops) or "box" (the object's tight box,
+    as Pascal3D+ test crops cut at the ground-truth box); both draw the same random numbers,
+    so the two sets differ only in their crops.
+    """
     rng = sample_rng(seed, category, index)
     a, e, t, d = sample_viewpoint(rng, category, viewpoints, viewpoint_kde)
     lights = sample_lights(rng)
     trunc = sample_truncation(rng, truncation_kde)
+    if crop == "box":
+        trunc = np.zeros(4)
     u = rng.uniform()
     kind = "grey" if u < 0.2 else ("photo" if have_photos else "procedural")
     return SampleSpec(

@@ -88,3 +88,11 @@ def add_default_lights(scene, backend: str | None = None) -> None:
     pyrender = import_pyrender(backend)
     scene.add(pyrender.DirectionalLight(intensity=3.0), pose=look_at_origin([1.0, -2.0, 2.0]))
     scene.add(pyrender.DirectionalLight(intensity=1.5), pose=look_at_origin([-1.5, 1.5, 1.0]))
+
+
+def display_scene(trimesh_scene, ambient: float = 0.35, backend: str | None = None):
+    """The scene every picture of a model uses (contact sheets, evaluation galleries, the
+    prediction overlay): the model, an ambient light and :func:`add_default_lights`."""
+    scene = model_scene(trimesh_scene, ambient=ambient, backend=backend)
+    add_default_lights(scene, backend=backend)
+    return scene

@@ -89,3 +89,25 @@ def write_test_sheet(path: str | Path, size: int = 160, backend: str | None = No
     path.parent.mkdir(parents=True, exist_ok=True)
     contact_sheet([v.color for v in views], labels, columns=4).save(path)
     return path
+
+
+def check_offscreen(backend: str, sheet: str | Path | None = None) -> str:
+    """Render the 64 x 64 test scene; a one-line summary (RenderBackendError when it fails),
+    and the contact sheet of :func:`write_test_sheet` when ``sheet`` is given."""
+    import time
+
+    from bindelta.render.backend import RenderBackendError
+    from bindelta.render.offscreen import OffscreenRenderer
+
+    t0 = time.perf_counter()
+    with OffscreenRenderer(64, 64, backend=backend) as renderer:
+        view = renderer.render(orientation_scene(), 30, 15, 0, TEST_DISTANCE, TEST_YFOV_DEG)
+        gl = renderer.gl_renderer_name()
+    seconds = time.perf_counter() - t0
+    if not view.mask.any():
+        raise RenderBackendError("the test scene rendered as an empty image")
+    line = f"rendered a 64x64 test scene in {seconds:.2f} s on {gl} ({view.mask.mean():.0%} object pixels)"
+    if sheet is not None:
+        path = write_test_sheet(sheet, backend=backend)
+        line += f"; contact sheet written to {path}"
+    return line

@@ -82,6 +82,6 @@ def test_assets_list_build_check_and_sheet(library, tmp_path):
 def test_assets_errors_are_one_line(library):
     env = dict(os.environ, BINDELTA_LIBRARY=str(library))
     out = run([BINDELTA, "assets", "list", "--category", "horse"], env=env)
-    assert out.returncode == 1 and out.stderr.count("\n") == 1 and "valid: aeroplane" in out.stderr
+    assert out.returncode == 2 and out.stderr.count("\n") == 1 and "valid: aeroplane" in out.stderr
     out = run([BINDELTA, "assets", "sheet", "--out", "/tmp/x.png", "--models", "/nonexistent/model.obj"], env=env)
-    assert out.returncode == 1 and "no such file" in out.stderr
+    assert out.returncode == 2 and "no such file" in out.stderr

@@ -80,7 +80,7 @@ def test_cli_summary_and_list(pascal3d_release):
                                    atol=1e-7)
     env_out = subprocess.run([BINDELTA, "data", "summary", "--split", "pascal-val"], capture_output=True, text=True,
                              env={k: v for k, v in os.environ.items() if k != "BINDELTA_PASCAL3D"})
-    assert env_out.returncode == 1 and "pass --root or set BINDELTA_PASCAL3D" in env_out.stderr
+    assert env_out.returncode == 2 and "pass --root or set BINDELTA_PASCAL3D" in env_out.stderr
 
 
 def test_cli_rendered_split(library, tmp_path):

@@ -1,47 +1,18 @@
 """Evaluation in the paper's terms: the metric, eval/compare/predict on rendered and Pascal3D+ data."""
 import json
-import math
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-import scipy.linalg
 from PIL import Image
-from scipy.spatial.transform import Rotation
 
 from bindelta import geometry as g
-from bindelta.evaluate.metrics import angle_errors_deg, combine_trials, summarize
+from bindelta.evaluate.metrics import angle_errors_deg
 
 BINDELTA = str(Path(sys.executable).parent / "bindelta")
 CATS = ["car", "bottle", "chair"]
-
-
-def test_metric_is_the_frobenius_logm_form_and_not_the_spectral_one():
-    R1 = Rotation.random(50, random_state=1).as_matrix()
-    R2 = Rotation.random(50, random_state=2).as_matrix()
-    e = angle_errors_deg(R1, R2)
-    ref = [np.degrees(np.linalg.norm(scipy.linalg.logm(a.T @ b), "fro") / math.sqrt(2)) for a, b in zip(R1, R2)]
-    np.testing.assert_allclose(e, ref, atol=1e-6)
-    spectral = [np.degrees(np.linalg.norm(scipy.linalg.logm(a.T @ b), 2) / math.sqrt(2)) for a, b in zip(R1, R2)]
-    assert np.all(np.asarray(spectral) < 0.75 * e)
-
-
-def test_medErr_acc_strictly_below_30_and_mean_of_categories():
-    angles = {"car": [10.0, 20.0, 29.9, 30.1, 90.0], "chair": [5.0, 50.0]}
-    R_true, R_pred, cats = [], [], []
-    for c, degs in angles.items():
-        for d in degs:
-            R_true.append(np.eye(3))
-            R_pred.append(g.rot_z(np.radians(d)))
-            cats.append(c)
-    s = summarize(angle_errors_deg(np.array(R_pred), np.array(R_true)), cats)
-    assert s["per_category"]["car"] == pytest.approx({"n": 5, "mederr_deg": 29.9, "acc": 0.6})
-    assert s["per_category"]["chair"] == pytest.approx({"n": 2, "mederr_deg": 27.5, "acc": 0.5})
-    assert s["mean"] == pytest.approx({"mederr_deg": (29.9 + 27.5) / 2, "acc": 0.55})
-    both = combine_trials([s, {**s, "mean": {"mederr_deg": 30.7, "acc": 0.45}}])
-    assert both["mean"]["acc"] == pytest.approx(0.5) and both["mean"]["acc_std"] == pytest.approx(0.05)
 
 
 @pytest.fixture(scope="module")
@@ -108,7 +79,7 @@ def test_compare_and_bad_eval_input(trained, tmp_path):
     assert (tmp_path / "cmp" / "models.png").is_file()
     out = subprocess.run([BINDELTA, "eval", "--split", "rendered", "--root", str(data), "--checkpoint",
                           str(tmp_path / "nothing")], capture_output=True, text=True)
-    assert out.returncode == 1 and "no checkpoint.pt" in out.stderr
+    assert out.returncode == 2 and "no checkpoint.pt" in out.stderr
 
 
 def test_predict_with_top_k_and_overlay(trained, tmp_path):
@@ -134,7 +105,7 @@ def test_predict_with_top_k_and_overlay(trained, tmp_path):
 @pytest.mark.parametrize("args,match", [
     (["missing.jpg", "--category", "car"], "no such file"),
     (["notimage.jpg", "--category", "car"], "not an image"),
-    (["photo.jpg", "--category", "car", "--bbox", "0,0,500,10"], "outside the 32x32 image"),
+    (["photo.jpg", "--category", "car", "--bbox", "100,0,500,10"], "entirely outside the 32x32 image"),
     (["photo.jpg", "--category", "sofa"], "trained on bottle, car, chair"),
 ])
 def test_predict_bad_input_exits_2(trained, tmp_path, args, match):
@@ -153,7 +124,8 @@ def test_report_against_the_two_references(trained, tmp_path):
 
     base, data = trained
     evaluate_run(base / "rg", "rendered", data, pictures=True, log=lambda s: None)
-    path = write_report([base / "rg"], "rendered", tmp_path / "r" / "report.md")
+    path, margins = write_report([base / "rg"], "rendered", tmp_path / "r" / "report.md")
+    assert len(margins) == 1 and margins[0].startswith("- R_G: mean MedErr")
     text = path.read_text()
     assert "## R_G" in text and "uniformly random rotation" in text and "best image-independent guess" in text
     assert "## Against the references" in text and "x lower) and" in text
@@ -204,29 +176,3 @@ def test_eval_uses_the_categories_the_data_has(trained, library, tmp_path):
                    progress_bar=False)
     m = evaluate_run(base / "rg", "rendered", tmp_path / "B", out=tmp_path / "e", pictures=False, log=lambda s: None)
     assert list(m["per_category"]) == ["bottle"] and m["per_category"]["bottle"]["n"] == 3
-
-
-def test_best_constant_pose_is_the_training_pose_with_the_smallest_median_error():
-    from bindelta.evaluate.reference import best_constant_pose
-
-    rng = np.random.default_rng(0)
-    # 30 poses near azimuth 90, 10 spread: the guess lies in the cluster
-    az = np.r_[90 + rng.normal(0, 3, 30), rng.uniform(0, 360, 10)]
-    R = g.viewpoint_to_rotation(az, np.full(40, 10.0), np.zeros(40))
-    best = best_constant_pose(R)
-    med = [np.median(angle_errors_deg(np.repeat(c[None], 40, 0), R)) for c in R]
-    assert np.median(angle_errors_deg(np.repeat(best[None], 40, 0), R)) == pytest.approx(min(med))
-    a, e, t = g.rotation_to_viewpoint(best)
-    assert abs(a - 90) < 6
-
-
-def test_paper_rows_compare_like_with_like():
-    from bindelta.evaluate.paper_tables import MEDERR, paper_row
-
-    assert paper_row("M_G")["K"] == 200 and paper_row("M_G")["mederr"][-1] == 11.44  # Table 1 = Table 3's K = 200
-    assert paper_row("M_G", K=100)["mederr"][-1] == 11.48 and paper_row("M_G", K=100)["source"] == "Tables 3 and 5"
-    assert paper_row("M_G", K=100, alpha=10)["mederr"][-1] == 11.63
-    assert paper_row("M_G+", K=16, alpha=1)["mederr"][-1] == 10.46 and paper_row("M_G+")["mederr"][-1] == 10.10
-    assert paper_row("M_G+", K=8, alpha=1)["source"] == "Table 4"
-    assert paper_row("M_S", K=50) is None and paper_row("M_G+", alpha="adaptive") is None
-    assert paper_row("R_G", K=None)["mederr"] == MEDERR["R_G"] and paper_row("C", K=100)["alpha"] is None

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from bindelta.data.pascal3d import Pascal3DError, image_ids, read_annotation
-from bindelta.render.pascal3d_fit import fit_kdes
-from bindelta.render.recipe import sample_truncation, sample_viewpoint
+from bindelta.data.pascal3d_fit import fit_kdes, write_kde_files
+from bindelta.render.recipe import TruncationKDE, ViewpointKDE, sample_truncation, sample_viewpoint
 
 
 def test_read_annotation_keeps_every_object(pascal3d_root):
@@ -33,7 +33,8 @@ def test_image_lists_and_bad_files(pascal3d_root, tmp_path):
 
 def test_fitted_kdes_follow_the_annotations(pascal3d_root):
     root, written = pascal3d_root
-    vkde, tkde = fit_kdes(root, "car")
+    vjson, tjson = fit_kdes(root, "car")
+    vkde, tkde = ViewpointKDE.from_json(vjson), TruncationKDE.from_json(tjson)  # the file format render reads
     vp = np.array([[w["viewpoint"][k] for k in ("azimuth", "elevation", "theta", "distance")] for w in written])
     assert len(vkde.data) == 12  # the coarse-only and the other-class objects are left out
     np.testing.assert_allclose(vkde.bandwidth, 1.06 * vp.std(0) * 12 ** -0.2)
@@ -54,7 +55,9 @@ def test_render_with_pascal3d_kde(pascal3d_root, library, tmp_path):
     from bindelta.render.job import RenderConfig, run_render_job
 
     root, _ = pascal3d_root
+    kde = write_kde_files(root, ["car"], tmp_path / "kde")  # the data stage hands render a file
+    assert (kde / "car.json").is_file()
     m = run_render_job(RenderConfig(categories=["car"], n=4, out=tmp_path / "d", size=32, viewpoints="kde",
-                                    pascal3d=str(root), library=str(library)), progress_bar=False)["car"]
+                                    kde=str(kde), library=str(library)), progress_bar=False)["car"]
     assert m["generation"]["viewpoint_kde"]["n"] == 12 and m["generation"]["truncation_kde"]["n"] == 12
 

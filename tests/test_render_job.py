@@ -18,7 +18,7 @@ from PIL import Image
 from bindelta import CATEGORIES
 from bindelta import geometry as g
 from bindelta.render.job import RenderConfig, RenderJobError, run_render_job
-from bindelta.render.shards import read_manifest, read_member
+from bindelta.shards import read_manifest, read_member
 
 BINDELTA = str(Path(sys.executable).parent / "bindelta")
 
@@ -203,7 +203,9 @@ def test_other_settings_in_the_same_folder_are_refused(library, tmp_path):
     ({"backgrounds": "/nonexistent"}, "no such folder"),
 ])
 def test_bad_input_is_one_line(library, tmp_path, kw, match):
-    with pytest.raises(RenderJobError, match=match) as info:
+    from bindelta.errors import BindeltaError
+
+    with pytest.raises(BindeltaError, match=match) as info:
         job(tmp_path, library, **kw)
     assert "\n" not in str(info.value)
 

@@ -11,8 +11,9 @@ import torch
 
 from bindelta import geometry as g
 from bindelta.train.checkpoint import load_model, read_checkpoint
-from bindelta.train.losses import DictionaryTensors, loss, make_targets, predict
+from bindelta.train.losses import DictionaryTensors, loss, make_targets
 from bindelta.train.models import MODELS, PoseNet
+from bindelta.train.predict import predict
 from bindelta.train.trainer import TrainConfig, TrainingError, train
 
 TORCHRUN = str(Path(sys.executable).parent / "torchrun")
@@ -191,9 +192,9 @@ def test_cli_list_and_errors(tmp_path):
     out = subprocess.run([bindelta, "train", "--list"], capture_output=True, text=True)
     assert out.returncode == 0 and len(out.stdout.strip().splitlines()) == 11
     out = subprocess.run([bindelta, "train", "M_X", "--out", str(tmp_path / "r")], capture_output=True, text=True)
-    assert out.returncode == 1 and "unknown model 'M_X'" in out.stderr
+    assert out.returncode == 2 and "unknown model 'M_X'" in out.stderr
     out = subprocess.run([bindelta, "train", "R_G", "--out", str(tmp_path / "r")], capture_output=True, text=True)
-    assert out.returncode == 1 and "no training data" in out.stderr
+    assert out.returncode == 2 and "no training data" in out.stderr
 
 
 def test_trials_use_their_own_seeds(tiny_data, tmp_path):

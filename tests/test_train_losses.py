@@ -12,9 +12,9 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from bindelta.data.dictionary import PoseDictionary
-from bindelta.train.losses import (DictionaryTensors, RegressionWeight, kl_divergence, loss, make_targets, predict,
-                                   top_k_poses)
+from bindelta.train.losses import DictionaryTensors, RegressionWeight, kl_divergence, loss, make_targets
 from bindelta.train.models import MODELS
+from bindelta.train.predict import predict, top_k_poses
 
 Z = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 Y_TRUE = np.array([0.1, 0.0, 0.0])

@@ -5,8 +5,9 @@ import torch
 
 from bindelta import CATEGORIES
 from bindelta.geometry import geodesic_distance
-from bindelta.train.losses import DictionaryTensors, predict
+from bindelta.train.losses import DictionaryTensors
 from bindelta.train.models import MODELS, PoseNet
+from bindelta.train.predict import predict
 
 
 def test_heads_only_for_the_trained_categories_and_selected_by_category():

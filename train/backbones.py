@@ -30,11 +30,13 @@ from typing import Callable
 import torch
 from torch import nn
 
+from bindelta.errors import BindeltaError
+
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
 
-class BackboneError(ValueError):
+class BackboneError(BindeltaError):
     """An unknown backbone or unusable weights (one line)."""
 
 

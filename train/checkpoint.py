@@ -12,18 +12,12 @@ from pathlib import Path
 
 import torch
 
-from bindelta import CATEGORIES, __version__
+from bindelta import CATEGORIES
+from bindelta.errors import BindeltaError
 
 
-class CheckpointError(RuntimeError):
+class CheckpointError(BindeltaError):
     """A checkpoint cannot be read or used (one line)."""
-
-
-def versions() -> dict:
-    """bindelta, torch and torchvision versions, as recorded in checkpoints and manifests."""
-    import torchvision
-
-    return {"bindelta": __version__, "torch": str(torch.__version__), "torchvision": str(torchvision.__version__)}
 
 
 def save_checkpoint(path: Path, state: dict) -> None:
@@ -62,6 +56,8 @@ def load_model(path: str | Path, device: str = "cpu"):
     from bindelta.train.models import PoseNet, get_spec
 
     ck = read_checkpoint(path)
+    if not isinstance(ck["config"], dict) or not isinstance(ck["model"], dict):
+        raise CheckpointError(f"{path}: not a bindelta checkpoint (its config or model is not a mapping)")
     cfg = dict(ck["config"])
     try:
         spec = get_spec(cfg["model"])
@@ -74,9 +70,14 @@ def load_model(path: str | Path, device: str = "cpu"):
         net = PoseNet(spec, K=dic.centres.shape[0] if dic is not None else None, backbone=cfg["backbone"],
                       categories=cats)
         net.load_state_dict(ck["model"])
-    except (KeyError, ValueError, RuntimeError) as exc:
+    except (KeyError, ValueError, RuntimeError, TypeError, AttributeError, BindeltaError) as exc:
         raise CheckpointError(f"{path}: checkpoint does not fit this bindelta ({type(exc).__name__}: "
-                              f"{str(exc).splitlines()[0][:200]})") from None
+                              f"{str(exc).splitlines()[0][:200] if str(exc) else 'missing entries'})") from None
+    bad = [k for k, v in ck["model"].items() if torch.is_tensor(v) and v.is_floating_point()
+           and not bool(torch.isfinite(v).all())]
+    if bad:
+        raise CheckpointError(f"{path}: {len(bad)} weight tensors are not finite (first: {bad[0]}); this network "
+                              f"cannot predict: retrain it")
     cfg["categories"] = net.categories
     cfg["resolved"] = ck.get("resolved", {})
     return net.to(device, memory_format=torch.channels_last).eval(), dic, cfg

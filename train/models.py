@@ -86,26 +86,51 @@ bf16 autocast only the backbone runs in bf16.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Literal, get_args, get_type_hints
 
 import torch
 from torch import nn
 
 from bindelta import CATEGORIES
+from bindelta.errors import BindeltaError
 from bindelta.train.heads import GroupedMLP, PerBinDelta
+
+Head = Literal["regression", "classification", "bindelta"]
+LossKind = Literal["euclidean", "geodesic", "bin", "delta", "final_geodesic", "tangent", "expected_geodesic"]
+Assignment = Literal["-", "hard", "soft"]
+Delta = Literal["-", "shared", "per_bin"]
+Combine = Literal["-", "add", "exp", "key"]
+
+
+class ModelError(BindeltaError):
+    """An unknown model name, or a model row whose choices do not exist (one line)."""
 
 
 @dataclass(frozen=True)
 class ModelSpec:
+    """One row of the table: the model's choices. Every Literal-typed field is checked when
+    the row is made, so a typo (``delta="perbin"``) fails at once instead of building
+    another network."""
+
     name: str
-    head: str  # "regression" | "classification" | "bindelta"
-    loss: str  # "euclidean" | "geodesic" | "bin" | "delta" | "final_geodesic" | "tangent" | "expected_geodesic"
-    assignment: str = "-"  # "hard" | "soft"
-    delta: str = "-"  # "shared" | "per_bin"
-    combine: str = "-"  # "add" | "exp" | "key"
+    head: Head
+    loss: LossKind
+    assignment: Assignment = "-"
+    delta: Delta = "-"
+    combine: Combine = "-"
     K: int = 0
     alpha: float = 1.0
     init_from: str | None = None
     summary: str = ""
+
+    def __post_init__(self):
+        for field_name, kind in get_type_hints(type(self)).items():
+            choices = get_args(kind)
+            if choices and all(isinstance(c, str) for c in choices) and getattr(self, field_name) not in choices:
+                raise ModelError(f"model {self.name}: {field_name} {getattr(self, field_name)!r} is not one of "
+                                 f"{', '.join(choices)}")
+        if (self.head == "regression") != (self.K == 0) or (self.head == "bindelta") != (self.delta != "-"):
+            raise ModelError(f"model {self.name}: K and delta go with the bin heads only")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -137,7 +162,7 @@ MODELS: dict[str, ModelSpec] = {m.name: m for m in [
 
 def get_spec(name: str) -> ModelSpec:
     if name not in MODELS:
-        raise KeyError(f"unknown model {name!r}; valid: {', '.join(MODELS)} (bindelta train --list)")
+        raise ModelError(f"unknown model {name!r}; valid: {', '.join(MODELS)} (bindelta train --list)")
     return MODELS[name]
 
 

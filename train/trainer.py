@@ -46,9 +46,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from bindelta import CATEGORIES
-from bindelta.train.checkpoint import CheckpointError, load_model, read_checkpoint, save_checkpoint, versions
-from bindelta.train.losses import DictionaryTensors, RegressionWeight, loss, make_targets, predict
+from bindelta import CATEGORIES, package_versions
+from bindelta.errors import BindeltaError, BindeltaFailure, FolderLock
+from bindelta.train.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
+from bindelta.train.losses import DictionaryTensors, RegressionWeight, loss, make_targets
 from bindelta.train.models import PoseNet, get_spec
 
 PRESETS = {
@@ -67,8 +68,13 @@ PRESETS = {
 }
 
 
-class TrainingError(RuntimeError):
-    """Training cannot go on (one line: what happened and what was kept)."""
+class TrainingError(BindeltaError):
+    """Training cannot start as asked (one line: what is wrong and what to do)."""
+
+
+class TrainingFailure(TrainingError, BindeltaFailure):
+    """Training started and could not go on (a diverged loss, non-finite weights): one line
+    saying what happened and what was kept; exit code 1."""
 
 
 @dataclass
@@ -120,7 +126,56 @@ class TrainConfig:
         unknown = set(values) - names
         if unknown:
             raise TrainingError(f"unknown options {sorted(unknown)}")
-        return cls(model=model, out=str(out), preset=preset, **values)
+        cfg = cls(model=model, out=str(out), preset=preset, **values)
+        cfg.check()
+        return cfg
+
+    def check(self) -> None:
+        """TrainingError (one line) for the first option out of range."""
+        from bindelta.train.backbones import BACKBONES
+
+        get_spec(self.model)
+
+        def finite(x) -> bool:
+            return isinstance(x, (int, float)) and math.isfinite(x)
+
+        rules = [
+            (self.backbone in BACKBONES, f"unknown --backbone {self.backbone!r}; valid: {', '.join(BACKBONES)}"),
+            (self.size >= 16, f"--size must be at least 16 pixels (got {self.size})"),
+            (self.epochs >= 1, f"--epochs must be at least 1 (got {self.epochs})"),
+            (self.steps_per_epoch is None or self.steps_per_epoch >= 1,
+             f"--steps-per-epoch must be at least 1 (got {self.steps_per_epoch})"),
+            (self.init_steps is None or self.init_steps >= 1, f"--init-steps must be at least 1 (got {self.init_steps})"),
+            (finite(self.lr) and self.lr > 0, f"--lr must be a positive number (got {self.lr})"),
+            (finite(self.lr_decay) and 0 < self.lr_decay <= 1, f"--lr-decay must be in (0, 1] (got {self.lr_decay})"),
+            (self.alpha is None or self.alpha == "adaptive" or (finite(self.alpha) and self.alpha >= 0),
+             f"--alpha must be a number >= 0 or 'adaptive' (got {self.alpha})"),
+            (self.kmeans is None or self.kmeans >= 2, f"--kmeans must be at least 2 (got {self.kmeans})"),
+            (finite(self.gamma) and self.gamma > 0, f"--gamma must be a positive number (got {self.gamma})"),
+            (self.real_per_category >= 0 and self.rendered_per_category >= 0,
+             "--real-per-category and --rendered-per-category must be 0 or more"),
+            (not self.rendered or self.rendered_per_category >= 1,
+             f"--rendered-per-category must be at least 1 with --rendered (got {self.rendered_per_category})"),
+            (self.jitter in ("grid", "continuous"), f"unknown jitter {self.jitter!r}; use grid or continuous"),
+            (self.workers >= 0, f"--workers must be 0 or more (got {self.workers})"),
+            (self.seed >= 0, f"--seed must be 0 or more (got {self.seed})"),
+            (self.checkpoint_every >= 1, f"checkpoint_every must be at least 1 (got {self.checkpoint_every})"),
+            (all(c in CATEGORIES for c in self.categories) and self.categories,
+             f"unknown categories in {self.categories}; valid: {', '.join(CATEGORIES)}"),
+            (self.weights is None or Path(self.weights).is_file(), f"--weights {self.weights}: no such file"),
+        ]
+        for ok, message in rules:
+            if not ok:
+                raise TrainingError(message)
+        if self.device:
+            try:
+                device = torch.device(self.device)
+            except RuntimeError:
+                raise TrainingError(f"--device {self.device!r}: not a device; use cpu, cuda or cuda:N") from None
+            if device.type == "cuda" and (not torch.cuda.is_available()
+                                          or (device.index or 0) >= torch.cuda.device_count()):
+                raise TrainingError(f"--device {self.device}: no such CUDA device here "
+                                    f"({torch.cuda.device_count()} found); use --device cpu")
 
 
 # --------------------------------------------------------------------------- #
@@ -141,8 +196,9 @@ def build_data(cfg: TrainConfig):
         real = result.samples
     if cfg.rendered:
         from bindelta.data.rendered import RenderedDataError, load_rendered
+        from bindelta.shards import categories_present
 
-        present = [c for c in cfg.categories if (Path(cfg.rendered) / c / "manifest.json").is_file()]
+        present = categories_present(cfg.rendered, cfg.categories)
         if not present:
             raise TrainingError(f"--rendered {cfg.rendered}: no DATA/{{category}}/manifest.json of the categories "
                                 f"{', '.join(cfg.categories)} (render them with: bindelta render --out {cfg.rendered})")
@@ -262,6 +318,9 @@ def setup(cfg: TrainConfig, state: dict | None, log) -> Run:
     K = cfg.kmeans or spec.K
     dictionary = None
     if spec.head != "regression":
+        if len(rotations) < K:
+            raise TrainingError(f"K-Means with K={K} needs at least {K} training poses, the data has {len(rotations)}: "
+                                f"render more images, or pass a smaller --kmeans")
         dictionary = PoseDictionary.fit(so3_log(rotations), K=K, seed=cfg.seed, gamma=cfg.gamma)
     dic = DictionaryTensors.from_dictionary(dictionary, device) if dictionary is not None else None
     try:
@@ -294,7 +353,11 @@ def setup(cfg: TrainConfig, state: dict | None, log) -> Run:
         + (f"K {resolved['K']}, " if resolved["K"] else "") + (f"alpha {resolved['alpha']}, " if resolved["alpha"] is not None else "")
         + (f"gamma {resolved['gamma']:g}, " if resolved["gamma"] is not None else "")
         + f"backbone {cfg.backbone} ({weights_from})")
-    loader = make_loader(dataset, sampler, workers=cfg.workers, pin_memory=cuda)
+    workers = cfg.workers
+    if workers > (os.cpu_count() or 1):
+        workers = os.cpu_count() or 1
+        say(f"warning: --workers {cfg.workers}: this machine has {workers} CPUs; using {workers}")
+    loader = make_loader(dataset, sampler, workers=workers, pin_memory=cuda)
     return Run(cfg, Path(cfg.out), net, model, optimizer, loader, sampler, dic, dictionary, device, rank, world,
                run_phases, resolved, say)
 
@@ -312,7 +375,8 @@ def _state(run: Run, phase: int, epoch: int, step: int, weight: RegressionWeight
         dic = {k: (torch.as_tensor(v) if isinstance(v, np.ndarray) else v) for k, v in run.dictionary.state_dict().items()}
     return {"model": run.net.state_dict(), "optimizer": run.optimizer.state_dict(), "phase": phase, "epoch": epoch,
             "step_in_epoch": step, "weight_s": weight.s if weight is not None else 0.0, "config": asdict(run.cfg),
-            "resolved": run.resolved, "dictionary": dic, "versions": versions(), "finished": bool(finished),
+            "resolved": run.resolved, "dictionary": dic, "versions": package_versions("torch", "torchvision", "timm"),
+            "finished": bool(finished),
             "categories": list(run.net.categories)}
 
 
@@ -322,8 +386,8 @@ def _checkpoint(run: Run, *position, weight, finished: bool = False) -> None:
         return
     bad = [k for k, v in run.net.state_dict().items() if v.is_floating_point() and not bool(torch.isfinite(v).all())]
     if bad:
-        raise TrainingError(f"{len(bad)} weight tensors became non-finite (first: {bad[0]}); stopped, "
-                            f"{_kept(run)}")
+        raise TrainingFailure(f"{len(bad)} weight tensors became non-finite (first: {bad[0]}); stopped, "
+                              f"{_kept(run)}")
     save_checkpoint(run.out / "checkpoint.pt", _state(run, *position, weight, finished))
 
 
@@ -360,14 +424,14 @@ def train_one_epoch(run: Run, p_index: int, epoch: int, start_step: int, weight:
         total, parts = loss(pspec, outputs, t, run.dic, weight if weight is not None else pspec.alpha)
         value = float(total.detach())
         if not math.isfinite(value):
-            raise TrainingError(f"the {phase['name']} loss became {value} at epoch {epoch} step {step}; stopped, "
-                                f"{_kept(run)}")
+            raise TrainingFailure(f"the {phase['name']} loss became {value} at epoch {epoch} step {step}; stopped, "
+                                  f"{_kept(run)}")
         run.optimizer.zero_grad(set_to_none=True)
         total.backward()
         grad_norm = float(torch.nn.utils.clip_grad_norm_(run.net.parameters(), float("inf")))
         if not math.isfinite(grad_norm):
-            raise TrainingError(f"the {phase['name']} gradients became {grad_norm} at epoch {epoch} step {step}; "
-                                f"stopped, {_kept(run)}")
+            raise TrainingFailure(f"the {phase['name']} gradients became {grad_norm} at epoch {epoch} step {step}; "
+                                  f"stopped, {_kept(run)}")
         run.optimizer.step()
         if weight is not None:
             weight.observe(parts.get("regression", 0.0))
@@ -421,8 +485,18 @@ def train(cfg: TrainConfig, resume: bool = False, log=None, stop_after_steps: in
     stop_after_steps: leave after that many optimiser steps of this call, without a
     final checkpoint, as a killed run would (resume continues from the last one).
     """
+    from contextlib import nullcontext
+
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     out = Path(cfg.out)
+    rank0 = int(os.environ.get("RANK", "0")) == 0
+    if out.exists() and not out.is_dir():
+        raise TrainingError(f"--out {out}: exists and is not a folder; give a folder for the run")
+    with FolderLock(out, "bindelta train") if rank0 else nullcontext():  # one writer of a run folder
+        return _train_locked(cfg, out, resume, log, stop_after_steps)
+
+
+def _train_locked(cfg: TrainConfig, out: Path, resume: bool, log, stop_after_steps) -> Path:
     state, finished = _resume_state(cfg, resume, log)
     if finished:
         return out / "checkpoint.pt"
@@ -455,7 +529,9 @@ def train(cfg: TrainConfig, resume: bool = False, log=None, stop_after_steps: in
 
 def train_trials(cfg: TrainConfig, trials: int = 1, resume: bool = False, log=None) -> list[Path]:
     """``trials`` runs with seeds seed, seed + 1, ... into OUT/trial-k (one run: OUT itself)."""
-    if trials <= 1:
+    if trials < 1:
+        raise TrainingError(f"--trials must be at least 1 (got {trials})")
+    if trials == 1:
         return [train(cfg, resume=resume, log=log)]
     paths = []
     for k in range(trials):
@@ -464,5 +540,4 @@ def train_trials(cfg: TrainConfig, trials: int = 1, resume: bool = False, log=No
     return paths
 
 
-__all__ = ["TrainConfig", "TrainingError", "PRESETS", "train", "train_trials", "load_model", "read_checkpoint",
-           "predict", "setup", "train_one_epoch"]
+__all__ = ["TrainConfig", "TrainingError", "PRESETS", "train", "train_trials", "setup", "train_one_epoch"]

@@ -9,6 +9,13 @@ model (``CAD/{cls}.mat``, ``cad_index``) projected with its annotated camera
 (``geometry.project``): (left, right, top, bottom) as fractions of the projected
 box's width and height, positive where the real box is larger. Without the CAD file
 the built-in truncation prior is kept (and the job says so).
+
+Both are product-Gaussian KDEs with Render for CNN's bandwidth 1.06 std n^(-1/5) per
+dimension. :func:`write_kde_files` hands them to the render stage as files,
+``FOLDER/{category}.json`` = ``{"viewpoint": {data, bandwidth, elev_mean_all,
+theta_mean_all}, "truncation": {data, bandwidth} or null, "source": ...}``, which
+``bindelta render --kde FOLDER`` (``render.recipe.ViewpointKDE.from_json``) reads: the
+stages share files, not code.
 """
 from __future__ import annotations
 
@@ -19,11 +26,11 @@ from pathlib import Path
 import numpy as np
 
 from bindelta import CATEGORIES
+from bindelta.errors import BindeltaError
 from bindelta.geometry import project
-from bindelta.render.recipe import TruncationKDE, ViewpointKDE
 
 
-class Pascal3DFitError(RuntimeError):
+class Pascal3DFitError(BindeltaError):
     """No usable annotations to fit (one line)."""
 
 
@@ -60,8 +67,18 @@ def _all_class_means(root: str) -> tuple[float, float]:
     return (float(np.mean(e)), float(np.mean(t))) if e else (0.0, 0.0)
 
 
-def fit_kdes(root: str | Path, category: str) -> tuple[ViewpointKDE, TruncationKDE | None]:
-    """The category's viewpoint KDE and (when CAD/{cls}.mat is there) truncation KDE."""
+def kde(samples: np.ndarray, **extra) -> dict:
+    """{data, bandwidth, **extra} of a KDE over ``samples`` (n, d): bandwidth 1.06 std n^(-1/5)."""
+    x = np.asarray(samples, dtype=np.float64)
+    if x.ndim != 2 or len(x) < 2:
+        raise Pascal3DFitError("a KDE needs at least two samples")
+    bw = np.maximum(1.06 * x.std(0) * len(x) ** (-0.2), 1e-6)
+    return {"data": x.tolist(), "bandwidth": bw.tolist(), **extra}
+
+
+def fit_kdes(root: str | Path, category: str) -> tuple[dict, dict | None]:
+    """The category's viewpoint KDE and (when CAD/{cls}.mat is there) truncation KDE, as
+    the JSON dicts of the KDE file."""
     from bindelta.assets.loaders import AssetError, read_pascal3d_mat
     from bindelta.data.pascal3d import Pascal3DError
 
@@ -74,7 +91,7 @@ def fit_kdes(root: str | Path, category: str) -> tuple[ViewpointKDE, TruncationK
         raise Pascal3DFitError(f"{root}: fewer than 2 {category} VOC train objects with a fine viewpoint to fit a KDE")
     vp = np.array([[o.viewpoint[k] for k in ("azimuth", "elevation", "theta", "distance")] for o, _ in objs])
     elev_all, theta_all = _all_class_means(str(root))
-    vkde = ViewpointKDE.fit(vp, elev_mean_all=elev_all, theta_mean_all=theta_all)
+    vkde = kde(vp, elev_mean_all=elev_all, theta_mean_all=theta_all)
     cad_file = root / "CAD" / f"{category}.mat"
     if not cad_file.is_file():
         print(f"warning: {cad_file} not found: truncation uses the built-in prior", file=sys.stderr)
@@ -100,4 +117,20 @@ def fit_kdes(root: str | Path, category: str) -> tuple[ViewpointKDE, TruncationK
     if len(offsets) < 2:
         print(f"warning: too few {category} objects with a CAD model to fit truncation: built-in prior", file=sys.stderr)
         return vkde, None
-    return vkde, TruncationKDE.fit(np.asarray(offsets))
+    return vkde, kde(np.asarray(offsets))
+
+
+def write_kde_files(root: str | Path, categories, folder: str | Path) -> Path:
+    """Fit each category's KDEs and write ``folder/{category}.json``; returns the folder."""
+    import json
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    for c in categories:
+        vkde, tkde = fit_kdes(root, c)
+        doc = {"category": c, "source": f"Pascal3D+ {Path(root).resolve()}: VOC train objects with a fine viewpoint",
+               "viewpoint": vkde, "truncation": tkde}
+        tmp = folder / f".{c}.json.tmp"
+        tmp.write_text(json.dumps(doc) + "\n")
+        tmp.replace(folder / f"{c}.json")
+    return folder

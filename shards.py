@@ -1,0 +1,244 @@
+"""The shard format every stage reads and writes: DATA/{category}/shard-*.tar and manifest.json.
+
+Layout (WebDataset-compatible)::
+
+    DATA/{category}/shard-000000.tar    {key}.jpg, {key}.json[, {key}.mask.png] per sample
+    DATA/{category}/manifest.json
+
+Shard k holds samples [k * shard_size, (k + 1) * shard_size) in order; keys are
+``{category}_{index:08d}``. Tars are plain USTAR with fixed headers (mtime 0, uid 0,
+mode 0644), so the same samples give the same bytes, and every member's header is 512
+bytes: the manifest records each member's data offset, size and checksum for random
+access without unpacking. A manifest shard entry is
+``{shard, file, count, bytes, first, sha256, members: [[name, offset, size, sha256_16], ...]}``
+(``sha256_16``: the first 16 hex digits of the member's sha256). :func:`verify_folder`
+checks both against the bytes on disk.
+
+Writes are atomic: a shard is written to ``shard-NNNNNN.tar.tmp`` and renamed; the
+manifest likewise. A writer holds the folder's lock (:class:`bindelta.errors.FolderLock`),
+so a killed job leaves only complete shards, perhaps a ``.tmp`` that the next writer
+deletes, and two writers never share a folder. ``bindelta render`` (render/) and the
+offline jitter of data/ both write through :class:`ShardWriter`; data/ and evaluate/ read
+through :func:`read_manifest` and :func:`read_member`. Nothing here imports a stage.
+"""
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import tarfile
+import time
+from pathlib import Path
+
+from bindelta import CATEGORIES
+from bindelta.errors import BindeltaError, FolderLock
+
+MANIFEST = "manifest.json"
+FORMAT_VERSION = 2  # 2: shard and member checksums
+MANIFEST_EVERY_S = 10.0  # a killed writer loses at most this much of its manifest's news
+
+
+class ShardError(BindeltaError):
+    """A shard or manifest is unreadable or does not match its checksums (one line naming it)."""
+
+
+def shard_name(k: int) -> str:
+    return f"shard-{k:06d}.tar"
+
+
+def sample_key(category: str, index: int) -> str:
+    return f"{category}_{index:08d}"
+
+
+def digest16(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()[:16]
+
+
+def pack_shard(samples: list[tuple[str, dict[str, bytes]]]) -> tuple[bytes, list[list]]:
+    """Tar bytes of ``samples`` [(key, {ext: bytes})] and the member index
+    [[member name, data offset, size, sha256_16], ...] (offsets from the start of the tar)."""
+    buf = io.BytesIO()
+    members = []
+    with tarfile.open(fileobj=buf, mode="w", format=tarfile.USTAR_FORMAT) as tar:
+        for key, files in samples:
+            for ext in sorted(files):
+                data = files[ext]
+                name = f"{key}.{ext}"
+                info = tarfile.TarInfo(name)
+                info.size, info.mtime, info.mode = len(data), 0, 0o644
+                info.uid = info.gid = 0
+                info.uname = info.gname = ""
+                header_at = tar.offset
+                tar.addfile(info, io.BytesIO(data))
+                members.append([name, header_at + 512, len(data), digest16(data)])
+    return buf.getvalue(), members
+
+
+def shard_entry(k: int, first: int, data: bytes, members: list, count: int) -> dict:
+    """The manifest's entry for shard ``k`` holding ``data`` (its samples from index ``first``)."""
+    return {"shard": k, "file": shard_name(k), "count": count, "bytes": len(data), "first": first,
+            "sha256": hashlib.sha256(data).hexdigest(), "members": members}
+
+
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` via a temporary file, fsync and rename."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def read_manifest(folder: Path) -> dict | None:
+    """The folder's manifest, None when there is none; ShardError when it is unreadable."""
+    path = Path(folder) / MANIFEST
+    if not path.is_file():
+        return None
+    try:
+        m = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ShardError(f"{path}: unreadable manifest ({type(exc).__name__}); move it away to start this "
+                         f"category afresh") from None
+    if not isinstance(m, dict) or not isinstance(m.get("shards"), list) or not isinstance(m.get("generation"), dict):
+        raise ShardError(f"{path}: not a bindelta manifest (no shards or generation); move it away to start "
+                         f"this category afresh")
+    return m
+
+
+def write_manifest(folder: Path, manifest: dict) -> None:
+    write_atomic(Path(folder) / MANIFEST, (json.dumps(manifest, indent=1, sort_keys=True) + "\n").encode())
+
+
+def categories_present(root: str | Path, categories=CATEGORIES) -> list[str]:
+    """The categories of ``categories`` that have a DATA/{category}/manifest.json under ``root``."""
+    root = Path(root)
+    return [c for c in categories if (root / c / MANIFEST).is_file()]
+
+
+def read_member(folder: Path, shard: dict, name: str) -> bytes:
+    """One member's bytes by the manifest's offsets (no unpacking)."""
+    for member in shard["members"]:
+        if member[0] == name:
+            with open(Path(folder) / shard["file"], "rb") as f:
+                f.seek(member[1])
+                return f.read(member[2])
+    raise KeyError(f"{name} is not in {shard['file']}")
+
+
+def shard_is_intact(folder: Path, entry: dict) -> bool:
+    """Whether the entry's shard file exists with its recorded size and sha256."""
+    path = Path(folder) / entry["file"]
+    try:
+        if path.stat().st_size != entry["bytes"]:
+            return False
+        return "sha256" in entry and hashlib.sha256(path.read_bytes()).hexdigest() == entry["sha256"]
+    except OSError:
+        return False
+
+
+def bad_members(folder: Path, entry: dict) -> list[str]:
+    """Names of the shard's members whose bytes do not match their checksum (all of them
+    when the file is missing or short)."""
+    path = Path(folder) / entry["file"]
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return [m[0] for m in entry["members"]]
+    bad = []
+    for name, offset, size, *check in entry["members"]:
+        chunk = data[offset:offset + size]
+        if len(chunk) != size or (check and digest16(chunk) != check[0]):
+            bad.append(name)
+    return bad
+
+
+def verify_folder(folder: Path) -> list[str]:
+    """One line per problem in DATA/{category}: an unreadable manifest, a missing shard, a
+    shard or member whose bytes do not match the manifest's checksums."""
+    folder = Path(folder)
+    try:
+        m = read_manifest(folder)
+    except ShardError as exc:
+        return [str(exc)]
+    if m is None:
+        return [f"{folder}: no {MANIFEST}"]
+    problems = []
+    for entry in m["shards"]:
+        if "sha256" not in entry:
+            problems.append(f"{folder / entry['file']}: no checksum in the manifest (written by an older bindelta; "
+                            f"re-render to get checksums)")
+            continue
+        if shard_is_intact(folder, entry):
+            continue
+        bad = bad_members(folder, entry)
+        problems.append(f"{folder / entry['file']}: does not match its checksum; bad members: "
+                        f"{', '.join(bad) if bad else 'none (the tar headers are damaged)'}")
+    return problems
+
+
+class ShardWriter:
+    """Writes one category folder of the shard format, as webdataset's ShardWriter.
+
+    with ShardWriter(folder, manifest) as w:
+        w.write(key, {"jpg": ..., "json": ...})      # samples in order, packed shard_size a shard
+        w.add_shard(k, data, members, count)          # or shards packed elsewhere (render workers)
+
+    ``manifest``: the manifest to keep (its ``generation`` holds ``shard_size``); shards
+    already listed stay listed unless replaced. The folder is locked while the writer is
+    open (a second writer gets one line naming the holder), stale ``*.tmp`` files are
+    removed, shards are written atomically, and the manifest is written after the first
+    shard, then at most every MANIFEST_EVERY_S seconds, and on close (also after an error:
+    every shard that reached the disk is listed).
+    """
+
+    def __init__(self, folder: str | Path, manifest: dict, what: str = "bindelta"):
+        self.folder = Path(folder)
+        self.manifest = manifest
+        self.shard_size = int(manifest["generation"]["shard_size"])
+        self._lock = FolderLock(self.folder, what)
+        self._pending: list = []
+        self._next = len(manifest["shards"])
+        self._last_write = -1e9
+
+    def __enter__(self) -> "ShardWriter":
+        self._lock.__enter__()
+        for stale in self.folder.glob("*.tmp"):
+            stale.unlink()
+        return self
+
+    def write(self, key: str, files: dict[str, bytes]) -> None:
+        """Add one sample to the current shard (written when it holds shard_size samples)."""
+        self._pending.append((key, files))
+        if len(self._pending) >= self.shard_size:
+            self._flush()
+
+    def _flush(self) -> None:
+        if self._pending:
+            data, members = pack_shard(self._pending)
+            k = self._next
+            self.add_shard(k, data, members, len(self._pending))
+            self._pending = []
+
+    def add_shard(self, k: int, data: bytes, members: list, count: int) -> None:
+        """Write shard ``k`` (atomically) and list it in the manifest."""
+        write_atomic(self.folder / shard_name(k), data)
+        entry = shard_entry(k, k * self.shard_size, data, members, count)
+        shards = [s for s in self.manifest["shards"] if s["shard"] != k] + [entry]
+        self.manifest["shards"] = sorted(shards, key=lambda s: s["shard"])
+        self.manifest["n"] = sum(s["count"] for s in self.manifest["shards"])
+        self._next = max(self._next, k + 1)
+        now = time.monotonic()
+        if now - self._last_write >= MANIFEST_EVERY_S:
+            write_manifest(self.folder, self.manifest)
+            self._last_write = now
+
+    def __exit__(self, exc_type, *exc) -> None:
+        try:
+            if exc_type is None:
+                self._flush()
+            self.manifest["n"] = sum(s["count"] for s in self.manifest["shards"])
+            write_manifest(self.folder, self.manifest)
+        finally:
+            self._lock.__exit__(exc_type, *exc)

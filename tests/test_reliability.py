@@ -1,0 +1,350 @@
+"""Careless use: nothing of the user's is deleted, one writer per folder, checksums that check,
+and one line (exit 2 for bad input, 1 for a failure) for every bad input. The README's
+reliability table lists these cases."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from PIL import Image
+
+from bindelta.errors import FolderLock, LockError
+
+BINDELTA = str(Path(sys.executable).parent / "bindelta")
+
+
+def run(args, env=None, **kw):
+    return subprocess.run([BINDELTA, *map(str, args)], capture_output=True, text=True, timeout=600,
+                          env={**os.environ, **(env or {})}, **kw)
+
+
+def one_line(out, code: int, *words):
+    """The command failed with ``code`` and said one error line holding every word."""
+    errors = [line for line in out.stderr.splitlines() if line.startswith("error:")]
+    assert out.returncode == code, (out.returncode, out.stderr[-2000:])
+    assert len(errors) == 1 and "Traceback" not in out.stderr, out.stderr[-2000:]
+    for w in words:
+        assert w in errors[0], (w, errors[0])
+    return errors[0]
+
+
+@pytest.fixture(scope="module")
+def data(library, tmp_path_factory):
+    """20 car renders in 2 shards, and a tiny trained R_G run on them."""
+    base = tmp_path_factory.mktemp("rel")
+    env = {"BINDELTA_LIBRARY": str(library)}
+    assert run(["render", "--category", "car", "--n", "20", "--size", "32", "--shard-size", "10", "--out",
+                base / "D"], env).returncode == 0
+    out = run(["train", "R_G", "--rendered", base / "D", "--out", base / "rg", "--steps-per-epoch", "2", "--epochs", "1",
+               "--size", "32", "--backbone", "resnet18", "--no-pretrained", "--rendered-per-category", "4"], env)
+    assert out.returncode == 0, out.stderr
+    Image.new("RGB", (64, 48), (90, 90, 90)).save(base / "photo.jpg")
+    return base, env
+
+
+def user_files(folder: Path) -> dict:
+    (folder / "sub").mkdir(parents=True, exist_ok=True)
+    (folder / "thesis.txt").write_text("three years of work")
+    (folder / "sub" / "data.csv").write_text("1,2,3\n")
+    return {p.relative_to(folder): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+
+def still_there(folder: Path, files: dict):
+    assert {p.relative_to(folder): p.read_bytes() for p in folder.rglob("*") if p.is_file()} == files
+
+
+# --------------------------------------------------------------------------- #
+# never delete what a user did not make
+# --------------------------------------------------------------------------- #
+def test_a_folder_of_the_users_files_is_never_replaced(library, tmp_path):
+    mine = tmp_path / "mine"
+    files = user_files(mine)
+    out = run(["assets", "list", "--library", mine])  # a listing: never writes
+    assert out.returncode == 0 and "not built yet" in out.stdout
+    still_there(mine, files)
+    one_line(run(["assets", "build", "--out", mine]), 2, "holds files bindelta did not make", "refusing")
+    still_there(mine, files)
+    one_line(run(["render", "--category", "car", "--n", "2", "--out", tmp_path / "d"], {"BINDELTA_LIBRARY": str(mine)}),
+             2, "refusing to replace it")
+    still_there(mine, files)
+    a_file = tmp_path / "lib.txt"
+    a_file.write_text("mine")
+    one_line(run(["assets", "build", "--out", a_file]), 2, "exists and is not a folder")
+    assert a_file.read_text() == "mine"
+    # a library bindelta made is replaced, and only that
+    built = tmp_path / "built"
+    assert run(["assets", "build", "--out", built, "--variants", "1"]).returncode == 0
+    assert (built / ".bindelta-library").is_file()
+    assert run(["assets", "build", "--out", built, "--variants", "2"]).returncode == 0
+    assert len(json.loads((built / "manifest.json").read_text())["models"]) == 24
+
+
+# --------------------------------------------------------------------------- #
+# one writer per folder
+# --------------------------------------------------------------------------- #
+def test_folder_lock_names_the_holder_and_a_dead_holder_is_taken_over(tmp_path):
+    holder = subprocess.Popen([sys.executable, "-c",
+                               "import sys, time; from bindelta.errors import FolderLock\n"
+                               f"l = FolderLock({str(tmp_path / 'out')!r}, 'test holder'); l.__enter__()\n"
+                               "print('locked', flush=True); time.sleep(60)"], stdout=subprocess.PIPE, text=True)
+    assert holder.stdout.readline().strip() == "locked"
+    with pytest.raises(LockError, match=rf"is being written by pid {holder.pid} on .*test holder"):
+        with FolderLock(tmp_path / "out"):
+            pass
+    holder.kill()  # kill -9: no cleanup ran
+    holder.wait()
+    with FolderLock(tmp_path / "out"):  # the lock of a dead process is simply taken over
+        with FolderLock(tmp_path / "out"):  # and a process may nest its own
+            pass
+
+
+def test_a_second_render_into_the_same_folder_gets_one_line(library, tmp_path):
+    env = {**os.environ, "BINDELTA_LIBRARY": str(library)}
+    args = [BINDELTA, "render", "--category", "car", "--n", "3000", "--size", "64", "--shard-size", "20",
+            "--out", str(tmp_path / "C")]
+    first = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((tmp_path / "C" / "car").glob("shard-*.tar")):
+        time.sleep(0.1)
+    second = subprocess.run(args, env=env, capture_output=True, text=True, timeout=300)
+    first.kill()
+    first.wait()
+    one_line(second, 1, f"is being written by pid {first.pid}")
+
+
+def test_render_workers_die_with_their_parent(library, tmp_path):
+    env = {**os.environ, "BINDELTA_LIBRARY": str(library)}
+    proc = subprocess.Popen([BINDELTA, "render", "--category", "car", "--n", "3000", "--size", "64", "--shard-size",
+                             "20", "--workers", "2", "--out", str(tmp_path / "W")], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    def children():
+        out = subprocess.run(["ps", "-eo", "pid,ppid"], capture_output=True, text=True).stdout.split("\n")[1:]
+        return [int(p) for p, pp in (line.split() for line in out if line.strip()) if int(pp) == proc.pid]
+
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((tmp_path / "W" / "car").glob("shard-*.tar")):
+        time.sleep(0.1)
+    workers = children()
+    assert len(workers) >= 2
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    deadline = time.time() + 15
+    alive = workers
+    while time.time() < deadline and alive:
+        alive = [w for w in alive if Path(f"/proc/{w}").exists() and "Z" not in Path(f"/proc/{w}/stat").read_text().split()[2]]
+        time.sleep(0.2)
+    assert not alive, alive
+
+
+# --------------------------------------------------------------------------- #
+# checksums that check
+# --------------------------------------------------------------------------- #
+def flip_member(folder: Path, shard: int, suffix: str, nbytes: int = 40, at: int = 100) -> str:
+    m = json.loads((folder / "manifest.json").read_text())
+    s = m["shards"][shard]
+    name, off, size, _ = [x for x in s["members"] if x[0].endswith(suffix)][1]
+    p = folder / s["file"]
+    b = bytearray(p.read_bytes())
+    for i in range(nbytes):
+        b[off + min(at, size - nbytes) + i] ^= 0xFF
+    p.write_bytes(bytes(b))
+    return name
+
+
+def test_damaged_shards_are_named_skipped_or_refused(data, tmp_path):
+    import shutil
+
+    base, env = data
+    bad = tmp_path / "D"
+    shutil.copytree(base / "D", bad)
+    jpg = flip_member(bad / "car", 0, ".jpg")  # a same-size bit flip inside a JPEG
+    label = flip_member(bad / "car", 1, ".json", nbytes=1, at=2)  # a label that is no longer UTF-8 JSON
+    out = run(["data", "verify", bad])
+    line = one_line(out, 2, "2 problem(s)")
+    assert jpg in out.stdout and label in out.stdout and "shard-000000.tar" in out.stdout and line
+    assert run(["data", "verify", base / "D"]).returncode == 0
+    out = run(["data", "summary", "--split", "rendered", "--root", bad, "--json"])
+    assert out.returncode == 0 and json.loads(out.stdout)["total"] == 18 and jpg in out.stderr
+    one_line(run(["data", "summary", "--split", "rendered", "--root", bad, "--strict"]), 2, jpg)
+    # training skips them too, naming them
+    out = run(["train", "R_G", "--rendered", bad, "--out", tmp_path / "r", "--steps-per-epoch", "1", "--epochs", "1",
+               "--size", "32", "--backbone", "resnet18", "--no-pretrained", "--rendered-per-category", "2"], env)
+    assert out.returncode == 0 and jpg in out.stderr
+    # a missing or truncated shard, a manifest that is not ours
+    (bad / "car" / "shard-000001.tar").unlink()
+    out = run(["data", "summary", "--split", "rendered", "--root", bad, "--json"])
+    assert out.returncode == 0 and "shard-000001.tar: missing" in out.stderr
+    (tmp_path / "E" / "car").mkdir(parents=True)
+    (tmp_path / "E" / "car" / "manifest.json").write_text("{}")
+    one_line(run(["data", "summary", "--split", "rendered", "--root", tmp_path / "E"]), 2, "not a bindelta manifest")
+    one_line(run(["train", "R_G", "--rendered", tmp_path / "E", "--out", tmp_path / "r2"]), 2, "not a bindelta manifest")
+
+
+def test_render_resume_replaces_a_shard_that_fails_its_checksum(library, tmp_path):
+    from bindelta.render.job import RenderConfig, run_render_job
+
+    def job(out):
+        return run_render_job(RenderConfig(categories=["car"], n=10, size=32, shard_size=5, out=out,
+                                           library=str(library)), progress_bar=False)
+
+    job(tmp_path / "a")
+    job(tmp_path / "ref")
+    flip_member(tmp_path / "a" / "car", 0, ".jpg")  # same size, other bytes
+    job(tmp_path / "a")
+    for name in ("shard-000000.tar", "shard-000001.tar"):
+        assert (tmp_path / "a" / "car" / name).read_bytes() == (tmp_path / "ref" / "car" / name).read_bytes()
+
+
+def test_assets_check_compares_the_files(tmp_path):
+    lib = tmp_path / "lib"
+    assert run(["assets", "build", "--out", lib, "--variants", "1"]).returncode == 0
+    assert run(["assets", "build", "--out", lib, "--check"]).returncode == 0
+    for obj in sorted(lib.glob("*/*.obj"))[:2]:
+        obj.write_text(obj.read_text().replace("v ", "v  ", 1))
+    out = run(["assets", "build", "--out", lib, "--check"])
+    one_line(out, 2, "2 models", "differ from a rebuild")
+    assert "aeroplane_000" in out.stderr and "bicycle_000" in out.stderr
+
+
+# --------------------------------------------------------------------------- #
+# training never reports success on a bad result
+# --------------------------------------------------------------------------- #
+@pytest.mark.parametrize("option,words", [
+    (["--lr", "inf"], "--lr must be a positive number"),
+    (["--epochs", "0"], "--epochs must be at least 1"),
+    (["--steps-per-epoch", "0"], "--steps-per-epoch must be at least 1"),
+    (["--kmeans", "0"], "--kmeans must be at least 2"),
+    (["--trials", "0"], "--trials must be at least 1"),
+    (["--lr-decay", "-1"], "--lr-decay must be in (0, 1]"),
+    (["--alpha", "nan"], "--alpha must be a number >= 0"),
+    (["--alpha", "big"], "give a number or 'adaptive'"),
+    (["--size", "0"], "--size must be at least 16"),
+    (["--rendered-per-category", "0"], "--rendered-per-category must be at least 1"),
+    (["--device", "cuda:7"], "no such CUDA device"),
+    (["--backbone", "vgg"], "unknown --backbone 'vgg'"),
+    (["--weights", "/nonexistent.pth"], "no such file"),
+])
+def test_train_options_out_of_range_are_one_line_and_write_nothing(data, tmp_path, option, words):
+    base, env = data
+    one_line(run(["train", "M_G+", "--rendered", base / "D", "--out", tmp_path / "r", *option], env), 2, words)
+    assert not (tmp_path / "r" / "checkpoint.pt").exists()
+
+
+def test_non_finite_weights_stop_the_run_and_no_such_checkpoint_is_written(data, tmp_path, monkeypatch):
+    from bindelta.train.checkpoint import read_checkpoint
+    from bindelta.train.trainer import TrainConfig, TrainingFailure, train
+
+    base, _ = data
+    real_step = torch.optim.Adam.step
+    calls = {"n": 0}
+
+    def poisoned(self, *a, **k):
+        out = real_step(self, *a, **k)
+        calls["n"] += 1
+        if calls["n"] == 6:  # the last step of the last epoch: its checkpoint would hold NaN
+            with torch.no_grad():
+                self.param_groups[0]["params"][0].fill_(float("nan"))
+        return out
+
+    monkeypatch.setattr(torch.optim.Adam, "step", poisoned)
+    cfg = TrainConfig.resolve("R_G", str(tmp_path / "r"), "quick", rendered=str(base / "D"), backbone="resnet18",
+                              pretrained=False, size=32, steps_per_epoch=3, epochs=2, rendered_per_category=2,
+                              checkpoint_every=100, categories=["car"])
+    with pytest.raises(TrainingFailure, match="became non-finite.*the last good checkpoint is kept at") as info:
+        train(cfg, log=lambda m: None)
+    assert info.value.exit_code == 1
+    state = read_checkpoint(tmp_path / "r")
+    assert state["epoch"] == 1 and not state["finished"]  # the end of the first epoch, before the poison
+    assert all(torch.isfinite(v).all() for v in state["model"].values() if v.is_floating_point())
+
+
+# --------------------------------------------------------------------------- #
+# one line for every bad input
+# --------------------------------------------------------------------------- #
+def test_render_bad_input_is_one_line(library, tmp_path, reference_dir):
+    env = {"BINDELTA_LIBRARY": str(library)}
+    base = ["render", "--category", "car", "--n", "4", "--size", "32"]
+    (tmp_path / "afile").write_text("x")
+    one_line(run([*base, "--out", tmp_path / "afile"], env), 2, "exists and is not a folder")
+    one_line(run([*base, "--out", "/proc/bindelta/none"], env), 2, "cannot write there")
+    one_line(run([*base, "--out", tmp_path / "d", "--seed", "-1"], env), 2, "--seed must be 0 or more")
+    one_line(run([*base, "--out", tmp_path / "d", "--preview", tmp_path / "p.xyz"], env), 2, "give a .png or .jpg")
+    one_line(run(["render", "--category", "car", "--n", "4", "--size", "0", "--out", tmp_path / "d"], env), 2,
+             "--size must be at least 8")
+    fake = tmp_path / "bg"
+    fake.mkdir()
+    for k in range(2):
+        (fake / f"{k}.jpg").write_text("not a photo")
+    one_line(run([*base, "--out", tmp_path / "d", "--backgrounds", fake], env), 2, "none of its 2 photos")
+    t0 = time.time()
+    one_line(run([*base, "--out", tmp_path / "d", "--ray", "127.0.0.1:1"], env), 2, "no Ray cluster answers")
+    assert time.time() - t0 < 60
+    out = run([*base, "--out", tmp_path / "w", "--workers", "100"], env)
+    assert out.returncode == 0 and f"using {os.cpu_count()}" in out.stderr
+    mat = tmp_path / "cad.mat"
+    import scipy.io
+
+    cad = np.empty((1, 2), dtype=[("vertices", "O"), ("faces", "O")])
+    box = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    cad[0, 0] = cad[0, 1] = (box, np.array([[1, 2, 3], [2, 3, 4]], float))
+    scipy.io.savemat(mat, {"car": cad})
+    one_line(run([*base, "--out", tmp_path / "m", "--models", f"{mat}#5"], env), 2, "has 2 models (#1 to #2), no #5")
+
+
+def test_train_eval_predict_bad_input_is_one_line(data, tmp_path):
+    base, env = data
+    (tmp_path / "afile").write_text("x")
+    one_line(run(["train", "R_G", "--rendered", base / "D", "--out", tmp_path / "afile"], env), 2,
+             "exists and is not a folder")
+    torch.save({"model": {}}, tmp_path / "noconfig.pt")
+    one_line(run(["eval", "--split", "rendered", "--root", base / "D", "--checkpoint", tmp_path / "noconfig.pt"]), 2,
+             "no checkpoint.pt")
+    photo = base / "photo.jpg"
+    one_line(run(["predict", photo, "--category", "car", "--checkpoint", tmp_path / "noconfig.pt"]), 2,
+             "not a bindelta checkpoint (no config)")
+
+    class Evil:
+        def __reduce__(self):
+            return (os.system, (f"touch {tmp_path / 'pwned'}",))
+
+    torch.save({"model": Evil(), "config": {}}, tmp_path / "evil.pt")
+    line = one_line(run(["predict", photo, "--category", "car", "--checkpoint", tmp_path / "evil.pt"]), 2,
+                    "loads safely")
+    assert "weights_only=False" not in line and not (tmp_path / "pwned").exists()
+    ck = torch.load(base / "rg" / "checkpoint.pt", weights_only=True)
+    next(v for v in ck["model"].values() if v.is_floating_point()).fill_(float("nan"))
+    (tmp_path / "nan").mkdir()
+    torch.save(ck, tmp_path / "nan" / "checkpoint.pt")
+    one_line(run(["eval", "--split", "rendered", "--root", base / "D", "--checkpoint", tmp_path / "nan"]), 2,
+             "not finite")
+    rg = base / "rg"
+    one_line(run(["eval", "--split", "rendered", "--root", base / "D", "--checkpoint", rg, "--batch", "0"]), 2,
+             "--batch and --top-k must be at least 1")
+    one_line(run(["eval", "--split", "rendered", "--root", base / "D", "--checkpoint", rg, "--out",
+                  tmp_path / "afile"]), 2, "exists and is not a folder")
+    one_line(run(["predict", photo, "--category", "car", "--checkpoint", rg, "--top-k", "-3"]), 2,
+             "--top-k must be at least 1")
+    one_line(run(["predict", photo, "--category", "car", "--checkpoint", rg, "--overlay", tmp_path / "x.xyz"]), 2,
+             "give a .png or .jpg")
+    one_line(run(["predict", photo, "--category", "chair", "--checkpoint", rg]), 2, "trained on car")
+    one_line(run(["predict", photo, "--category", "car", "--checkpoint", rg, "--bbox", "100,100,200,200"]), 2,
+             "entirely outside")
+    out = run(["predict", photo, "--category", "car", "--checkpoint", rg, "--bbox", "-10,5,30,40", "--json"])
+    assert out.returncode == 0 and "clipped to 0,5,30,40" in out.stderr
+    assert json.loads(out.stdout)["bbox"] == [0.0, 5.0, 30.0, 40.0]
+
+
+def test_a_huge_photo_is_refused_before_it_is_decoded(monkeypatch, tmp_path):
+    from bindelta.evaluate import predict as P
+
+    Image.new("RGB", (200, 100)).save(tmp_path / "big.png")
+    monkeypatch.setattr(P, "MAX_PIXELS", 10_000)
+    with pytest.raises(P.PredictInputError, match="200x100 pixels is more than"):
+        P.open_photo(tmp_path / "big.png")
