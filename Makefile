@@ -8,7 +8,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.bindelta-installed
 
-.PHONY: demo test osmesa venv clean-venv
+.PHONY: demo test transfer osmesa venv clean-venv
 
 DEMO := runs/demo
 # The demo's sizes, chosen by measurement on this project's 2-core CPU (no GPU), Dec 2026:
@@ -45,6 +45,48 @@ demo: venv osmesa
 	$(BIN)/bindelta eval --split rendered --root $(DEMO)/data --checkpoint $(DEMO)/R_G
 	@echo "== 6/6 report: both tables beside the best image-independent guess and a random rotation"
 	$(BIN)/bindelta report $(DEMO)/M_G+ $(DEMO)/R_G --split rendered --out $(DEMO)/report.md
+
+# `make transfer`: train on the bundled library, test on a real ShapeNet chair (issue 16).
+# The recipe of benchmarks/real_cad.py: the library's 100 models per category (70 train), part
+# colours redrawn per render (--materials random), photo-like augmentation in training (--augment:
+# box jitter, colour, blur, noise, JPEG), the ImageNet EfficientNet-Lite0, 64 px, twice the demo's
+# steps. Test sets: ground-truth box crops (as Pascal3D+ cuts its test objects) of the library's
+# held-out models and, when $(REFERENCE) is there, of the real ShapeNetCore chair, both over the
+# SUN photos of $(REFERENCE)/backgrounds (no training image shows a photo; without them the
+# held-out set uses procedural backgrounds and the real chair is skipped, said in one line).
+TRANSFER := runs/transfer
+TRANSFER_CATEGORIES := aeroplane,car,chair
+REFERENCE ?= ../shared/reference
+TRANSFER_TRAIN := --preset quick --rendered-per-category 16 --lr 1e-3 --lr-decay 0.3 --workers 0 --cache-images \
+  --augment --steps-per-epoch 200 --epochs 3 --resume
+TRANSFER_BG = $(if $(wildcard $(REFERENCE)/backgrounds),--backgrounds $(REFERENCE)/backgrounds,)
+
+transfer: venv osmesa
+	@echo "== 1/5 render 3000 training images of each of $(TRANSFER_CATEGORIES) (random part colours, resumable)"
+	$(BIN)/bindelta render --category $(TRANSFER_CATEGORIES) --n 3000 --size 64 --shard-size 500 --workers 2 \
+	  --materials random --out $(TRANSFER)/data --preview $(TRANSFER)/render_preview.png
+	@echo "== 2/5 test sets: ground-truth box crops of the held-out library models (and the real chair)"
+	$(BIN)/bindelta render --category $(TRANSFER_CATEGORIES) --n 600 --size 64 --shard-size 600 --workers 2 --seed 1 \
+	  --crop box $(TRANSFER_BG) --out $(TRANSFER)/test-library
+	@if [ -f $(REFERENCE)/shapenet_chair/model.obj ]; then \
+	  $(BIN)/bindelta render --category chair --n 600 --size 64 --shard-size 600 --workers 2 --seed 1 --crop box \
+	    $(TRANSFER_BG) --models $(REFERENCE)/shapenet_chair/model.obj --frame shapenet --out $(TRANSFER)/test-real-chair; \
+	else echo "note: $(REFERENCE)/shapenet_chair/model.obj is not here: the real-chair test is skipped"; fi
+	@echo "== 3/5 train M_G+ (300 steps of M_S+ first) and C on the train models' renders"
+	$(BIN)/bindelta train M_G+ --rendered $(TRANSFER)/data --out $(TRANSFER)/M_G+ $(TRANSFER_TRAIN) --init-steps 300
+	$(BIN)/bindelta train C --rendered $(TRANSFER)/data --out $(TRANSFER)/C $(TRANSFER_TRAIN)
+	@echo "== 4/5 evaluate both on the held-out library models (and the real chair)"
+	for m in M_G+ C; do \
+	  $(BIN)/bindelta eval --split rendered --root $(TRANSFER)/test-library --checkpoint $(TRANSFER)/$$m \
+	    --out $(TRANSFER)/$$m/eval-held-out-library || exit 1; \
+	  if [ -d $(TRANSFER)/test-real-chair ]; then \
+	    $(BIN)/bindelta eval --split rendered --root $(TRANSFER)/test-real-chair --models all \
+	      --checkpoint $(TRANSFER)/$$m --out $(TRANSFER)/$$m/eval-real-chair || exit 1; fi; \
+	done
+	@echo "== 5/5 reports beside the best image-independent guess and a random rotation"
+	$(BIN)/bindelta report $(TRANSFER)/M_G+ $(TRANSFER)/C --split held-out-library --out $(TRANSFER)/report-held-out-library.md
+	@if [ -d $(TRANSFER)/test-real-chair ]; then \
+	  $(BIN)/bindelta report $(TRANSFER)/M_G+ $(TRANSFER)/C --split real-chair --out $(TRANSFER)/report-real-chair.md; fi
 
 test: venv osmesa
 	$(BIN)/python -m pytest

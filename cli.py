@@ -166,7 +166,7 @@ def assets_list(
 
 @assets_app.command("build")
 def assets_build(
-    variants: int = typer.Option(10, help="Models per category (the first 10 are the same for any N)."),
+    variants: int = typer.Option(100, help="Models per category (model k is the same for any N)."),
     out: Optional[Path] = typer.Option(None, help="Where to write it (default: the library folder)."),
     check: bool = typer.Option(False, help="Rebuild in a temporary folder and compare with the files on disk."),
 ) -> None:
@@ -229,6 +229,8 @@ def render(
                                                      "(default: the bundled library). With --category all: a folder "
                                                      "holding {category}/, {synset}/ or {category}.mat."),
     frame: Optional[str] = typer.Option(None, help="Axes of --models files: pascal3d, shapenet or UP,FRONT (default by source)."),
+    variants: Optional[int] = typer.Option(None, help="The bundled library: only its first N models per category "
+                                                      "(default all; a larger N builds them)."),
     backgrounds: Optional[Path] = typer.Option(None, help="SUN397-style folder of photos (default: procedural clutter)."),
     size: int = typer.Option(224, help="Output image side in pixels."),
     seed: int = typer.Option(0, help="Seed: sample i depends only on (seed, category, i)."),
@@ -240,6 +242,8 @@ def render(
     viewpoints: str = typer.Option("prior", help="prior (built-in), kde (fitted to --pascal3d / --kde) or uniform (SO(3))."),
     crop: str = typer.Option("truncated", help="truncated (Render for CNN's truncation crops, for training) or box "
                                                "(the object's tight box, as Pascal3D+ test crops)."),
+    materials: str = typer.Option("as-is", help="as-is (each part's own material) or random (part colours redrawn "
+                                                "per sample: domain randomisation)."),
     pascal3d: Optional[Path] = typer.Option(None, help="Pascal3D+ root: fit the viewpoint and truncation KDEs to VOC "
                                                        "train first (written to OUT/pascal3d-kde/)."),
     kde: Optional[Path] = typer.Option(None, help="A folder of {category}.json KDE files (from an earlier --pascal3d)."),
@@ -259,10 +263,11 @@ def render(
 
         kde = write_kde_files(pascal3d, cats, out / "pascal3d-kde")
     config = RenderConfig(
-        categories=cats, n=n, out=out, models=str(models) if models else None, frame=frame,
+        categories=cats, n=n, out=out, models=str(models) if models else None, frame=frame, variants=variants,
         backgrounds=str(backgrounds) if backgrounds else None, size=size, seed=seed, workers=workers,
         force_workers=force_workers, ray_address=ray, shard_size=shard_size, save_masks=save_masks,
-        viewpoints=viewpoints, crop=crop, kde=str(kde) if kde else None, image_format=image_format, supersample=supersample,
+        viewpoints=viewpoints, crop=crop, materials=materials, kde=str(kde) if kde else None,
+        image_format=image_format, supersample=supersample,
         backend=backend,
     )
     manifests = run_render_job(config, warn=_warn)
@@ -445,6 +450,8 @@ def train(
     rendered_per_category: Optional[int] = typer.Option(None, help="Rendered images per category per batch."),
     workers: Optional[int] = typer.Option(None, help="DataLoader workers (0: load in the training process)."),
     cache_images: Optional[bool] = typer.Option(None, help="Keep decoded renders in memory."),
+    augment: Optional[bool] = typer.Option(None, help="Photo-like augmentation of the renders: box jitter, colour, "
+                                                      "blur, noise, JPEG (off by default)."),
     seed: int = typer.Option(0, help="Seed."),
     device: Optional[str] = typer.Option(None, help="cpu, cuda, cuda:1 (default: CUDA when present)."),
 ) -> None:

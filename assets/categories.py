@@ -100,10 +100,16 @@ def _pick(rng, options):
 # --------------------------------------------------------------------------- #
 # car
 # --------------------------------------------------------------------------- #
+#: car body styles: a three-box sedan, a hatchback, an SUV, an estate (wagon), a low coupe,
+#: a one-box van with a short bonnet, and a pickup whose cab ends halfway before an open bed
+CAR_STYLES = ["sedan", "hatchback", "suv", "wagon", "coupe", "van", "pickup"]
+
+
 def sample_car(rng) -> dict:
-    style = _pick(rng, ["sedan", "hatchback", "suv", "wagon", "coupe"])
+    style = _pick(rng, CAR_STYLES)
     length = rng.uniform(3.8, 5.0) if style != "hatchback" else rng.uniform(3.5, 4.2)
-    height = {"suv": rng.uniform(1.6, 1.85), "coupe": rng.uniform(1.2, 1.35)}.get(style, rng.uniform(1.38, 1.52))
+    height = {"suv": rng.uniform(1.6, 1.85), "coupe": rng.uniform(1.2, 1.35), "van": rng.uniform(1.8, 2.1),
+              "pickup": rng.uniform(1.7, 1.85)}.get(style, rng.uniform(1.38, 1.52))
     return {
         "style": style,
         "length": _r(length),
@@ -112,7 +118,8 @@ def sample_car(rng) -> dict:
         "wheel_radius": _r(rng.uniform(0.30, 0.34) + (0.05 if style == "suv" else 0.0)),
         "wheelbase_frac": _r(rng.uniform(0.57, 0.63)),
         "clearance": _r(rng.uniform(0.14, 0.18) + (0.08 if style == "suv" else 0.0)),
-        "bonnet_frac": _r(rng.uniform(0.24, 0.32) if style != "suv" else rng.uniform(0.18, 0.24)),
+        "bonnet_frac": _r({"suv": rng.uniform(0.18, 0.24), "van": rng.uniform(0.1, 0.15),
+                           "pickup": rng.uniform(0.2, 0.25)}.get(style, rng.uniform(0.24, 0.32))),
         "body_frac": _r(rng.uniform(0.52, 0.6)),
         "paint": _r(list(_pick(rng, PAINTS))),
     }
@@ -138,16 +145,19 @@ def build_car(p) -> Model:
     style = p["style"]
     ws0 = y0 + L * p["bonnet_frac"]
     roof_top = H
-    rear_end = {"hatchback": y1 - 0.12, "suv": y1 - 0.12, "wagon": y1 - 0.15}.get(style, y1 - L * 0.2)
-    ws1 = ws0 + (0.75 if style != "suv" else 0.45) * (H - zb) / 0.55 * 0.5
-    rear_slope = {"hatchback": 0.25, "suv": 0.12, "wagon": 0.12, "coupe": 0.9}.get(style, 0.65)
+    rear_end = {"hatchback": y1 - 0.12, "suv": y1 - 0.12, "wagon": y1 - 0.15, "van": y1 - 0.06,
+                "pickup": ws0 + 0.45 * L}.get(style, y1 - L * 0.2)
+    ws1 = ws0 + (0.75 if style not in ("suv", "van") else 0.45) * (H - zb) / 0.55 * 0.5
+    rear_slope = {"hatchback": 0.25, "suv": 0.12, "wagon": 0.12, "coupe": 0.9, "van": 0.04,
+                  "pickup": 0.03}.get(style, 0.65)
     rr0 = rear_end - rear_slope * (H - zb)
     cw = W * 0.86
     rings = [
         rounded_rect_y(ws0, cw, zb - 0.05, zb + 0.01, 0.02),
         rounded_rect_y(ws1, cw * 0.9, zb - 0.05, roof_top - 0.03, 0.06),
         rounded_rect_y(rr0, cw * 0.9, zb - 0.05, roof_top - 0.03, 0.06),
-        rounded_rect_y(rear_end, cw, zb - 0.05, zb + 0.01 + (0.1 if style in ("hatchback", "suv", "wagon") else 0.0), 0.02),
+        rounded_rect_y(rear_end, cw, zb - 0.05,
+                       zb + 0.01 + (0.1 if style in ("hatchback", "suv", "wagon", "van", "pickup") else 0.0), 0.02),
     ]
     m.add(loft(rings, "glass"))
     m.add(loft([
@@ -172,6 +182,11 @@ def build_car(p) -> Model:
     m.add(box([0.0, y0 + 0.07, c + 0.1], [W * 0.92, 0.16, 0.14], "darkmetal"))
     m.add(box([0.0, y1 - 0.05, c + 0.1], [W * 0.92, 0.12, 0.14], "darkmetal"))
     m.add_pair(box([W / 2 + 0.05, ws0 + 0.2, zb + 0.05], [0.1, 0.08, 0.08], paint))  # mirrors
+    if style == "pickup":  # the open bed behind the cab: side walls and a tailgate on the body
+        bed0, bed1 = rear_end + 0.05, y1 - 0.04
+        m.add_pair(box([W / 2 - 0.03, (bed0 + bed1) / 2, zb + 0.12], [0.05, bed1 - bed0, 0.24], paint))
+        m.add(box([0.0, bed1 - 0.02, zb + 0.12], [W - 0.02, 0.05, 0.24], paint))
+        m.add(box([0.0, (bed0 + bed1) / 2, zb + 0.005], [W - 0.1, bed1 - bed0, 0.01], "black"))  # bed floor
     return m
 
 
@@ -306,18 +321,27 @@ def build_train(p) -> Model:
 # --------------------------------------------------------------------------- #
 # aeroplane
 # --------------------------------------------------------------------------- #
+#: aeroplane kinds: a swept-wing airliner with wing engines, a fighter-style jet, a
+#: straight-wing propeller aircraft, a glider (long slender wings, T-tail, no engine) and a
+#: business jet (engines on the rear fuselage, T-tail)
+AEROPLANE_KINDS = ["airliner", "airliner", "jet", "propeller", "glider", "bizjet"]
+
+
 def sample_aeroplane(rng) -> dict:
-    kind = _pick(rng, ["airliner", "airliner", "jet", "propeller"])
+    kind = _pick(rng, AEROPLANE_KINDS)
     return {
         "kind": kind,
-        "fuselage_radius": _r(rng.uniform(0.045, 0.06) if kind != "jet" else rng.uniform(0.035, 0.045)),
-        "span": _r(rng.uniform(0.9, 1.2) if kind != "jet" else rng.uniform(0.6, 0.8)),
-        "sweep_deg": _r(rng.uniform(20, 35) if kind != "propeller" else rng.uniform(0, 8)),
-        "root_chord": _r(rng.uniform(0.18, 0.24) if kind != "jet" else rng.uniform(0.3, 0.4)),
+        "fuselage_radius": _r({"jet": rng.uniform(0.035, 0.045), "glider": rng.uniform(0.028, 0.036)}.get(
+            kind, rng.uniform(0.045, 0.06))),
+        "span": _r({"jet": rng.uniform(0.6, 0.8), "glider": rng.uniform(1.4, 1.8), "bizjet": rng.uniform(0.75, 0.95)}
+                   .get(kind, rng.uniform(0.9, 1.2))),
+        "sweep_deg": _r(rng.uniform(20, 35) if kind not in ("propeller", "glider") else rng.uniform(0, 8)),
+        "root_chord": _r({"jet": rng.uniform(0.3, 0.4), "glider": rng.uniform(0.08, 0.11)}.get(
+            kind, rng.uniform(0.18, 0.24))),
         "taper": _r(rng.uniform(0.25, 0.4)),
         "wing_y": _r(rng.uniform(-0.08, 0.02)),
-        "high_wing": bool(kind == "propeller" and rng.uniform() < 0.6),
-        "engines": int(_pick(rng, [2, 2, 4]) if kind == "airliner" else (2 if kind == "propeller" else 0)),
+        "high_wing": bool((kind == "propeller" and rng.uniform() < 0.6) or kind == "glider"),
+        "engines": int({"airliner": _pick(rng, [2, 2, 4]), "propeller": 2, "bizjet": 2}.get(kind, 0)),
         "tail_colour": _r(list(_pick(rng, PAINTS))),
         "body_colour": _r(list(_pick(rng, [(0.93, 0.93, 0.93), (0.90, 0.90, 0.92), (0.7, 0.72, 0.75)]))),
     }
@@ -348,13 +372,18 @@ def build_aeroplane(p) -> Model:
     # tail plane and fin
     st, ht = s * 0.35, 0.16
     ty = 0.38
-    tailplane = [[0.0, ty + 0.1, rf * 0.45], [0.0, ty, rf * 0.45], [st, ty + st * sweep + 0.05, rf * 0.5],
-                 [st, ty + st * sweep + 0.1, rf * 0.5]]
+    t_tail = p["kind"] in ("glider", "bizjet")
+    zt = rf * 0.7 + ht if t_tail else rf * 0.45  # a T-tail's tailplane sits on top of the fin
+    tailplane = [[0.0, ty + 0.1, zt], [0.0, ty, zt], [st, ty + st * sweep + 0.05, zt + rf * 0.05],
+                 [st, ty + st * sweep + 0.1, zt + rf * 0.05]]
     m.add_pair(panel(tailplane, 0.012, body))
     fin = [[0.0, 0.5, rf * 0.7], [0.0, 0.47, rf * 0.7 + ht], [0.0, 0.41, rf * 0.7 + ht], [0.0, 0.3, rf * 0.7]]
     m.add(panel(fin, 0.012, tail))
+    if p["kind"] == "bizjet":  # two engines on pylons at the rear fuselage
+        m.add_pair(cylinder([rf * 1.9, 0.18, rf * 0.5], [rf * 1.9, 0.33, rf * 0.5], rf * 0.55, "darkmetal", 16, rf * 0.45))
+        m.add_pair(box([rf * 1.3, 0.26, rf * 0.5], [rf * 1.0, 0.06, 0.008], body))
     # engines under the wings (or propellers on a straight wing)
-    n_side = p["engines"] // 2
+    n_side = p["engines"] // 2 if p["kind"] != "bizjet" else 0
     for k in range(n_side):
         x = s * (0.33 + 0.3 * k)
         y = yl + x * sweep - 0.05
@@ -636,20 +665,58 @@ def build_bottle(p) -> Model:
 # --------------------------------------------------------------------------- #
 # chair
 # --------------------------------------------------------------------------- #
+#: chair kinds: a four-legged dining chair with a slat or panel back, a boxy armchair, an
+#: office chair on a five-star base, a high stool with a low back, a modern wooden lounge
+#: armchair whose curved rail runs from one armrest round the back to the other, a
+#: one-piece shell (bucket) seat on four legs or a pedestal, and a Windsor chair with a
+#: spindle back under a curved top rail
+CHAIR_KINDS = ["dining", "dining", "armchair", "office", "stool_back", "lounge", "lounge", "shell", "windsor"]
+
+
 def sample_chair(rng) -> dict:
-    kind = _pick(rng, ["dining", "dining", "armchair", "office", "stool_back"])
+    kind = _pick(rng, CHAIR_KINDS)
+    wide = kind in ("armchair", "lounge")
     return {
         "kind": kind,
-        "seat_width": _r(rng.uniform(0.42, 0.5) if kind != "armchair" else rng.uniform(0.5, 0.6)),
-        "seat_depth": _r(rng.uniform(0.4, 0.48)),
-        "seat_height": _r(rng.uniform(0.43, 0.48)),
-        "back_height": _r(rng.uniform(0.38, 0.5)),
-        "back_tilt": _r(rng.uniform(0.0, 0.08)),
-        "slats": int(rng.integers(0, 4)),
+        "seat_width": _r(rng.uniform(0.42, 0.5) if not wide else rng.uniform(0.5, 0.62)),
+        "seat_depth": _r(rng.uniform(0.4, 0.48) if kind != "lounge" else rng.uniform(0.46, 0.56)),
+        "seat_height": _r(rng.uniform(0.43, 0.48) if kind != "lounge" else rng.uniform(0.37, 0.44)),
+        "back_height": _r(rng.uniform(0.38, 0.5) if kind != "lounge" else rng.uniform(0.22, 0.38)),
+        "back_tilt": _r(rng.uniform(0.0, 0.08) if kind not in ("lounge", "shell") else rng.uniform(0.04, 0.14)),
+        "slats": int(rng.integers(0, 4)) if kind != "windsor" else int(rng.integers(5, 10)),
         "leg_radius": _r(rng.uniform(0.015, 0.025)),
+        "splay": _r(rng.uniform(0.0, 0.06) if kind in ("lounge", "shell", "windsor") else 0.0),
+        "arm_height": _r(rng.uniform(0.17, 0.26)),
+        "pedestal": bool(kind == "shell" and rng.uniform() < 0.4),
         "wood": _r(list(_pick(rng, WOODS))),
         "fabric": _r(list(_pick(rng, FABRICS))),
+        "shell_colour": _r(list(_pick(rng, PAINTS + [(0.92, 0.92, 0.9), (0.08, 0.08, 0.09)]))),
     }
+
+
+def _arc_back(w: float, d: float, y0: float, depth: float, n: int = 7) -> np.ndarray:
+    """(n, 2) points (x >= 0, y) of the right half of a U in plan: from the back centre
+    (0, y0 + depth) round to the right side at (w / 2, y0), the back of a chair."""
+    t = np.linspace(0.0, np.pi / 2, n)
+    return np.stack([w / 2 * np.sin(t), y0 + depth * np.cos(t)], 1)
+
+
+def _band(points: np.ndarray, z_bottom, z_top, thickness: float, material: str) -> list[Part]:
+    """A curved upright band through plan points (n, 2): one thin panel a segment, its
+    bottom and top at heights z_bottom[i], z_top[i]."""
+    zb, zt = np.broadcast_to(z_bottom, len(points)), np.broadcast_to(z_top, len(points))
+    out = []
+    for i in range(len(points) - 1):
+        (x0, y0), (x1, y1) = points[i], points[i + 1]
+        corners = [[x0, y0, zb[i]], [x1, y1, zb[i + 1]], [x1, y1, zt[i + 1]], [x0, y0, zt[i]]]
+        out.append(panel(corners, thickness, material))
+    return out
+
+
+def _four_legs(m: Model, w: float, d: float, top: float, lr: float, splay: float, frame: str) -> None:
+    """Four legs from the seat corners down to the floor, splayed outward by ``splay``."""
+    for y, sy in ((-d / 2 + 0.04, -1.0), (d / 2 - 0.04, 1.0)):
+        m.add_pair(tube([[w / 2 - 0.04 + splay, y + sy * splay, 0.0], [w / 2 - 0.04, y, top]], lr, frame, 10))
 
 
 def build_chair(p) -> Model:
@@ -661,6 +728,9 @@ def build_chair(p) -> Model:
     lr = p["leg_radius"]
     t = 0.05
     kind = p["kind"]
+    if kind in ("lounge", "shell", "windsor"):
+        {"lounge": _lounge_chair, "shell": _shell_chair, "windsor": _windsor_chair}[kind](m, p, wood, fabric)
+        return m
     frame = "darkmetal" if kind == "office" else wood
     m.add(box([0.0, 0.0, hs - t / 2], [w, d, t], fabric if kind != "stool_back" else wood))
     if kind == "office":
@@ -690,6 +760,62 @@ def build_chair(p) -> Model:
         m.add_pair(box([w / 2 - 0.02, 0.0, hs + 0.22], [0.05, d * 0.9, 0.04], frame))
         m.add_pair(cylinder([w / 2 - 0.02, -d / 2 + 0.06, hs - t], [w / 2 - 0.02, -d / 2 + 0.06, hs + 0.2], lr, frame, 10))
     return m
+
+
+def _lounge_chair(m: Model, p: dict, wood: str, fabric: str) -> None:
+    """A modern wooden armchair: splayed legs, a cushion, and one curved rail that runs from
+    the front of the right armrest round the back (rising to the backrest) to the left."""
+    w, d, hs, hb, lr, splay = p["seat_width"], p["seat_depth"], p["seat_height"], p["back_height"], \
+        p["leg_radius"] * 1.3, p["splay"]
+    ha, tilt = hs + p["arm_height"], p["back_tilt"]
+    m.add(box([0.0, 0.0, hs - 0.05], [w - 0.04, d - 0.04, 0.04], wood))  # seat frame
+    m.add(box([0.0, -0.01, hs + 0.01], [w - 0.08, d - 0.08, 0.07], fabric))  # cushion
+    _four_legs(m, w, d, hs - 0.05, lr, splay, wood)
+    plan = _arc_back(w, d, -d / 2 + 0.06, d - 0.02 + tilt, 8)  # back centre -> right side, toward the front
+    heights = ha + (hs + hb + 0.12 - ha) * np.cos(np.linspace(0.0, np.pi / 2, len(plan))) ** 2
+    rail = [[x, y, z] for (x, y), z in zip(plan, heights)] + [[w / 2, -d / 2 + 0.02, ha]]
+    m.add_pair(tube(rail, lr * 0.9, wood, 10))
+    m.add_pair(_band(plan[:4], heights[:4] - 0.05 - hb * 0.35, heights[:4] - 0.01, 0.02, wood))  # backrest
+    m.add_pair(tube([[w / 2 - 0.04, -d / 2 + 0.04, hs - 0.05], [w / 2, -d / 2 + 0.04, ha]], lr, wood, 10))  # arm post
+    m.add_pair(tube([[w / 2 - 0.04, d / 2 - 0.04, hs - 0.05], [plan[3][0], plan[3][1], heights[3]]], lr, wood, 10))
+
+
+def _shell_chair(m: Model, p: dict, wood: str, fabric: str) -> None:
+    """A one-piece shell: a seat whose sides and back rise round it, on four thin legs or a
+    pedestal with a cross base."""
+    w, d, hs, hb, lr, splay = p["seat_width"], p["seat_depth"], p["seat_height"], p["back_height"], \
+        p["leg_radius"], p["splay"]
+    shell = m.colour("shell", p["shell_colour"], 0.4, 60.0)
+    m.add(box([0.0, 0.0, hs - 0.02], [w, d, 0.03], shell))
+    plan = _arc_back(w, d, -d / 2 + 0.08, d - 0.08 + p["back_tilt"], 8)
+    rise = np.cos(np.linspace(0.0, np.pi / 2, len(plan)))  # 1 at the back centre, 0 at the sides
+    m.add_pair(_band(plan, hs - 0.02, hs + 0.08 + (hb - 0.04) * rise, 0.025, shell))
+    if p["pedestal"]:
+        m.add(cylinder([0, 0, 0.03], [0, 0, hs - 0.03], 0.025, "metal", 12))
+        m.add_pair(box([0.14, 0.0, 0.015], [0.28, 0.04, 0.03], "metal"))
+        m.add(box([0.0, 0.0, 0.015], [0.04, 0.56, 0.03], "metal"))
+    else:
+        _four_legs(m, w * 0.9, d * 0.9, hs - 0.03, lr * 0.7, splay, "metal" if p["slats"] % 2 else wood)
+
+
+def _windsor_chair(m: Model, p: dict, wood: str, fabric: str) -> None:
+    """A Windsor chair: a thick seat on splayed legs with stretchers, spindles rising from the
+    rear of the seat to a curved top rail."""
+    w, d, hs, hb, lr, splay = p["seat_width"], p["seat_depth"], p["seat_height"], p["back_height"], \
+        p["leg_radius"], p["splay"]
+    tilt = p["back_tilt"]
+    m.add(box([0.0, 0.0, hs - 0.025], [w, d, 0.05], wood))
+    _four_legs(m, w, d, hs - 0.05, lr, splay, wood)
+    m.add_pair(tube([[w / 2 - 0.04 + splay * 0.6, -d / 2 + 0.04, 0.16], [w / 2 - 0.04 + splay * 0.6, d / 2 - 0.04,
+                                                                            0.16]], lr * 0.7, wood, 8))
+    base = _arc_back(w * 0.85, d, 0.0, d / 2 - 0.04, 7)
+    top = _arc_back(w * 0.95, d, tilt * 0.6, d / 2 - 0.04 + tilt * 0.6, 7)
+    m.add_pair(tube([[x, y, hs + hb] for x, y in top], lr * 1.2, wood, 10))
+    n = max(2, p["slats"] // 2)
+    for k in range(n):  # spindles of the right half; the mirror adds the left
+        i = int(round(k * (len(base) - 2) / max(n - 1, 1)))
+        (x0, y0), (x1, y1) = base[i], top[i]
+        m.add_pair(tube([[x0 + 0.01, y0, hs], [x1 + 0.01, y1, hs + hb]], lr * 0.5, wood, 8))
 
 
 # --------------------------------------------------------------------------- #

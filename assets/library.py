@@ -16,7 +16,7 @@ are byte-for-byte the same on every build (the OBJ writer here fixes the float
 format; nothing depends on a mesh library's exporter).
 
 Split: within every block of ten models, indices 7, 8 and 9 are held out (``test``),
-the rest ``train``: 3 test models of the default 10 per category.
+the rest ``train``: 30 test models of the default 100 per category.
 
 The library lives in ``$BINDELTA_LIBRARY`` when set, else ``assets/library/`` of the
 checkout (ignored by git), and is (re)built on first use when missing or out of date
@@ -42,7 +42,9 @@ from bindelta.errors import BindeltaError
 
 LIBRARY_VERSION = 1
 LIBRARY_SEED = 20181203  # BMVC 2018
-DEFAULT_VARIANTS = 10
+#: models per category of the default library: enough shapes for a network to learn the
+#: category rather than a handful of models (1,200 models, about 160 MB, built in about 30 s)
+DEFAULT_VARIANTS = 100
 TEST_INDICES = (7, 8, 9)  # within each block of 10
 ENV_VAR = "BINDELTA_LIBRARY"
 MARKER = ".bindelta-library"
@@ -271,21 +273,24 @@ def read_manifest(library: Path | str | None = None) -> dict:
         raise LibraryError(f"{path}: unreadable library manifest ({exc}); rebuild with: bindelta assets build") from None
 
 
-def is_current(library: Path | str | None = None, variants: int = DEFAULT_VARIANTS) -> bool:
-    """Whether ``library`` exists, was built by this code, and has >= ``variants`` models per category."""
+def is_current(library: Path | str | None = None, variants: int | None = None) -> bool:
+    """Whether ``library`` exists, was built by this code, and (when ``variants`` is given)
+    has at least that many models per category."""
     try:
         m = read_manifest(library)
     except LibraryError:
         return False
-    return (m.get("generator_hash") == generator_hash() and m.get("variants", 0) >= variants
+    return (m.get("generator_hash") == generator_hash() and m.get("variants", 0) >= (variants or 0)
             and set(m.get("categories", [])) >= set(CATEGORIES))
 
 
-def ensure_library(library: Path | str | None = None, variants: int = DEFAULT_VARIANTS, progress=None) -> Path:
-    """The library folder, built first when missing or stale. Returns the folder."""
+def ensure_library(library: Path | str | None = None, variants: int | None = None, progress=None) -> Path:
+    """The library folder, built first (``variants`` per category, default DEFAULT_VARIANTS)
+    when missing, made by other generator code, or smaller than ``variants``. A current
+    library of any size is used as it is (``bindelta assets build --variants N`` chose it)."""
     library = Path(library) if library is not None else default_library_dir()
     if not is_current(library, variants):
-        build_library(library, variants=variants, progress=progress)
+        build_library(library, variants=variants or DEFAULT_VARIANTS, progress=progress)
     return library
 
 
@@ -338,5 +343,7 @@ def listing(library: Path | str | None = None, category: str | None = None,
     library = Path(library) if library is not None else default_library_dir()
     if is_current(library):
         return library_models(library, category, split), read_manifest(library)["variants"], True
-    entries = planned_models(DEFAULT_VARIANTS)
+    if category is not None and category not in CATEGORIES:
+        raise LibraryError(f"unknown category {category!r}; valid: {', '.join(CATEGORIES)}")
+    entries = planned_models(DEFAULT_VARIANTS, [category] if category else CATEGORIES)
     return library_models(library, category, split, entries=entries), DEFAULT_VARIANTS, False

@@ -118,11 +118,14 @@ class RenderedImages(Dataset):
     """Rendered samples (:class:`bindelta.data.rendered.RenderedSample`), read by offset.
 
     cache: keep each decoded image (uint8) in memory after its first read (each
-    DataLoader worker process has its own cache).
+    DataLoader worker process has its own cache). augment: an
+    :class:`bindelta.data.augment.Augmentation` applied per (seed, epoch, index, draw)
+    in training (None: the images as rendered).
     """
 
-    def __init__(self, samples, size: int = 224, cache: bool = False):
+    def __init__(self, samples, size: int = 224, cache: bool = False, augment=None, seed: int = 0):
         self.samples, self.size, self.cache = list(samples), int(size), cache
+        self.augment, self.seed = augment, int(seed)
         self._decoded: dict[int, torch.Tensor] = {}
 
     def __len__(self):
@@ -145,7 +148,11 @@ class RenderedImages(Dataset):
 
     def get(self, index: int, epoch: int, draw: int = 0) -> dict:
         s = self.samples[index]
-        return _item(self.image(index), s.rotation, s.category, False, index)
+        image = self.image(index)
+        if self.augment is not None:
+            rng = np.random.default_rng([self.seed, epoch, index, draw, 1])
+            image = self.augment(Image.fromarray(image.numpy().transpose(1, 2, 0)), rng)
+        return _item(image, s.rotation, s.category, False, index)
 
 
 class TrainingSet(Dataset):

@@ -65,11 +65,12 @@ def test_set(split: str, root, size: int, models: str = "test", keep_difficult: 
             samples = load_rendered(root, present, models=models)
         except RenderedDataError as exc:
             raise EvaluationError(str(exc)) from None
-        paths = {}
+        models_of = {}  # (category, model id) -> (mesh path, the frame it was rendered in)
         for c in {s.category for s in samples}:
             m = read_manifest(Path(root) / c)
-            paths.update({(c, k): v.get("path") for k, v in m["models"].items()})
-        info = [{"id": s.id, "category": s.category, "model": paths.get((s.category, s.model_id))} for s in samples]
+            models_of.update({(c, k): (v.get("path"), v.get("frame")) for k, v in m["models"].items()})
+        info = [{"id": s.id, "category": s.category, "model": models_of.get((s.category, s.model_id), (None, None))[0],
+                 "frame": models_of.get((s.category, s.model_id), (None, None))[1]} for s in samples]
         return RenderedImages(samples, size), info
     raise EvaluationError(f"unknown --split {split!r}; use pascal-val or rendered")
 
@@ -102,6 +103,7 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
     from bindelta.train.checkpoint import CheckpointError, load_model
 
     device = device or ("cuda" if torch.cuda.is_available() else "cpu")
+    models = None if models == "all" else models
     if batch < 1 or top_k < 1:
         raise EvaluationError(f"--batch and --top-k must be at least 1 (got {batch}, {top_k})")
     if split not in ("pascal-val", "rendered"):
@@ -181,7 +183,7 @@ def _pictures(out: Path, model_name: str, split: str, summary: dict, rows) -> No
         key = meta["model"] or meta["category"]
         if key not in cad_cache:
             path = meta["model"] or str(default_model_path(meta["category"]))
-            cad_cache[key] = load_cad(path).scene
+            cad_cache[key] = load_cad(path, frame=meta.get("frame") if meta["model"] else "pascal3d").scene
         return cad_cache[key]
 
     for c in sorted(set(cats)):

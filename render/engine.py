@@ -30,7 +30,7 @@ from bindelta import CATEGORIES
 from bindelta.geometry import camera_centre, camera_pose, extrinsics, so3_log, viewpoint_to_rotation
 from bindelta.render.backend import import_pyrender
 from bindelta.render.backgrounds import ProceduralBackgrounds, grey_background
-from bindelta.render.recipe import SampleSpec
+from bindelta.render.recipe import SampleSpec, random_colours
 
 #: MAX point lights pyrender compiles into its shader (its default 4 < Render for CNN's 6)
 MAX_POINT_LIGHTS = 8
@@ -106,7 +106,7 @@ class SampleRenderer:
 
     def __init__(self, models: list[RenderModel], size: int = 224, supersample: int = 1, photos=None,
                  image_format: str = "jpg", jpeg_quality: int = 90, save_masks: bool = False,
-                 backend: str | None = None):
+                 backend: str | None = None, materials: str = "as-is"):
         pyrender = import_pyrender(backend)
         import pyrender.renderer as _pr
 
@@ -134,6 +134,10 @@ class SampleRenderer:
             self._meshes.append(meshes)
         self._shown: int | None = None
         self._light_nodes: list = []
+        self.materials = materials
+        #: each model's primitives and their own base colours (for --materials random)
+        self._own_colours = [[np.array(p.material.baseColorFactor, float) for mesh in ms for p in mesh.primitives]
+                             for ms in self._meshes]
         #: seconds spent per stage since construction (for benchmarks)
         self.timings: dict[str, float] = defaultdict(float)
 
@@ -175,11 +179,24 @@ class SampleRenderer:
             self._procedural[key] = ProceduralBackgrounds(spec.seed, CATEGORIES.index(spec.category), 2 * self.size)
         return self._procedural[key].window(spec.background_choice, spec.background_window, size)
 
+    def _set_materials(self, spec: SampleSpec) -> list | None:
+        """--materials random: this sample's colour of every part (restored from the
+        part's own colour each time, so samples do not depend on each other)."""
+        if self.materials != "random":
+            return None
+        own = self._own_colours[spec.model]
+        colours = random_colours(spec.material_seed, own)
+        prims = [p for mesh in self._meshes[spec.model] for p in mesh.primitives]
+        for prim, rgb, base in zip(prims, colours, own):
+            prim.material.baseColorFactor = np.array([*rgb, base[3]], dtype=np.float32)
+        return colours
+
     def render(self, spec: SampleSpec, key: str) -> RenderedSample:
         clock = time.perf_counter
         t_start = clock()
         model = self.models[spec.model]
         self._show(spec.model)
+        part_colours = self._set_materials(spec)
         scene = self.scene
         a, e, t, d = spec.azimuth, spec.elevation, spec.theta, spec.distance
         R = viewpoint_to_rotation(a, e, t)
@@ -223,6 +240,8 @@ class SampleRenderer:
             "background": bg_info, "seed": spec.seed, "supersample": k,
             "pixel_convention": "OpenCV: x right, y down, pixel centres at integer coordinates",
         }
+        if part_colours is not None:
+            label["materials"] = part_colours
         files = {self.image_format: _encode(image, self.image_format, self.jpeg_quality)}
         files["json"] = (json.dumps(label, sort_keys=True) + "\n").encode()
         if self.save_masks:

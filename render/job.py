@@ -33,7 +33,7 @@ import numpy as np
 from bindelta import CATEGORIES, package_versions
 from bindelta import shards as sh
 from bindelta.errors import BindeltaError
-from bindelta.render.recipe import CROPS, VIEWPOINT_MODES, TruncationKDE, ViewpointKDE, draw_sample
+from bindelta.render.recipe import CROPS, MATERIALS, VIEWPOINT_MODES, TruncationKDE, ViewpointKDE, draw_sample
 
 SHAPENET_SYNSETS = {
     "aeroplane": "02691156", "bicycle": "02834778", "boat": "04530566", "bottle": "02876657",
@@ -67,12 +67,14 @@ class RenderConfig:
     save_masks: bool = False
     viewpoints: str = "prior"
     crop: str = "truncated"
+    materials: str = "as-is"
     kde: str | None = None
     image_format: str = "jpg"
     jpeg_quality: int = 90
     supersample: int = 1
     backend: str | None = None
     library: str | None = None
+    variants: int | None = None  # the bundled library: only its first N models of each category
 
 
 @dataclass(frozen=True)
@@ -109,6 +111,7 @@ class Recipe:
     backend: str | None = None
     backgrounds: str | None = None
     crop: str = "truncated"
+    materials: str = "as-is"
     viewpoint_kde: dict | None = field(default=None, hash=False)
     truncation_kde: dict | None = field(default=None, hash=False)
 
@@ -116,7 +119,7 @@ class Recipe:
     def renderer_key(self) -> tuple:
         """What a worker's SampleRenderer depends on (kept between shards of equal keys)."""
         return (self.category, tuple(m.path for m in self.models), self.size, self.supersample, self.image_format,
-                self.jpeg_quality, self.save_masks, self.photos, self.backend)
+                self.jpeg_quality, self.save_masks, self.photos, self.backend, self.materials)
 
     def generation(self) -> dict:
         def kde_summary(k):
@@ -132,6 +135,7 @@ class Recipe:
             if self.photos else None,
             "viewpoint_kde": kde_summary(self.viewpoint_kde), "truncation_kde": kde_summary(self.truncation_kde),
             **({"crop": self.crop} if self.crop != "truncated" else {}),
+            **({"materials": self.materials} if self.materials != "as-is" else {}),
         }
 
 
@@ -183,8 +187,9 @@ def resolve_models(config: RenderConfig, category: str, warn) -> list[ModelRef]:
     if config.models is None:
         from bindelta.assets.library import ensure_library, library_models
 
-        lib = ensure_library(config.library)
-        entries = [(str(e.path), e.id, e.split, "pascal3d") for e in library_models(lib, category=category)]
+        lib = ensure_library(config.library, config.variants)
+        entries = [(str(e.path), e.id, e.split, "pascal3d")
+                   for e in library_models(lib, category=category, variants=config.variants)]
     else:
         root = Path(config.models).expanduser()
         if not root.exists() and "#" not in root.name:  # CAD/car.mat#5 names an entry of a file
@@ -281,7 +286,7 @@ def _renderer_for(recipe: Recipe):
         _WORKER["renderer"] = SampleRenderer(models, size=recipe.size, supersample=recipe.supersample,
                                              photos=photos, image_format=recipe.image_format,
                                              jpeg_quality=recipe.jpeg_quality, save_masks=recipe.save_masks,
-                                             backend=recipe.backend)
+                                             backend=recipe.backend, materials=recipe.materials)
         _WORKER["key"] = recipe.renderer_key
     return _WORKER["renderer"]
 
@@ -317,6 +322,14 @@ def render_shard(task: ShardTask, progress=None) -> dict:
 
 def _ray_render_shard(task):  # module-level so Ray can pickle it by reference
     return render_shard(task)
+
+
+def close_renderer() -> None:
+    """Free this process's renderer (its GL context) before the interpreter shuts down."""
+    renderer = _WORKER.pop("renderer", None)
+    _WORKER.pop("key", None)
+    if renderer is not None:
+        renderer.close()
 
 
 # --------------------------------------------------------------------------- #
@@ -370,7 +383,7 @@ def recipe_for(config: RenderConfig, category: str, warn) -> Recipe:
         vkde = vkde if config.viewpoints == "kde" else None
     return Recipe(category, config.seed, config.size, config.viewpoints, config.image_format, config.jpeg_quality,
                   config.supersample, config.save_masks, config.shard_size, tuple(refs), _photos(config),
-                  config.backend, config.backgrounds, config.crop, vkde, tkde)
+                  config.backend, config.backgrounds, config.crop, config.materials, vkde, tkde)
 
 
 def plan_category(config: RenderConfig, category: str, warn) -> tuple[dict, list[ShardTask]]:
@@ -423,12 +436,14 @@ def check_config(config: RenderConfig, warn) -> RenderConfig:
               (config.size >= 8, f"--size must be at least 8 pixels (got {config.size})"),
               (config.shard_size >= 1, f"--shard-size must be at least 1 (got {config.shard_size})"),
               (config.workers >= 1, f"--workers must be at least 1 (got {config.workers})"),
+              (config.variants is None or config.variants >= 1, f"--variants must be at least 1 (got {config.variants})"),
               (config.supersample >= 1, f"--supersample must be at least 1 (got {config.supersample})"),
               (1 <= config.jpeg_quality <= 100, f"JPEG quality must be 1-100 (got {config.jpeg_quality})"),
               (config.viewpoints in VIEWPOINT_MODES,
                f"unknown --viewpoints {config.viewpoints!r}; use one of {', '.join(VIEWPOINT_MODES)}"),
               (config.image_format in ("jpg", "png"), f"unknown --format {config.image_format!r}; use jpg or png"),
-              (config.crop in CROPS, f"unknown --crop {config.crop!r}; use {' or '.join(CROPS)}")]
+              (config.crop in CROPS, f"unknown --crop {config.crop!r}; use {' or '.join(CROPS)}"),
+              (config.materials in MATERIALS, f"unknown --materials {config.materials!r}; use {' or '.join(MATERIALS)}")]
     for ok, message in checks:
         if not ok:
             raise RenderJobError(message)
@@ -484,8 +499,11 @@ def run_render_job(config: RenderConfig, progress_bar: bool = True, warn=None) -
             if config.ray_address and all_tasks:
                 _run_ray(config, all_tasks, finish, bar)
             elif config.workers == 1 or len(all_tasks) <= 1:
-                for task in all_tasks:
-                    finish(render_shard(task, progress=bar.update), task.recipe.category)
+                try:
+                    for task in all_tasks:
+                        finish(render_shard(task, progress=bar.update), task.recipe.category)
+                finally:
+                    close_renderer()
             else:
                 _run_processes(config, all_tasks, finish, bar)
         finally:

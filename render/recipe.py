@@ -234,6 +234,7 @@ class SampleSpec:
     background_window: tuple[float, float, float]  # U(0,1)^3: window scale and position
     grey: float
     seed: int
+    material_seed: int = 0  # the colours of --materials random (drawn last: the other draws do not move)
 
 
 def sample_rng(seed: int, category: str, index: int) -> np.random.Generator:
@@ -242,6 +243,26 @@ def sample_rng(seed: int, category: str, index: int) -> np.random.Generator:
 
 
 CROPS = ("truncated", "box")
+#: "as-is": every part in its file's material; "random": each part's colour redrawn per
+#: sample (half the parts a random colour, the others their own colour shifted), so that a
+#: network cannot key on the library's colours (domain randomisation)
+MATERIALS = ("as-is", "random")
+
+
+def random_colours(seed: int, originals: list) -> list[tuple[float, float, float]]:
+    """The ``--materials random`` colours (RGB in [0, 1]) of parts whose own colours are
+    ``originals``: each part with probability 1/2 a colour drawn uniformly in HSV (value
+    0.15-1), else its own colour times a factor U(0.6, 1.4) per channel."""
+    import colorsys
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for rgb in originals:
+        if rng.uniform() < 0.5:
+            out.append(colorsys.hsv_to_rgb(rng.uniform(), rng.uniform(0.0, 0.9), rng.uniform(0.15, 1.0)))
+        else:
+            out.append(tuple(np.clip(np.asarray(rgb[:3], float) * rng.uniform(0.6, 1.4, 3), 0.0, 1.0)))
+    return [tuple(round(float(c), 4) for c in rgb) for rgb in out]
 
 
 def draw_sample(seed: int, category: str, index: int, n_models: int, viewpoints: str = "prior",
@@ -265,5 +286,5 @@ def draw_sample(seed: int, category: str, index: int, n_models: int, viewpoints:
         category=category, index=int(index), model=int(index % n_models), azimuth=a, elevation=e, theta=t,
         distance=d, lights=lights, truncation=trunc, background_kind=kind,
         background_choice=float(rng.uniform()), background_window=tuple(float(x) for x in rng.uniform(size=3)),
-        grey=float(rng.uniform() * 255.0), seed=int(seed),
+        grey=float(rng.uniform() * 255.0), seed=int(seed), material_seed=int(rng.integers(2 ** 31)),
     )

@@ -23,7 +23,7 @@ def library(tmp_path_factory):
     """The procedural library, built once per test session into a temporary folder."""
     from bindelta.assets.library import build_library
 
-    return build_library(tmp_path_factory.mktemp("library") / "lib").parent
+    return build_library(tmp_path_factory.mktemp("library") / "lib", variants=10).parent
 
 
 def write_pascal3d_root(root, objects_per_category=None, seed=0):

@@ -33,7 +33,7 @@ def test_manifest_lists_at_least_ten_models_per_category_with_split(library):
 
 
 def test_build_is_bit_for_bit_reproducible_and_extends(library, tmp_path):
-    again = build_library(tmp_path / "again").parent
+    again = build_library(tmp_path / "again", variants=10).parent
     assert tree_digest(again) == tree_digest(library)
     bigger = read_manifest(build_library(tmp_path / "bigger", variants=12).parent)
     small = {e["id"]: e["sha256"] for e in read_manifest(library)["models"]}

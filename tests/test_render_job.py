@@ -287,3 +287,23 @@ def test_models_folder_of_categories(library, tmp_path):
     assert list(ms["bottle"]["models"]) == ["01"]
     with pytest.raises(RenderJobError, match="no models for chair"):
         job(tmp_path / "three", library, models=str(cad), categories=["car", "chair"], n=2)
+
+
+def test_box_crops_random_materials_and_library_variants(library, tmp_path):
+    """--crop box: the crop is the object's tight box, with the same viewpoints as the truncated
+    set; --materials random: each sample's part colours, recorded in its label, deterministic;
+    --variants N: only the library's first N models of the category."""
+    truncated = job(tmp_path / "t", library, n=6, shard_size=6)["car"]
+    boxed = job(tmp_path / "b", library, n=6, shard_size=6, crop="box")["car"]
+    assert boxed["generation"]["crop"] == "box" and "crop" not in truncated["generation"]
+    for (kt, ft), (kb, fb) in zip(samples(tmp_path / "t" / "car").items(), samples(tmp_path / "b" / "car").items()):
+        lt, lb = json.loads(ft["json"]), json.loads(fb["json"])
+        assert lt["azimuth"] == lb["azimuth"] and lb["crop"] == lb["tight_box"] and lt["crop"] != lt["tight_box"]
+    job(tmp_path / "m", library, n=6, shard_size=6, materials="random")
+    job(tmp_path / "m2", library, n=6, shard_size=6, materials="random")
+    assert tree_bytes(tmp_path / "m" / "car") == tree_bytes(tmp_path / "m2" / "car")
+    colours = [json.loads(f["json"])["materials"] for f in samples(tmp_path / "m" / "car").values()]
+    assert len({json.dumps(c) for c in colours}) == 6 and all(0 <= v <= 1 for c in colours for rgb in c for v in rgb)
+    assert tree_bytes(tmp_path / "m" / "car") != tree_bytes(tmp_path / "t" / "car")
+    few = job(tmp_path / "v", library, n=6, shard_size=6, variants=3)["car"]
+    assert sorted(few["models"]) == ["car_000", "car_001", "car_002"]

@@ -40,7 +40,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -84,7 +84,9 @@ class TrainConfig:
     alpha: a number, "adaptive" (the authors' later weighting,
     :class:`bindelta.train.losses.RegressionWeight`) or None (the paper's per model).
     kmeans: K (None: the model's). init_steps: the M_S / M_S+ warm-up of M_G / M_G+
-    (None: one epoch). cache_images: keep decoded renders in memory.
+    (None: one epoch). cache_images: keep decoded renders in memory. augment: photo-like
+    augmentation of the renders (:class:`bindelta.data.augment.Augmentation`: box jitter,
+    colour, blur, noise, JPEG), off in both presets (the paper's recipe has none).
     """
 
     model: str
@@ -109,6 +111,7 @@ class TrainConfig:
     jitter: str = "grid"
     workers: int = 0
     cache_images: bool = False
+    augment: bool = False
     seed: int = 0
     checkpoint_every: int = 50
     device: str | None = None
@@ -209,7 +212,10 @@ def build_data(cfg: TrainConfig):
     if not real and not rendered:
         raise TrainingError("no training data: give --rendered DATA (bindelta render's output) and/or --pascal3d ROOT")
     real_set = Pascal3DCrops(real, cfg.size, train=True, jitter=cfg.jitter, seed=cfg.seed)
-    dataset = TrainingSet(real_set, RenderedImages(rendered, cfg.size, cache=cfg.cache_images))
+    from bindelta.data.augment import Augmentation
+
+    dataset = TrainingSet(real_set, RenderedImages(rendered, cfg.size, cache=cfg.cache_images,
+                                                   augment=Augmentation() if cfg.augment else None, seed=cfg.seed))
     sampler = CategoryBalancedBatchSampler(
         [CATEGORIES.index(s.category) for s in real], [CATEGORIES.index(s.category) for s in rendered],
         real_per_category=cfg.real_per_category if real else 0, rendered_per_category=cfg.rendered_per_category,
@@ -469,9 +475,11 @@ def _resume_state(cfg: TrainConfig, resume: bool, say) -> tuple[dict | None, boo
         state = read_checkpoint(ckpt_path)
     except CheckpointError as exc:
         raise TrainingError(str(exc)) from None
-    if state["config"] != asdict(cfg):
-        old, new = state["config"], asdict(cfg)
-        diff = sorted(k for k in new if old.get(k) != new.get(k))
+    # a field this bindelta added since the run was made counts as its default there
+    defaults = {f.name: f.default for f in fields(TrainConfig) if f.default is not MISSING}
+    old, new = state["config"], asdict(cfg)
+    diff = sorted(k for k in new if old.get(k, defaults.get(k)) != new[k])
+    if diff:
         raise TrainingError(f"{out} was trained with other settings ({', '.join(diff)}); resume with the same ones")
     if state.get("finished"):
         say(f"{out}: already finished")

@@ -1,0 +1,199 @@
+"""Synthetic to real: train on the bundled library, test on a real ShapeNet chair.
+
+    .venv/bin/python benchmarks/real_cad.py [--categories aeroplane,car,chair] [--curve 10,30,100,300]
+                                            [--levers all] [--model M_G+] [--n 1500] [--work runs/real_cad]
+
+What a model trained on the procedural library is worth on real CAD: every run trains
+``--model`` (quick preset) on the library's train models of ``--categories`` and is
+evaluated on two test sets rendered alike (64 px, the object's ground-truth box as
+Pascal3D+ crops are cut, over the SUN photos of ``../shared/reference/backgrounds``,
+which no training set ever shows: training backgrounds are procedural):
+
+* held-out library: the library's test models (indices 7, 8, 9 of every ten);
+* real chair: the ShapeNetCore chair of ``../shared/reference/shapenet_chair``
+  (``--frame shapenet``), a model made elsewhere.
+
+It prints and writes (``benchmarks/results/real_cad.{md,json}``, the curve as
+``real_cad_curve.png``) both errors side by side for
+
+* the learning curve in the number of library models per category (``--curve``), with
+  the transfer recipe (random part colours, photo-like augmentation, ImageNet weights);
+* the levers, each changed alone from the recipe at ``--lever-variants`` models:
+  no augmentation, the library's own colours, a backbone from random weights.
+
+Needs ../shared/reference (the real chair and the SUN photos); without it, it says so
+and stops. Nothing is tuned on the real chair: the recipe's settings are fixed before it
+is seen, and every run of one invocation uses the same data seeds.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+HERE = Path(__file__).resolve().parent
+REFERENCE = Path(os.environ.get("BINDELTA_REFERENCE", HERE.parents[1] / "shared" / "reference"))
+
+
+def render(out: Path, categories, n: int, **kw) -> Path:
+    from bindelta.render.job import RenderConfig, run_render_job
+
+    run_render_job(RenderConfig(categories=list(categories), n=n, size=64, out=out, shard_size=500,
+                                workers=min(2, os.cpu_count() or 1), **kw), progress_bar=False, warn=lambda m: None)
+    return out
+
+
+def test_sets(work: Path, categories, n_test: int) -> dict:
+    """{name: (DATA, eval --models)}: the held-out library models and the real chair, both
+    box crops over the SUN photos."""
+    photos = str(REFERENCE / "backgrounds")
+    library = render(work / "test-library", categories, n_test, crop="box", backgrounds=photos, seed=1)
+    chair = render(work / "test-real-chair", ["chair"], n_test, crop="box", backgrounds=photos, seed=1,
+                   models=str(REFERENCE / "shapenet_chair" / "model.obj"), frame="shapenet")
+    return {"held-out library": (library, "test"), "real chair": (chair, "all")}
+
+
+def run_one(work: Path, name: str, model: str, categories, variants: int, n: int, tests: dict, augment: bool,
+            materials: str, pretrained: bool, schedule_overrides: dict) -> dict:
+    """Render the training set, train, evaluate on both test sets; the numbers."""
+    from bindelta.evaluate.evaluator import evaluate_run
+    from bindelta.train.trainer import TrainConfig, train
+
+    t0 = time.perf_counter()
+    data = render(work / f"train-v{variants}-{materials}", categories, n, variants=variants, materials=materials)
+    cfg = TrainConfig.resolve(model, str(work / name), "quick", rendered=str(data), augment=augment,
+                              pretrained=pretrained, categories=list(categories), **schedule_overrides)
+    train(cfg, resume=True, log=lambda m: None)
+    out = {"variants": variants, "augment": augment, "materials": materials, "pretrained": pretrained}
+    for test, (root, models) in tests.items():
+        m = evaluate_run(work / name, "rendered", root, out=work / name / f"eval-{test.replace(' ', '-')}",
+                         models=models, pictures=False, log=lambda s: None)
+        out[test] = {"mean": m["mean"], "per_category": m["per_category"]}
+    out["minutes"] = round((time.perf_counter() - t0) / 60, 1)
+    return out
+
+
+def schedule(model: str, **overrides) -> str:
+    """The quick preset's schedule for ``model`` (with ``overrides``), in words, from its resolved TrainConfig."""
+    from bindelta.train.trainer import TrainConfig
+
+    c = TrainConfig.resolve(model, "unused", "quick", **overrides)
+    warm = f" after {c.init_steps} warm-up steps" if c.init_steps and model in ("M_G", "M_G+") else ""
+    return (f"{c.backbone}, {c.epochs} epochs of {c.steps_per_epoch} steps{warm}, "
+            f"{c.rendered_per_category} per category a batch, Adam {c.lr:g} x {c.lr_decay:g} per epoch")
+
+
+def row(label: str, r: dict) -> str:
+    lib, chair = r["held-out library"], r["real chair"]
+    return (f"| {label} | {lib['mean']['mederr_deg']:.1f} | {lib['mean']['acc']:.3f} | "
+            f"{lib['per_category'].get('chair', {}).get('mederr_deg', float('nan')):.1f} | "
+            f"{chair['mean']['mederr_deg']:.1f} | {chair['mean']['acc']:.3f} | {r['minutes']} |")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--categories", default="aeroplane,car,chair")
+    ap.add_argument("--model", default="M_G+")
+    ap.add_argument("--curve", default="10,30,100,300", help="library models per category, comma-separated")
+    ap.add_argument("--levers", default="all", help="all, none, or some of augment,materials,pretrained")
+    ap.add_argument("--lever-variants", type=int, default=100)
+    ap.add_argument("--n", type=int, default=1500, help="training renders per category")
+    ap.add_argument("--n-test", type=int, default=600, help="renders per test set and category")
+    ap.add_argument("--work", default="runs/real_cad")
+    ap.add_argument("--steps-per-epoch", type=int, default=None, help="default: the quick preset's")
+    ap.add_argument("--init-steps", type=int, default=None, help="M_G / M_G+ warm-up; default: the quick preset's")
+    args = ap.parse_args()
+    if not (REFERENCE / "shapenet_chair" / "model.obj").is_file() or not (REFERENCE / "backgrounds").is_dir():
+        sys.exit(f"benchmarks/real_cad.py needs the real chair and SUN photos of {REFERENCE} (set BINDELTA_REFERENCE)")
+    work = Path(args.work)
+    cats = args.categories.split(",")
+    t0 = time.perf_counter()
+    from bindelta.assets.library import ensure_library
+
+    ensure_library(variants=max([int(v) for v in args.curve.split(",")] + [args.lever_variants]))
+    tests = test_sets(work, cats, args.n_test)
+    sched = {k: v for k, v in (("steps_per_epoch", args.steps_per_epoch), ("init_steps", args.init_steps))
+             if v is not None}
+    recipe = {"augment": True, "materials": "random", "pretrained": True, "schedule_overrides": sched}
+    results = {"curve": {}, "levers": {}}
+    for v in [int(x) for x in args.curve.split(",") if x]:
+        results["curve"][v] = run_one(work, f"{args.model}-v{v}", args.model, cats, v, args.n, tests, **recipe)
+        print(row(f"{v} models", results["curve"][v]), flush=True)
+    levers = ["augment", "materials", "pretrained"] if args.levers == "all" else \
+        [x for x in args.levers.split(",") if x and x != "none"]
+    changes = {"augment": ("no augmentation", {"augment": False}),
+               "materials": ("the library's own colours", {"materials": "as-is"}),
+               "pretrained": ("backbone from random weights", {"pretrained": False})}
+    for lever in levers:
+        label, change = changes[lever]
+        results["levers"][label] = run_one(work, f"{args.model}-v{args.lever_variants}-{lever}", args.model, cats,
+                                           args.lever_variants, args.n, tests, **{**recipe, **change})
+        print(row(label, results["levers"][label]), flush=True)
+    minutes = (time.perf_counter() - t0) / 60
+    # what the numbers mean: the references of evaluate/reference.py on the same test sets
+    # (the training poses of the first run: every run draws the same viewpoints)
+    from bindelta.evaluate.report import references
+
+    first = f"{args.model}-v{next(iter(results['curve']))}" if results["curve"] else None
+    refs = {test: references(work / first, test.replace(" ", "-")) for test in tests} if first else {}
+    results["references"] = {t: {k: v["mean"] for k, v in r.items()} for t, r in refs.items()}
+    header = ("| run | held-out library MedErr | Acc_pi/6 | library chairs MedErr | real chair MedErr | Acc_pi/6 "
+              "| minutes |\n|---|---|---|---|---|---|---|")
+    md = [f"# Synthetic to real: {args.model} on {', '.join(cats)}", "",
+          f"Command: `{' '.join([Path(sys.executable).name, *sys.argv])}`", "",
+          f"Machine: {platform.platform()}, {os.cpu_count()} cores, torch {torch.__version__}"
+          + (f", {torch.cuda.get_device_name(0)}" if torch.cuda.is_available() else ", no GPU"), "",
+          f"Time: {minutes:.1f} minutes. Each run: {args.n} training renders per category (64 px, truncated crops, "
+          f"procedural backgrounds), {args.model} with the quick preset ({schedule(args.model, **sched)}). "
+          f"Test sets: {args.n_test} renders per category, "
+          f"ground-truth box crops over the 8 SUN photos of shared/reference (never used in training).", "",
+          f"## Learning curve in library models per category (recipe: random part colours, augmentation, "
+          f"ImageNet weights)", "", header] + [row(f"{v} models", r) for v, r in results["curve"].items()]
+    if refs:
+        md += ["", "References on the same test sets (mean MedErr / Acc_pi/6): "
+               + "; ".join(f"{test}: best image-independent guess {r['constant']['mean']['mederr_deg']:.1f} / "
+                           f"{r['constant']['mean']['acc']:.3f}, random rotation {r['random']['mean']['mederr_deg']:.1f}"
+                           f" / {r['random']['mean']['acc']:.3f}" for test, r in refs.items()) + "."]
+    if results["levers"]:
+        md += ["", f"## Levers, each changed alone from the recipe at {args.lever_variants} models", "", header]
+        md += [row(f"{args.lever_variants} models, recipe", results["curve"][args.lever_variants])] \
+            if args.lever_variants in results["curve"] else []
+        md += [row(label, r) for label, r in results["levers"].items()]
+    out = HERE / "results"
+    out.mkdir(exist_ok=True)
+    (out / "real_cad.md").write_text("\n".join(md) + "\n")
+    (out / "real_cad.json").write_text(json.dumps({"args": vars(args), "minutes": minutes, **results}, indent=1) + "\n")
+    if len(results["curve"]) > 1:
+        plot_curve(results["curve"], out / "real_cad_curve.png")
+    print("\n".join(md))
+
+
+def plot_curve(curve: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    v = sorted(curve)
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
+    for ax, key, label in ((axes[0], "mederr_deg", "mean MedErr (degrees)"), (axes[1], "acc", "mean Acc_pi/6")):
+        for test, style in (("held-out library", "o-"), ("real chair", "s-")):
+            ax.plot(v, [curve[x][test]["mean"][key] for x in v], style, label=test)
+        ax.set_xscale("log")
+        ax.set_xticks(v, [str(x) for x in v])
+        ax.set_xlabel("library models per category")
+        ax.set_ylabel(label)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
