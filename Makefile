@@ -19,7 +19,9 @@ DEMO := runs/demo
 #   35.0 degrees (bottle and diningtable, symmetric, near 100): the heads run on every sample for
 #   the authors' whole-batch BatchNorm, so 12 categories cost 1.3x the step of 4, and each
 #   category needs its own images;
-# - 1500 renders per category (1050 of the 7 train models), 64 px: about 35 s;
+# - 1500 renders per category over the library's 100 models (1050 of the 70 train models), 64 px:
+#   about 35 s; measured with the 100-model library (2026-12-15): M_G+ 18.5 degrees, Acc 0.683,
+#   R_G 71.0, against 77.0 for the best image-independent guess, in 19 min under CPU steal;
 # - M_G+: 16 per category per batch, 150 warm-up steps of M_S+, 3 epochs of 100 steps, Adam 1e-3
 #   x 0.3 per epoch (3e-4 reached 21.7 degrees where 1e-3 reached 10.3 at 650 steps);
 # - R_G: the same batches, 3 epochs of 80 steps;
@@ -57,23 +59,27 @@ demo: venv osmesa
 TRANSFER := runs/transfer
 TRANSFER_CATEGORIES := aeroplane,car,chair
 REFERENCE ?= ../shared/reference
-TRANSFER_TRAIN := --preset quick --rendered-per-category 16 --lr 1e-3 --lr-decay 0.3 --workers 0 --cache-images \
-  --augment --steps-per-epoch 200 --epochs 3 --resume
+TRANSFER_N := 3000
+TRANSFER_TEST_N := 600
+TRANSFER_STEPS := 200
+TRANSFER_INIT := 300
+TRANSFER_TRAIN = --preset quick --rendered-per-category 16 --lr 1e-3 --lr-decay 0.3 --workers 0 --cache-images \
+  --augment --steps-per-epoch $(TRANSFER_STEPS) --epochs 3 --resume
 TRANSFER_BG = $(if $(wildcard $(REFERENCE)/backgrounds),--backgrounds $(REFERENCE)/backgrounds,)
 
 transfer: venv osmesa
-	@echo "== 1/5 render 3000 training images of each of $(TRANSFER_CATEGORIES) (random part colours, resumable)"
-	$(BIN)/bindelta render --category $(TRANSFER_CATEGORIES) --n 3000 --size 64 --shard-size 500 --workers 2 \
+	@echo "== 1/5 render $(TRANSFER_N) training images of each of $(TRANSFER_CATEGORIES) (random part colours, resumable)"
+	$(BIN)/bindelta render --category $(TRANSFER_CATEGORIES) --n $(TRANSFER_N) --size 64 --shard-size 500 --workers 2 \
 	  --materials random --out $(TRANSFER)/data --preview $(TRANSFER)/render_preview.png
 	@echo "== 2/5 test sets: ground-truth box crops of the held-out library models (and the real chair)"
-	$(BIN)/bindelta render --category $(TRANSFER_CATEGORIES) --n 600 --size 64 --shard-size 600 --workers 2 --seed 1 \
+	$(BIN)/bindelta render --category $(TRANSFER_CATEGORIES) --n $(TRANSFER_TEST_N) --size 64 --shard-size 600 --workers 2 --seed 1 \
 	  --crop box $(TRANSFER_BG) --out $(TRANSFER)/test-library
 	@if [ -f $(REFERENCE)/shapenet_chair/model.obj ]; then \
-	  $(BIN)/bindelta render --category chair --n 600 --size 64 --shard-size 600 --workers 2 --seed 1 --crop box \
+	  $(BIN)/bindelta render --category chair --n $(TRANSFER_TEST_N) --size 64 --shard-size 600 --workers 2 --seed 1 --crop box \
 	    $(TRANSFER_BG) --models $(REFERENCE)/shapenet_chair/model.obj --frame shapenet --out $(TRANSFER)/test-real-chair; \
 	else echo "note: $(REFERENCE)/shapenet_chair/model.obj is not here: the real-chair test is skipped"; fi
-	@echo "== 3/5 train M_G+ (300 steps of M_S+ first) and C on the train models' renders"
-	$(BIN)/bindelta train M_G+ --rendered $(TRANSFER)/data --out $(TRANSFER)/M_G+ $(TRANSFER_TRAIN) --init-steps 300
+	@echo "== 3/5 train M_G+ ($(TRANSFER_INIT) steps of M_S+ first) and C on the train models' renders"
+	$(BIN)/bindelta train M_G+ --rendered $(TRANSFER)/data --out $(TRANSFER)/M_G+ $(TRANSFER_TRAIN) --init-steps $(TRANSFER_INIT)
 	$(BIN)/bindelta train C --rendered $(TRANSFER)/data --out $(TRANSFER)/C $(TRANSFER_TRAIN)
 	@echo "== 4/5 evaluate both on the held-out library models (and the real chair)"
 	for m in M_G+ C; do \

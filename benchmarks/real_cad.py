@@ -153,8 +153,8 @@ def main():
           f"procedural backgrounds), {args.model} with the quick preset ({schedule(args.model, **sched)}). "
           f"Test sets: {args.n_test} renders per category, "
           f"ground-truth box crops over the 8 SUN photos of shared/reference (never used in training).", "",
-          f"## Learning curve in library models per category (recipe: random part colours, augmentation, "
-          f"ImageNet weights)", "", header] + [row(f"{v} models", r) for v, r in results["curve"].items()]
+          "## Learning curve in library models per category (recipe: random part colours, augmentation, "
+          "ImageNet weights)", "", header] + [row(f"{v} models", r) for v, r in results["curve"].items()]
     if refs:
         md += ["", "References on the same test sets (mean MedErr / Acc_pi/6): "
                + "; ".join(f"{test}: best image-independent guess {r['constant']['mean']['mederr_deg']:.1f} / "

@@ -1,10 +1,12 @@
 """The 11-model synthetic benchmark: train models -> held-out models of the bundled library.
 
-    .venv/bin/python benchmarks/synthetic_table.py [--categories all] [--n 800] [--steps 100] [--epochs 3] [--trials 3]
+    .venv/bin/python benchmarks/synthetic_table.py [--categories aeroplane,car,chair,sofa] [--n 1500] [--variants 10]
+                                                   [--steps 100] [--epochs 3] [--trials 3]
     .venv/bin/python benchmarks/synthetic_table.py --preset paper --n 5000 --steps 500   # where a GPU is lent
 
 Renders a fixed data set from the bundled CAD library (seed 0, ``--n`` images per category at
-the preset's input size; models 7-9 of each category are held out), trains each of the 11
+the preset's input size, over the library's first ``--variants`` models of each category;
+models 7-9 of every ten are held out), trains each of the 11
 models ``--trials`` times (seeds 0, 1, 2) with ``--preset`` (quick: the bundled ImageNet
 EfficientNet-Lite0 at 64 px; paper: ResNet-50 at 224 px, ImageNet weights with ``--weights``),
 ``--steps`` batches of ``--per-category`` images of each category per epoch, ``--epochs``
@@ -79,8 +81,11 @@ def findings(res: dict) -> list[str]:
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--preset", default="quick", choices=sorted(PRESETS))
-    ap.add_argument("--categories", default="all", help="comma-separated, or all (the 12)")
-    ap.add_argument("--n", type=int, default=800, help="renders per category (70%% from the train models)")
+    ap.add_argument("--categories", default="aeroplane,car,chair,sofa",
+                    help="comma-separated, or all (the 12); default: the demo's four")
+    ap.add_argument("--n", type=int, default=1500, help="renders per category (70%% from the train models)")
+    ap.add_argument("--variants", type=int, default=None,
+                    help="library models per category (default: all of the library's; the committed table: 10)")
     ap.add_argument("--steps", type=int, default=100, help="batches per epoch")
     ap.add_argument("--epochs", type=int, default=3)
     ap.add_argument("--init-steps", type=int, default=None, help="M_G, M_G+ warm-up steps (default one epoch)")
@@ -106,7 +111,7 @@ def main():
     size, batch = ref.size, len(cats) * ref.rendered_per_category
     t0 = time.perf_counter()
     run_render_job(RenderConfig(categories=cats, n=args.n, size=size, seed=0,
-                                shard_size=min(args.n, 1000), out=work / "data",
+                                shard_size=min(args.n, 1000), out=work / "data", variants=args.variants,
                                 workers=min(os.cpu_count() or 1, 16)), progress_bar=False)
     print(f"data: {args.n} renders per category at {size} px in {work / 'data'} "
           f"({time.perf_counter() - t0:.0f} s)", flush=True)
@@ -120,6 +125,7 @@ def main():
         print(f"{name}: mean MedErr {m['mean']['mederr_deg']:.2f}, Acc {m['mean']['acc']:.4f} "
               f"({time.perf_counter() - t:.0f} s)", flush=True)
     refs = references(work / names[0], "rendered")
+    variants = len(json.loads((work / "data" / cats[0] / "manifest.json").read_text())["models"])
     minutes = (time.perf_counter() - t0) / 60
     weights = "ImageNet weights (bundled)" if ref.pretrained and "efficientnet" in ref.backbone else (
         f"weights {args.weights}" if args.weights else "ImageNet weights if cached, else random")
@@ -129,7 +135,8 @@ def main():
           f"Machine: {platform.platform()}, {os.cpu_count()} cores, torch {torch.__version__}, no GPU"
           if not torch.cuda.is_available() else f"Machine: {torch.cuda.get_device_name(0)}", "",
           f"Time: {minutes:.1f} minutes. Data: {args.n} renders per category of {len(cats)} categories at {size} px "
-          f"(seed 0); train on models 0-6 of each category, test on the held-out models 7-9. Each run: {args.preset} "
+          f"(seed 0) over the bundled library's {variants} models per category; train on its train models "
+          f"(0-6 of every ten), test on the held-out ones (7-9 of every ten). Each run: {args.preset} "
           f"preset ({ref.backbone}, {weights}), {args.epochs} epochs of {args.steps} batches of {batch} rendered "
           f"images (lr {ref.lr:g} x {ref.lr_decay:g} per epoch; M_G, M_G+ first "
           f"{ref.init_steps or args.steps} steps of M_S, M_S+). Rows below the line: the references of "

@@ -32,8 +32,11 @@ def references(run: Path, split: str) -> dict:
 def margin_line(name: str, mean: dict, refs: dict) -> str:
     """One line: the run's means against both references, with the ratios."""
     c, r = refs["constant"]["mean"], refs["random"]["mean"]
+    ratio = c["mederr_deg"] / max(mean["mederr_deg"], 1e-9)
+    versus = (f"{ratio:.1f}x lower" if ratio >= 1 else
+              f"{1 / ratio:.1f}x higher: no better than ignoring the image")
     return (f"- {name}: mean MedErr {mean['mederr_deg']:.1f} degrees against {c['mederr_deg']:.1f} for the best "
-            f"image-independent guess ({c['mederr_deg'] / max(mean['mederr_deg'], 1e-9):.1f}x lower) and "
+            f"image-independent guess ({versus}) and "
             f"{r['mederr_deg']:.1f} for a random rotation; mean Acc_pi/6 {mean['acc']:.3f} against {c['acc']:.3f} "
             f"and {r['acc']:.3f}.")
 

@@ -128,7 +128,7 @@ def test_report_against_the_two_references(trained, tmp_path):
     assert len(margins) == 1 and margins[0].startswith("- R_G: mean MedErr")
     text = path.read_text()
     assert "## R_G" in text and "uniformly random rotation" in text and "best image-independent guess" in text
-    assert "## Against the references" in text and "x lower) and" in text
+    assert "## Against the references" in text and ("x lower) and" in text or "x higher: no better" in text)
     refs = references(base / "rg", "rendered")
     # the constant guess: the training pose of each category with the smallest median error to the others
     train = training_rotations(json.loads((base / "rg" / "config.json").read_text()))
@@ -176,3 +176,13 @@ def test_eval_uses_the_categories_the_data_has(trained, library, tmp_path):
                    progress_bar=False)
     m = evaluate_run(base / "rg", "rendered", tmp_path / "B", out=tmp_path / "e", pictures=False, log=lambda s: None)
     assert list(m["per_category"]) == ["bottle"] and m["per_category"]["bottle"]["n"] == 3
+
+
+def test_margin_line_says_which_way():
+    from bindelta.evaluate.report import margin_line
+
+    refs = {"constant": {"mean": {"mederr_deg": 80.0, "acc": 0.2}}, "random": {"mean": {"mederr_deg": 130.0, "acc": 0.01}}}
+    better = margin_line("M_G+", {"mederr_deg": 20.0, "acc": 0.7}, refs)
+    worse = margin_line("R_G", {"mederr_deg": 100.0, "acc": 0.1}, refs)
+    assert "(4.0x lower)" in better and "against 80.0" in better and "130.0 for a random rotation" in better
+    assert "(1.2x higher: no better than ignoring the image)" in worse
