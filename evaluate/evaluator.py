@@ -69,8 +69,9 @@ def test_set(split: str, root, size: int, models: str = "test", keep_difficult: 
         for c in {s.category for s in samples}:
             m = read_manifest(Path(root) / c)
             models_of.update({(c, k): (v.get("path"), v.get("frame")) for k, v in m["models"].items()})
-        info = [{"id": s.id, "category": s.category, "model": models_of.get((s.category, s.model_id), (None, None))[0],
-                 "frame": models_of.get((s.category, s.model_id), (None, None))[1]} for s in samples]
+        info = [dict(zip(("id", "category", "model", "frame"),
+                         (s.id, s.category, *models_of.get((s.category, s.model_id), (None, None)))))
+                for s in samples]
         return RenderedImages(samples, size), info
     raise EvaluationError(f"unknown --split {split!r}; use pascal-val or rendered")
 
