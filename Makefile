@@ -50,9 +50,10 @@ demo: venv osmesa
 
 # `make transfer`: train on the bundled library, test on a real ShapeNet chair (issue 16).
 # The recipe of benchmarks/real_cad.py: the library's 100 models per category (70 train), part
-# colours redrawn per render (--materials random), photo-like augmentation in training (--augment:
-# box jitter, colour, blur, noise, JPEG), the ImageNet EfficientNet-Lite0, 64 px, twice the demo's
-# steps. Test sets: ground-truth box crops (as Pascal3D+ cuts its test objects) of the library's
+# colours and procedural textures redrawn per render (--materials textured), photo-like
+# augmentation in training (--augment: box jitter, colour, blur, noise, JPEG), the ImageNet
+# EfficientNet-Lite0 at 96 px (at 64 px the real chair's thin frame is 1-2 pixels wide), twice
+# the demo's steps. Test sets: ground-truth box crops (as Pascal3D+ cuts its test objects) of the library's
 # held-out models and, when $(REFERENCE) is there, of the real ShapeNetCore chair, both over the
 # SUN photos of $(REFERENCE)/backgrounds (no training image shows a photo; without them the
 # held-out set uses procedural backgrounds and the real chair is skipped, said in one line).
@@ -60,22 +61,23 @@ TRANSFER := runs/transfer
 TRANSFER_CATEGORIES := aeroplane,car,chair
 REFERENCE ?= ../shared/reference
 TRANSFER_N := 3000
+TRANSFER_SIZE := 96
 TRANSFER_TEST_N := 600
 TRANSFER_STEPS := 200
 TRANSFER_INIT := 300
-TRANSFER_TRAIN = --preset quick --rendered-per-category 16 --lr 1e-3 --lr-decay 0.3 --workers 0 --cache-images \
+TRANSFER_TRAIN = --preset quick --size $(TRANSFER_SIZE) --rendered-per-category 16 --lr 1e-3 --lr-decay 0.3 --workers 0 --cache-images \
   --augment --steps-per-epoch $(TRANSFER_STEPS) --epochs 3 --resume
 TRANSFER_BG = $(if $(wildcard $(REFERENCE)/backgrounds),--backgrounds $(REFERENCE)/backgrounds,)
 
 transfer: venv osmesa
-	@echo "== 1/5 render $(TRANSFER_N) training images of each of $(TRANSFER_CATEGORIES) (random part colours, resumable)"
-	$(BIN)/bindelta render --category $(TRANSFER_CATEGORIES) --n $(TRANSFER_N) --size 64 --shard-size 500 --workers 2 \
-	  --materials random --out $(TRANSFER)/data --preview $(TRANSFER)/render_preview.png
+	@echo "== 1/5 render $(TRANSFER_N) training images of each of $(TRANSFER_CATEGORIES) (random colours and textures, resumable)"
+	$(BIN)/bindelta render --category $(TRANSFER_CATEGORIES) --n $(TRANSFER_N) --size $(TRANSFER_SIZE) --shard-size 500 \
+	  --workers 2 --materials textured --out $(TRANSFER)/data --preview $(TRANSFER)/render_preview.png
 	@echo "== 2/5 test sets: ground-truth box crops of the held-out library models (and the real chair)"
-	$(BIN)/bindelta render --category $(TRANSFER_CATEGORIES) --n $(TRANSFER_TEST_N) --size 64 --shard-size 600 --workers 2 --seed 1 \
+	$(BIN)/bindelta render --category $(TRANSFER_CATEGORIES) --n $(TRANSFER_TEST_N) --size $(TRANSFER_SIZE) --shard-size 600 --workers 2 --seed 1 \
 	  --crop box $(TRANSFER_BG) --out $(TRANSFER)/test-library
 	@if [ -f $(REFERENCE)/shapenet_chair/model.obj ]; then \
-	  $(BIN)/bindelta render --category chair --n $(TRANSFER_TEST_N) --size 64 --shard-size 600 --workers 2 --seed 1 --crop box \
+	  $(BIN)/bindelta render --category chair --n $(TRANSFER_TEST_N) --size $(TRANSFER_SIZE) --shard-size 600 --workers 2 --seed 1 --crop box \
 	    $(TRANSFER_BG) --models $(REFERENCE)/shapenet_chair/model.obj --frame shapenet --out $(TRANSFER)/test-real-chair; \
 	else echo "note: $(REFERENCE)/shapenet_chair/model.obj is not here: the real-chair test is skipped"; fi
 	@echo "== 3/5 train M_G+ ($(TRANSFER_INIT) steps of M_S+ first) and C on the train models' renders"

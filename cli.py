@@ -242,8 +242,10 @@ def render(
     viewpoints: str = typer.Option("prior", help="prior (built-in), kde (fitted to --pascal3d / --kde) or uniform (SO(3))."),
     crop: str = typer.Option("truncated", help="truncated (Render for CNN's truncation crops, for training) or box "
                                                "(the object's tight box, as Pascal3D+ test crops)."),
-    materials: str = typer.Option("as-is", help="as-is (each part's own material) or random (part colours redrawn "
-                                                "per sample: domain randomisation)."),
+    materials: str = typer.Option("as-is", help="as-is (each part's own material), random (part colours redrawn "
+                                                "per sample: domain randomisation) or textured (random colours, "
+                                                "then half the parts a procedural texture: noise, stripes, checker, "
+                                                "or a window of a --backgrounds photo)."),
     pascal3d: Optional[Path] = typer.Option(None, help="Pascal3D+ root: fit the viewpoint and truncation KDEs to VOC "
                                                        "train first (written to OUT/pascal3d-kde/)."),
     kde: Optional[Path] = typer.Option(None, help="A folder of {category}.json KDE files (from an earlier --pascal3d)."),

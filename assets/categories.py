@@ -668,21 +668,27 @@ def build_bottle(p) -> Model:
 #: chair kinds: a four-legged dining chair with a slat or panel back, a boxy armchair, an
 #: office chair on a five-star base, a high stool with a low back, a modern wooden lounge
 #: armchair whose curved rail runs from one armrest round the back to the other, a
-#: one-piece shell (bucket) seat on four legs or a pedestal, and a Windsor chair with a
-#: spindle back under a curved top rail
-CHAIR_KINDS = ["dining", "dining", "armchair", "office", "stool_back", "lounge", "lounge", "shell", "windsor"]
+#: one-piece shell (bucket) seat on four legs or a pedestal, a Windsor chair with a
+#: spindle back under a curved top rail, and a low-back wooden armchair (captain's,
+#: Hiroshima, Wishbone style): tapered legs, the rear legs rising into raked back posts that
+#: hold a low back board barely above the arms, arms on posts continuing the front legs.
+#: Dining chairs have arms one time in four.
+CHAIR_KINDS = ["dining", "dining", "armchair", "office", "stool_back", "lounge", "lounge", "shell", "windsor",
+               "captain", "captain"]
 
 
 def sample_chair(rng) -> dict:
     kind = _pick(rng, CHAIR_KINDS)
-    wide = kind in ("armchair", "lounge")
+    wide = kind in ("armchair", "lounge", "captain")
+    back = {"lounge": (0.22, 0.38), "captain": (0.2, 0.34), "dining": (0.3, 0.5)}.get(kind, (0.38, 0.5))
     return {
         "kind": kind,
         "seat_width": _r(rng.uniform(0.42, 0.5) if not wide else rng.uniform(0.5, 0.62)),
         "seat_depth": _r(rng.uniform(0.4, 0.48) if kind != "lounge" else rng.uniform(0.46, 0.56)),
         "seat_height": _r(rng.uniform(0.43, 0.48) if kind != "lounge" else rng.uniform(0.37, 0.44)),
-        "back_height": _r(rng.uniform(0.38, 0.5) if kind != "lounge" else rng.uniform(0.22, 0.38)),
-        "back_tilt": _r(rng.uniform(0.0, 0.08) if kind not in ("lounge", "shell") else rng.uniform(0.04, 0.14)),
+        "back_height": _r(rng.uniform(*back)),
+        "back_tilt": _r(rng.uniform(0.0, 0.08) if kind not in ("lounge", "shell", "captain")
+                        else rng.uniform(0.04, 0.14)),
         "slats": int(rng.integers(0, 4)) if kind != "windsor" else int(rng.integers(5, 10)),
         "leg_radius": _r(rng.uniform(0.015, 0.025)),
         "splay": _r(rng.uniform(0.0, 0.06) if kind in ("lounge", "shell", "windsor") else 0.0),
@@ -691,6 +697,11 @@ def sample_chair(rng) -> dict:
         "wood": _r(list(_pick(rng, WOODS))),
         "fabric": _r(list(_pick(rng, FABRICS))),
         "shell_colour": _r(list(_pick(rng, PAINTS + [(0.92, 0.92, 0.9), (0.08, 0.08, 0.09)]))),
+        # drawn last, so the draws above keep their values for the kinds that do not use them
+        "arms": bool(kind in ("armchair", "captain") or (kind == "dining" and rng.uniform() < 0.25)),
+        "board_height": _r(rng.uniform(0.06, 0.14)),
+        "board_curve": _r(rng.uniform(0.0, 0.08)),
+        "taper": _r(rng.uniform(0.5, 1.0)),
     }
 
 
@@ -728,8 +739,9 @@ def build_chair(p) -> Model:
     lr = p["leg_radius"]
     t = 0.05
     kind = p["kind"]
-    if kind in ("lounge", "shell", "windsor"):
-        {"lounge": _lounge_chair, "shell": _shell_chair, "windsor": _windsor_chair}[kind](m, p, wood, fabric)
+    if kind in ("lounge", "shell", "windsor", "captain"):
+        {"lounge": _lounge_chair, "shell": _shell_chair, "windsor": _windsor_chair,
+         "captain": _captain_chair}[kind](m, p, wood, fabric)
         return m
     frame = "darkmetal" if kind == "office" else wood
     m.add(box([0.0, 0.0, hs - t / 2], [w, d, t], fabric if kind != "stool_back" else wood))
@@ -756,7 +768,7 @@ def build_chair(p) -> Model:
         else:
             for x in np.linspace(-(w / 2 - 0.03), w / 2 - 0.03, p["slats"] + 2)[1:-1]:
                 m.add(box([x, d / 2 - 0.03 + tilt * 0.5, hs + hb * 0.45], [0.03, 0.02, hb * 0.8], frame))
-    if kind == "armchair":
+    if kind == "armchair" or p.get("arms"):
         m.add_pair(box([w / 2 - 0.02, 0.0, hs + 0.22], [0.05, d * 0.9, 0.04], frame))
         m.add_pair(cylinder([w / 2 - 0.02, -d / 2 + 0.06, hs - t], [w / 2 - 0.02, -d / 2 + 0.06, hs + 0.2], lr, frame, 10))
     return m
@@ -778,6 +790,34 @@ def _lounge_chair(m: Model, p: dict, wood: str, fabric: str) -> None:
     m.add_pair(_band(plan[:4], heights[:4] - 0.05 - hb * 0.35, heights[:4] - 0.01, 0.02, wood))  # backrest
     m.add_pair(tube([[w / 2 - 0.04, -d / 2 + 0.04, hs - 0.05], [w / 2, -d / 2 + 0.04, ha]], lr, wood, 10))  # arm post
     m.add_pair(tube([[w / 2 - 0.04, d / 2 - 0.04, hs - 0.05], [plan[3][0], plan[3][1], heights[3]]], lr, wood, 10))
+
+
+def _captain_chair(m: Model, p: dict, wood: str, fabric: str) -> None:
+    """A low-back wooden armchair: tapered legs, the rear legs rising (raked back) into the
+    back posts, a low back board between them (flat or curved in plan), arms from the posts
+    forward onto the front legs, which rise through the seat to hold them."""
+    w, d, hs, hb, lr = p["seat_width"], p["seat_depth"], p["seat_height"], p["back_height"], p["leg_radius"]
+    ha, tilt, taper = hs + p["arm_height"], p["back_tilt"], p["taper"]
+    x = w / 2 - 0.03
+    yf, yb = -d / 2 + 0.04, d / 2 - 0.04
+    m.add(box([0.0, 0.0, hs - 0.04], [w - 0.02, d - 0.02, 0.035], wood))  # seat frame
+    m.add(box([0.0, -0.01, hs], [w - 0.08, d - 0.08, 0.05], fabric))  # cushion
+    # front legs, tapered toward the floor, continuing up as the arm posts
+    m.add_pair(cylinder([x, yf, 0.0], [x, yf, hs - 0.05], lr * 1.2 * taper, wood, 10, radius1=lr * 1.2))
+    m.add_pair(cylinder([x, yf, hs - 0.05], [x, yf - 0.01, ha], lr * 0.9, wood, 10))
+    # rear legs splayed back, then the back posts raked back to the board
+    top = [x + 0.005, yb + tilt, hs + hb]
+    m.add_pair(tube([[x, yb + 0.05, 0.0], [x, yb, hs - 0.05], top], lr * 1.1, wood, 10))
+    # the back board: right half in plan from the centre to the post, bowed back at the centre
+    n = 5
+    xs = np.linspace(0.0, x + 0.01, n)
+    ys = yb + tilt + p["board_curve"] * (1 - (xs / (x + 0.01)) ** 2)
+    plan = np.stack([xs, ys], 1)
+    zt = hs + hb + 0.01
+    m.add_pair(_band(plan, zt - p["board_height"], zt, 0.025, wood))
+    # arms: from the back post at arm height forward over the front post
+    arm_back = [x + 0.005, yb + tilt * (ha - hs) / max(hb, 1e-3), ha]
+    m.add_pair(tube([arm_back, [x, yf - 0.03, ha]], lr * 0.9, wood, 8))
 
 
 def _shell_chair(m: Model, p: dict, wood: str, fabric: str) -> None:

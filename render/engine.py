@@ -31,6 +31,7 @@ from bindelta.geometry import camera_centre, camera_pose, extrinsics, so3_log, v
 from bindelta.render.backend import import_pyrender
 from bindelta.render.backgrounds import ProceduralBackgrounds, grey_background
 from bindelta.render.recipe import SampleSpec, random_colours
+from bindelta.render.textures import box_uv, make_texture, random_textures
 
 #: MAX point lights pyrender compiles into its shader (its default 4 < Render for CNN's 6)
 MAX_POINT_LIGHTS = 8
@@ -138,6 +139,15 @@ class SampleRenderer:
         #: each model's primitives and their own base colours (for --materials random)
         self._own_colours = [[np.array(p.material.baseColorFactor, float) for mesh in ms for p in mesh.primitives]
                              for ms in self._meshes]
+        if materials == "textured":
+            # box-projected UVs on every primitive, set before the first upload (a part's
+            # own texture, e.g. a ShapeNet model's wood, keeps its own UVs)
+            for ms in self._meshes:
+                for prim in (p for mesh in ms for p in mesh.primitives):
+                    if prim.texcoord_0 is None:
+                        prim.texcoord_0 = box_uv(prim.positions, prim.normals)
+            self._own_textures = [[p.material.baseColorTexture for mesh in ms for p in mesh.primitives]
+                                  for ms in self._meshes]
         #: seconds spent per stage since construction (for benchmarks)
         self.timings: dict[str, float] = defaultdict(float)
 
@@ -179,24 +189,34 @@ class SampleRenderer:
             self._procedural[key] = ProceduralBackgrounds(spec.seed, CATEGORIES.index(spec.category), 2 * self.size)
         return self._procedural[key].window(spec.background_choice, spec.background_window, size)
 
-    def _set_materials(self, spec: SampleSpec) -> list | None:
-        """--materials random: this sample's colour of every part (restored from the
-        part's own colour each time, so samples do not depend on each other)."""
-        if self.materials != "random":
-            return None
+    def _set_materials(self, spec: SampleSpec) -> tuple[list | None, list | None]:
+        """--materials random / textured: this sample's colour of every part and (textured)
+        its texture plan (each part restored from its own colour and texture each time, so
+        samples do not depend on each other)."""
+        if self.materials not in ("random", "textured"):
+            return None, None
         own = self._own_colours[spec.model]
         colours = random_colours(spec.material_seed, own)
         prims = [p for mesh in self._meshes[spec.model] for p in mesh.primitives]
-        for prim, rgb, base in zip(prims, colours, own):
-            prim.material.baseColorFactor = np.array([*rgb, base[3]], dtype=np.float32)
-        return colours
+        plan = random_textures(spec.material_seed, len(prims), self.photos is not None) \
+            if self.materials == "textured" else [None] * len(prims)
+        for k, (prim, rgb, base, part) in enumerate(zip(prims, colours, own, plan)):
+            if part is None:
+                prim.material.baseColorFactor = np.array([*rgb, base[3]], dtype=np.float32)
+                if self.materials == "textured":
+                    prim.material.baseColorTexture = self._own_textures[spec.model][k]
+                continue
+            texture = make_texture(np.random.default_rng(part["seed"]), part["kind"], rgb, self.photos)
+            prim.material.baseColorFactor = np.array([1.0, 1.0, 1.0, base[3]], dtype=np.float32)
+            prim.material.baseColorTexture = self._pyrender.Texture(source=texture, source_channels="RGB")
+        return colours, ([p and p["kind"] for p in plan] if self.materials == "textured" else None)
 
     def render(self, spec: SampleSpec, key: str) -> RenderedSample:
         clock = time.perf_counter
         t_start = clock()
         model = self.models[spec.model]
         self._show(spec.model)
-        part_colours = self._set_materials(spec)
+        part_colours, part_textures = self._set_materials(spec)
         scene = self.scene
         a, e, t, d = spec.azimuth, spec.elevation, spec.theta, spec.distance
         R = viewpoint_to_rotation(a, e, t)
@@ -242,6 +262,8 @@ class SampleRenderer:
         }
         if part_colours is not None:
             label["materials"] = part_colours
+        if part_textures is not None:
+            label["textures"] = part_textures  # per part: None (flat colour) or the texture kind
         files = {self.image_format: _encode(image, self.image_format, self.jpeg_quality)}
         files["json"] = (json.dumps(label, sort_keys=True) + "\n").encode()
         if self.save_masks:

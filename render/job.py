@@ -443,7 +443,7 @@ def check_config(config: RenderConfig, warn) -> RenderConfig:
                f"unknown --viewpoints {config.viewpoints!r}; use one of {', '.join(VIEWPOINT_MODES)}"),
               (config.image_format in ("jpg", "png"), f"unknown --format {config.image_format!r}; use jpg or png"),
               (config.crop in CROPS, f"unknown --crop {config.crop!r}; use {' or '.join(CROPS)}"),
-              (config.materials in MATERIALS, f"unknown --materials {config.materials!r}; use {' or '.join(MATERIALS)}")]
+              (config.materials in MATERIALS, f"unknown --materials {config.materials!r}; use {', '.join(MATERIALS)}")]
     for ok, message in checks:
         if not ok:
             raise RenderJobError(message)

@@ -245,8 +245,10 @@ def sample_rng(seed: int, category: str, index: int) -> np.random.Generator:
 CROPS = ("truncated", "box")
 #: "as-is": every part in its file's material; "random": each part's colour redrawn per
 #: sample (half the parts a random colour, the others their own colour shifted), so that a
-#: network cannot key on the library's colours (domain randomisation)
-MATERIALS = ("as-is", "random")
+#: network cannot key on the library's colours (domain randomisation); "textured": the
+#: colours of "random", then half the parts a procedural texture (noise, stripes, checker,
+#: or a photo window when --backgrounds are given; render/textures.py)
+MATERIALS = ("as-is", "random", "textured")
 
 
 def random_colours(seed: int, originals: list) -> list[tuple[float, float, float]]:

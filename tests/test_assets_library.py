@@ -108,3 +108,19 @@ def test_dining_tables_are_front_back_symmetric():
     for k in range(10):
         v = verts(generate("diningtable", k))
         assert symmetric_under(v, lambda p: p * [1, -1, 1], 1e-6), k
+
+
+def test_every_chair_kind_is_built_upright_with_its_back_at_plus_y():
+    """Each kind of CHAIR_KINDS appears among the library's 100 chairs, its back at +y and its
+    left and right mirror images (the low-back captain's chair too: its top is the back board)."""
+    from bindelta.assets.categories import CHAIR_KINDS
+
+    first = {}
+    for k in range(100):
+        first.setdefault(generate("chair", k).params["kind"], k)
+    assert set(first) == set(CHAIR_KINDS)
+    for kind, k in first.items():
+        v = verts(generate("chair", k))
+        top = v[v[:, 2] > v[:, 2].min() + 0.8 * np.ptp(v[:, 2])]
+        assert top[:, 1].mean() > centre(generate("chair", k))[1], kind
+        assert symmetric_under(v, lambda p: p * [-1, 1, 1], 1e-6 * np.ptp(v)), kind

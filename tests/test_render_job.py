@@ -307,3 +307,44 @@ def test_box_crops_random_materials_and_library_variants(library, tmp_path):
     assert tree_bytes(tmp_path / "m" / "car") != tree_bytes(tmp_path / "t" / "car")
     few = job(tmp_path / "v", library, n=6, shard_size=6, variants=3)["car"]
     assert sorted(few["models"]) == ["car_000", "car_001", "car_002"]
+
+
+def test_textured_materials(library, tmp_path):
+    """--materials textured: the colours of --materials random (the same draws), then about half
+    the parts one of the procedural textures, recorded per part in the label; deterministic; the
+    images differ from the flat-coloured ones."""
+    from bindelta.render.textures import KINDS, box_uv, make_texture, random_textures
+
+    job(tmp_path / "r", library, n=12, shard_size=12, materials="random")
+    job(tmp_path / "x", library, n=12, shard_size=12, materials="textured")
+    job(tmp_path / "x2", library, n=12, shard_size=12, materials="textured")
+    assert tree_bytes(tmp_path / "x" / "car") == tree_bytes(tmp_path / "x2" / "car")
+    flat, textured = samples(tmp_path / "r" / "car"), samples(tmp_path / "x" / "car")
+    kinds = []
+    for (kr, fr), (kx, fx) in zip(flat.items(), textured.items()):
+        lr, lx = json.loads(fr["json"]), json.loads(fx["json"])
+        assert lr["materials"] == lx["materials"] and len(lx["textures"]) == len(lx["materials"])
+        kinds += lx["textures"]
+    used = [k for k in kinds if k is not None]
+    assert 0.25 < len(used) / len(kinds) < 0.75 and set(used) <= set(KINDS[:-1])  # no photos given: no photo kind
+    assert tree_bytes(tmp_path / "x" / "car") != tree_bytes(tmp_path / "r" / "car")
+    # the parts: deterministic plans and textures of the right shape
+    assert random_textures(5, 8, False) == random_textures(5, 8, False)
+    for kind in KINDS[:-1]:
+        tex = make_texture(np.random.default_rng(0), kind, (0.6, 0.4, 0.2))
+        assert tex.shape == (64, 64, 3) and tex.dtype == np.uint8 and tex.std() > 5, kind
+    with pytest.raises(ValueError, match="backgrounds"):
+        make_texture(np.random.default_rng(0), "photo", (0.5, 0.5, 0.5))
+    # with --backgrounds, a window of a photo is one of the kinds
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    for k in range(2):
+        Image.fromarray(np.random.default_rng(k).integers(0, 255, (80, 120, 3), dtype=np.uint8)).save(
+            photos / f"p{k}.jpg")
+    job(tmp_path / "xp", library, n=12, shard_size=12, materials="textured", backgrounds=str(photos))
+    assert "photo" in {k for f in samples(tmp_path / "xp" / "car").values() for k in json.loads(f["json"])["textures"]}
+    with pytest.raises(RenderJobError, match="unknown --materials 'shiny'; use as-is, random, textured"):
+        job(tmp_path / "bad", library, n=2, materials="shiny")
+    assert not (tmp_path / "bad" / "car").exists()
+    uv = box_uv(np.array([[0.1, 0.2, 0.3], [0.1, 0.2, 0.3], [0.1, 0.2, 0.3]]), np.eye(3))
+    assert np.allclose(uv, [[0.4, 0.6], [0.2, 0.6], [0.2, 0.4]])  # across x: (y, z); y: (x, z); z: (x, y); x2/unit
