@@ -132,6 +132,10 @@ def main():
     ap.add_argument("--steps-per-epoch", type=int, default=None, help="default: the quick preset's")
     ap.add_argument("--init-steps", type=int, default=None, help="M_G / M_G+ warm-up; default: the quick preset's")
     args = ap.parse_args()
+    levers = list(LEVERS) if args.levers == "all" else [x for x in args.levers.split(",") if x and x != "none"]
+    for lever in levers:
+        if lever not in LEVERS:
+            sys.exit(f"unknown lever {lever!r}; use all, none or some of {','.join(LEVERS)}")
     if not (REFERENCE / "shapenet_chair" / "model.obj").is_file() or not (REFERENCE / "backgrounds").is_dir():
         sys.exit(f"benchmarks/real_cad.py needs the real chair and SUN photos of {REFERENCE} (set BINDELTA_REFERENCE)")
     work = Path(args.work)
@@ -156,10 +160,7 @@ def main():
     for v in [int(x) for x in args.curve.split(",") if x]:
         results["curve"][v] = run_one(work, f"{args.model}-v{v}", args.model, cats, v, args.n, tests, **recipe)
         print(row(f"{v} models", results["curve"][v]), flush=True)
-    levers = list(LEVERS) if args.levers == "all" else [x for x in args.levers.split(",") if x and x != "none"]
     for lever in levers:
-        if lever not in LEVERS:
-            sys.exit(f"unknown lever {lever!r}; use all, none or some of {','.join(LEVERS)}")
         label, change = LEVERS[lever]
         results["levers"][label] = run_one(work, f"{args.model}-v{args.lever_variants}-{lever}", args.model, cats,
                                            args.lever_variants, args.n, tests, **{**recipe, **change})
@@ -198,7 +199,8 @@ def main():
     out = Path(args.results)
     out.mkdir(parents=True, exist_ok=True)
     (out / "real_cad.md").write_text("\n".join(md) + "\n")
-    (out / "real_cad.json").write_text(json.dumps({"args": vars(args), "minutes": minutes, **results}, indent=1) + "\n")
+    args_out = {**vars(args), "results": os.path.relpath(args.results, HERE.parent)}  # no machine paths
+    (out / "real_cad.json").write_text(json.dumps({"args": args_out, "minutes": minutes, **results}, indent=1) + "\n")
     if len(results["curve"]) > 1:
         plot_curve(results["curve"], out / "real_cad_curve.png")
     print("\n".join(md))
