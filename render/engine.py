@@ -139,15 +139,15 @@ class SampleRenderer:
         #: each model's primitives and their own base colours (for --materials random)
         self._own_colours = [[np.array(p.material.baseColorFactor, float) for mesh in ms for p in mesh.primitives]
                              for ms in self._meshes]
+        #: ... and their own textures (None for most; restored where --materials textured draws none)
+        self._own_textures = [[p.material.baseColorTexture for mesh in ms for p in mesh.primitives]
+                              for ms in self._meshes]
         if materials == "textured":
             # box-projected UVs on every primitive, set before the first upload (a part's
             # own texture, e.g. a ShapeNet model's wood, keeps its own UVs)
-            for ms in self._meshes:
-                for prim in (p for mesh in ms for p in mesh.primitives):
-                    if prim.texcoord_0 is None:
-                        prim.texcoord_0 = box_uv(prim.positions, prim.normals)
-            self._own_textures = [[p.material.baseColorTexture for mesh in ms for p in mesh.primitives]
-                                  for ms in self._meshes]
+            for prim in (p for ms in self._meshes for mesh in ms for p in mesh.primitives):
+                if prim.texcoord_0 is None:
+                    prim.texcoord_0 = box_uv(prim.positions, prim.normals)
         #: seconds spent per stage since construction (for benchmarks)
         self.timings: dict[str, float] = defaultdict(float)
 
@@ -200,11 +200,10 @@ class SampleRenderer:
         prims = [p for mesh in self._meshes[spec.model] for p in mesh.primitives]
         plan = random_textures(spec.material_seed, len(prims), self.photos is not None) \
             if self.materials == "textured" else [None] * len(prims)
-        for k, (prim, rgb, base, part) in enumerate(zip(prims, colours, own, plan)):
+        for prim, rgb, base, own_texture, part in zip(prims, colours, own, self._own_textures[spec.model], plan):
             if part is None:
                 prim.material.baseColorFactor = np.array([*rgb, base[3]], dtype=np.float32)
-                if self.materials == "textured":
-                    prim.material.baseColorTexture = self._own_textures[spec.model][k]
+                prim.material.baseColorTexture = own_texture
                 continue
             texture = make_texture(np.random.default_rng(part["seed"]), part["kind"], rgb, self.photos)
             prim.material.baseColorFactor = np.array([1.0, 1.0, 1.0, base[3]], dtype=np.float32)
