@@ -53,7 +53,9 @@ demo: venv osmesa
 # colours and procedural textures redrawn per render (--materials textured), photo-like
 # augmentation in training (--augment: box jitter, colour, blur, noise, JPEG), the ImageNet
 # EfficientNet-Lite0 at 96 px (at 64 px the real chair's thin frame is 1-2 pixels wide), twice
-# the demo's steps. Test sets: ground-truth box crops (as Pascal3D+ cuts its test objects) of the library's
+# the demo's steps, and for M_G+ the learning rate ramped up over the first 100 steps after
+# its warm-up (--lr-ramp: without it the seed decided whether the run held; README
+# "Synthetic to real"). Test sets: ground-truth box crops (as Pascal3D+ cuts its test objects) of the library's
 # held-out models and, when $(REFERENCE) is there, of the real ShapeNetCore chair, both over the
 # SUN photos of $(REFERENCE)/backgrounds (no training image shows a photo; without them the
 # held-out set uses procedural backgrounds and the real chair is skipped, said in one line).
@@ -65,8 +67,10 @@ TRANSFER_SIZE := 96
 TRANSFER_TEST_N := 600
 TRANSFER_STEPS := 200
 TRANSFER_INIT := 300
+TRANSFER_RAMP := 100
+TRANSFER_SEED := 0
 TRANSFER_TRAIN = --preset quick --size $(TRANSFER_SIZE) --rendered-per-category 16 --lr 1e-3 --lr-decay 0.3 --workers 0 --cache-images \
-  --augment --steps-per-epoch $(TRANSFER_STEPS) --epochs 3 --resume
+  --augment --steps-per-epoch $(TRANSFER_STEPS) --epochs 3 --seed $(TRANSFER_SEED) --resume
 TRANSFER_BG = $(if $(wildcard $(REFERENCE)/backgrounds),--backgrounds $(REFERENCE)/backgrounds,)
 
 transfer: venv osmesa
@@ -81,7 +85,8 @@ transfer: venv osmesa
 	    $(TRANSFER_BG) --models $(REFERENCE)/shapenet_chair/model.obj --frame shapenet --out $(TRANSFER)/test-real-chair; \
 	else echo "note: $(REFERENCE)/shapenet_chair/model.obj is not here: the real-chair test is skipped"; fi
 	@echo "== 3/5 train M_G+ ($(TRANSFER_INIT) steps of M_S+ first) and C on the train models' renders"
-	$(BIN)/bindelta train M_G+ --rendered $(TRANSFER)/data --out $(TRANSFER)/M_G+ $(TRANSFER_TRAIN) --init-steps $(TRANSFER_INIT)
+	$(BIN)/bindelta train M_G+ --rendered $(TRANSFER)/data --out $(TRANSFER)/M_G+ $(TRANSFER_TRAIN) --init-steps $(TRANSFER_INIT) \
+	  --lr-ramp $(TRANSFER_RAMP)
 	$(BIN)/bindelta train C --rendered $(TRANSFER)/data --out $(TRANSFER)/C $(TRANSFER_TRAIN)
 	@echo "== 4/5 evaluate both on the held-out library models (and the real chair)"
 	for m in M_G+ C; do \

@@ -448,6 +448,8 @@ def train(
     size: Optional[int] = typer.Option(None, help="Input image side."),
     lr: Optional[float] = typer.Option(None, help="Adam learning rate."),
     lr_decay: Optional[float] = typer.Option(None, help="Learning-rate factor per epoch."),
+    lr_ramp: Optional[int] = typer.Option(None, help="Steps over which the learning rate rises linearly at the start "
+                                                     "of the main phase (default 0: none, as the paper)."),
     real_per_category: Optional[int] = typer.Option(None, help="Real images per category per batch."),
     rendered_per_category: Optional[int] = typer.Option(None, help="Rendered images per category per batch."),
     workers: Optional[int] = typer.Option(None, help="DataLoader workers (0: load in the training process)."),

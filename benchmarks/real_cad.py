@@ -22,7 +22,8 @@ It prints and writes (``benchmarks/results/real_cad.{md,json}``, the curve as
   weights);
 * the levers (:data:`LEVERS`), each changed alone from the recipe at ``--lever-variants``
   models: no augmentation, random colours without textures, the library's own colours, a
-  backbone from random weights, 64 px.
+  backbone from random weights, 64 px, no learning-rate ramp (``--lr-ramp``, make
+  transfer's 100 steps by default; :func:`bindelta.train.trainer._lr` says why).
 
 The library is built in ``WORK/library`` (the curve's largest size), so the bundled one
 is left as it is. Needs ../shared/reference (the real chair and the SUN photos); without
@@ -70,16 +71,18 @@ def test_sets(work: Path, categories, n_test: int, size: int, library: Path) -> 
 
 
 #: each lever changes one thing of the recipe (textured materials, augmentation, ImageNet
-#: weights, 96 px)
+#: weights, 96 px, the learning-rate ramp of the main phase)
 LEVERS = {"augment": ("no augmentation", {"augment": False}),
           "textures": ("random colours, no textures", {"materials": "random"}),
           "materials": ("the library's own colours", {"materials": "as-is"}),
           "pretrained": ("backbone from random weights", {"pretrained": False}),
-          "size": ("64 px", {"size": 64})}
+          "size": ("64 px", {"size": 64}),
+          "ramp": ("no learning-rate ramp", {"lr_ramp": 0})}
 
 
 def run_one(work: Path, name: str, model: str, categories, variants: int, n: int, tests, augment: bool,
-            materials: str, pretrained: bool, schedule_overrides: dict, size: int, library: Path) -> dict:
+            materials: str, pretrained: bool, schedule_overrides: dict, size: int, library: Path,
+            lr_ramp: int) -> dict:
     """Render the training set, train, evaluate on both test sets (``tests(size)``); the numbers."""
     from bindelta.evaluate.evaluator import evaluate_run
     from bindelta.train.trainer import TrainConfig, train
@@ -88,9 +91,10 @@ def run_one(work: Path, name: str, model: str, categories, variants: int, n: int
     data = render(work / f"train-v{variants}-{materials}-{size}px", categories, n, size, variants=variants,
                   materials=materials, library=str(library))
     cfg = TrainConfig.resolve(model, str(work / name), "quick", rendered=str(data), augment=augment, size=size,
-                              pretrained=pretrained, categories=list(categories), **schedule_overrides)
+                              pretrained=pretrained, categories=list(categories), lr_ramp=lr_ramp, **schedule_overrides)
     train(cfg, resume=True, log=lambda m: None)
-    out = {"variants": variants, "augment": augment, "materials": materials, "pretrained": pretrained, "size": size}
+    out = {"variants": variants, "augment": augment, "materials": materials, "pretrained": pretrained, "size": size,
+           "lr_ramp": lr_ramp}
     for test, (root, models) in tests(size).items():
         m = evaluate_run(work / name, "rendered", root, out=work / name / f"eval-{test.replace(' ', '-')}",
                          models=models, pictures=False, log=lambda s: None)
@@ -106,7 +110,8 @@ def schedule(model: str, **overrides) -> str:
     c = TrainConfig.resolve(model, "unused", "quick", **overrides)
     warm = f" after {c.init_steps} warm-up steps" if c.init_steps and model in ("M_G", "M_G+") else ""
     return (f"{c.backbone}, {c.epochs} epochs of {c.steps_per_epoch} steps{warm}, "
-            f"{c.rendered_per_category} per category a batch, Adam {c.lr:g} x {c.lr_decay:g} per epoch")
+            f"{c.rendered_per_category} per category a batch, Adam {c.lr:g} x {c.lr_decay:g} per epoch"
+            + (f", the main phase's learning rate ramped over its first {c.lr_ramp} steps" if c.lr_ramp else ""))
 
 
 def row(label: str, r: dict) -> str:
@@ -131,11 +136,15 @@ def main():
     ap.add_argument("--results", default=str(HERE / "results"), help="where real_cad.{md,json} and the curve go")
     ap.add_argument("--steps-per-epoch", type=int, default=None, help="default: the quick preset's")
     ap.add_argument("--init-steps", type=int, default=None, help="M_G / M_G+ warm-up; default: the quick preset's")
+    ap.add_argument("--lr-ramp", type=int, default=100, help="the recipe's learning-rate ramp over the first steps of "
+                                                             "the main phase (make transfer's; 0: none)")
     args = ap.parse_args()
     levers = list(LEVERS) if args.levers == "all" else [x for x in args.levers.split(",") if x and x != "none"]
     for lever in levers:
         if lever not in LEVERS:
             sys.exit(f"unknown lever {lever!r}; use all, none or some of {','.join(LEVERS)}")
+    if args.lr_ramp < 0:
+        sys.exit(f"--lr-ramp must be 0 or more steps (got {args.lr_ramp})")
     if not (REFERENCE / "shapenet_chair" / "model.obj").is_file() or not (REFERENCE / "backgrounds").is_dir():
         sys.exit(f"benchmarks/real_cad.py needs the real chair and SUN photos of {REFERENCE} (set BINDELTA_REFERENCE)")
     work = Path(args.work)
@@ -155,7 +164,7 @@ def main():
     sched = {k: v for k, v in (("steps_per_epoch", args.steps_per_epoch), ("init_steps", args.init_steps))
              if v is not None}
     recipe = {"augment": True, "materials": args.materials, "pretrained": True, "schedule_overrides": sched,
-              "size": args.size, "library": library}
+              "size": args.size, "library": library, "lr_ramp": args.lr_ramp}
     results = {"curve": {}, "levers": {}}
     for v in [int(x) for x in args.curve.split(",") if x]:
         results["curve"][v] = run_one(work, f"{args.model}-v{v}", args.model, cats, v, args.n, tests, **recipe)
@@ -181,7 +190,7 @@ def main():
           + (f", {torch.cuda.get_device_name(0)}" if torch.cuda.is_available() else ", no GPU"), "",
           f"Time: {minutes:.1f} minutes. Each run: {args.n} training renders per category ({args.size} px unless "
           f"the lever says otherwise, truncated crops, procedural backgrounds, --materials {args.materials}), "
-          f"{args.model} with the quick preset ({schedule(args.model, **sched)}). "
+          f"{args.model} with the quick preset ({schedule(args.model, lr_ramp=args.lr_ramp, **sched)}). "
           f"Test sets: {args.n_test} renders per category, "
           f"ground-truth box crops over the 8 SUN photos of shared/reference (never used in training).", "",
           f"## Learning curve in library models per category (recipe: {args.size} px, --materials "

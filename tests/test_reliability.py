@@ -223,6 +223,7 @@ def test_assets_check_compares_the_files(tmp_path):
     (["--kmeans", "0"], "--kmeans must be at least 2"),
     (["--trials", "0"], "--trials must be at least 1"),
     (["--lr-decay", "-1"], "--lr-decay must be in (0, 1]"),
+    (["--lr-ramp", "-1"], "--lr-ramp must be 0 or more steps"),
     (["--alpha", "nan"], "--alpha must be a number >= 0"),
     (["--alpha", "big"], "give a number or 'adaptive'"),
     (["--size", "0"], "--size must be at least 16"),

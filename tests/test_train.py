@@ -207,3 +207,21 @@ def test_trials_use_their_own_seeds(tiny_data, tmp_path):
     assert seeds == [0, 1]
     a, b = (read_checkpoint(p)["model"] for p in paths)
     assert any(not torch.equal(a[k], b[k]) for k in a if a[k].is_floating_point())
+
+
+def test_lr_ramp_rises_over_the_first_main_steps_and_resumes(tiny_data, tmp_path):
+    """--lr-ramp N: lr x (step + 1) / N over the main phase's first N steps, the warm-up at
+    lr, later epochs lr x decay^epoch; a run killed inside the ramp resumes to the same weights."""
+    kw = dict(lr_ramp=4, lr_decay=0.5)
+    a = tiny_config(tmp_path / "a", "M_G", tiny_data, **kw)
+    train(a, log=lambda m: None)
+    rows = [json.loads(l) for l in (tmp_path / "a" / "M_G" / "metrics.jsonl").read_text().splitlines() if '"loss"' in l]
+    lrs = {ph: [r["lr"] for r in rows if r["phase"] == ph] for ph in ("init", "main")}
+    assert lrs["init"] == pytest.approx([1e-3] * 6)
+    assert lrs["main"] == pytest.approx([2.5e-4, 5e-4, 7.5e-4, 1e-3, 1e-3, 1e-3] + [5e-4] * 6)
+    b = tiny_config(tmp_path / "b", "M_G", tiny_data, **kw)
+    train(b, log=lambda m: None, stop_after_steps=8)  # killed 2 steps into the ramp; resumes from the warm-up's end
+    train(b, resume=True, log=lambda m: None)
+    sa, sb = read_checkpoint(tmp_path / "a" / "M_G")["model"], read_checkpoint(tmp_path / "b" / "M_G")["model"]
+    for k in sa:
+        torch.testing.assert_close(sa[k], sb[k], rtol=0, atol=0, msg=k)

@@ -84,7 +84,9 @@ class TrainConfig:
     alpha: a number, "adaptive" (the authors' later weighting,
     :class:`bindelta.train.losses.RegressionWeight`) or None (the paper's per model).
     kmeans: K (None: the model's). init_steps: the M_S / M_S+ warm-up of M_G / M_G+
-    (None: one epoch). cache_images: keep decoded renders in memory. augment: photo-like
+    (None: one epoch). lr_ramp: the learning rate rises linearly over the first
+    ``lr_ramp`` steps of the main phase (0: none, both presets and the authors' scripts; see
+    :func:`_lr`). cache_images: keep decoded renders in memory. augment: photo-like
     augmentation of the renders (:class:`bindelta.data.augment.Augmentation`: box jitter,
     colour, blur, noise, JPEG), off in both presets (the paper's recipe has none).
     """
@@ -103,6 +105,7 @@ class TrainConfig:
     init_steps: int | None = None
     lr: float = 1e-3
     lr_decay: float = 0.3
+    lr_ramp: int = 0
     alpha: float | str | None = None
     kmeans: int | None = None
     gamma: float = 10.0
@@ -149,6 +152,7 @@ class TrainConfig:
             (self.steps_per_epoch is None or self.steps_per_epoch >= 1,
              f"--steps-per-epoch must be at least 1 (got {self.steps_per_epoch})"),
             (self.init_steps is None or self.init_steps >= 1, f"--init-steps must be at least 1 (got {self.init_steps})"),
+            (isinstance(self.lr_ramp, int) and self.lr_ramp >= 0, f"--lr-ramp must be 0 or more steps (got {self.lr_ramp})"),
             (finite(self.lr) and self.lr > 0, f"--lr must be a positive number (got {self.lr})"),
             (finite(self.lr_decay) and 0 < self.lr_decay <= 1, f"--lr-decay must be in (0, 1] (got {self.lr_decay})"),
             (self.alpha is None or self.alpha == "adaptive" or (finite(self.alpha) and self.alpha >= 0),
@@ -304,7 +308,9 @@ def resolved_settings(cfg: TrainConfig, sampler, dataset, K, weights_from, prese
             "samples": {"real": len(dataset.real), "rendered": len(dataset.rendered)},
             "real_variants": dataset.real.variants if len(dataset.real) else None,
             "phases": run_phases, "backbone_weights": weights_from, "categories": present,
-            "lr_schedule": f"{cfg.lr:g} x {cfg.lr_decay:g}^epoch in the main phase, {cfg.lr:g} in the warm-up"}
+            "lr_schedule": f"{cfg.lr:g} x {cfg.lr_decay:g}^epoch in the main phase"
+                            + (f" (rising linearly over its first {cfg.lr_ramp} steps)" if cfg.lr_ramp else "")
+                            + f", {cfg.lr:g} in the warm-up"}
 
 
 def setup(cfg: TrainConfig, state: dict | None, log) -> Run:
@@ -371,8 +377,23 @@ def setup(cfg: TrainConfig, state: dict | None, log) -> Run:
 # --------------------------------------------------------------------------- #
 # the loop
 # --------------------------------------------------------------------------- #
-def _lr(cfg: TrainConfig, phase: dict, epoch: int) -> float:
-    return cfg.lr if phase["name"] == "init" else cfg.lr * cfg.lr_decay ** epoch
+def _lr(cfg: TrainConfig, phase: dict, epoch: int, step: int) -> float:
+    """The learning rate of a step: ``lr`` in the warm-up, ``lr * lr_decay ** epoch`` in the
+    main phase, times (step + 1) / lr_ramp over the main phase's first ``lr_ramp`` steps.
+
+    Why the ramp (not in the paper; the authors' ``learnGeodesicBDModel_multires.py`` keeps
+    one Adam through both phases and no ramp): M_G / M_G+ switch from the warm-up's loss
+    to their own (M_G+: alpha 10 on the geodesic loss) under one Adam, whose second-moment
+    estimate (beta2 0.999: a memory of about 1000 steps) still holds the warm-up's smaller
+    gradients, so the first main steps can be several times the size lr intends. At the
+    quick preset's lr 1e-3 (10x the paper's 1e-4) that threw ``make transfer``'s M_G+ with
+    seed 1 off course (its final geodesic loss rose from 0.66 to 1.0 over main steps
+    70-200; README "Synthetic to real"); a ramp lets the estimate catch up first.
+    """
+    if phase["name"] == "init":
+        return cfg.lr
+    ramp = min(1.0, (step + 1) / cfg.lr_ramp) if cfg.lr_ramp and epoch == 0 else 1.0
+    return cfg.lr * cfg.lr_decay ** epoch * ramp
 
 
 def _state(run: Run, phase: int, epoch: int, step: int, weight: RegressionWeight | None, finished: bool) -> dict:
@@ -408,8 +429,6 @@ def train_one_epoch(run: Run, p_index: int, epoch: int, start_step: int, weight:
     (``stop_after_steps``: as a killed run, without a final checkpoint)."""
     cfg, phase = run.cfg, run.phases[p_index]
     pspec = get_spec(phase["model"])
-    for g in run.optimizer.param_groups:
-        g["lr"] = _lr(cfg, phase, epoch)
     run.sampler.batches = phase["steps"]
     # the data epoch counts the epochs of every phase, so the warm-up and the main epochs draw
     # their own batches and augmentation; it rides in the indices to the workers
@@ -422,6 +441,8 @@ def train_one_epoch(run: Run, p_index: int, epoch: int, start_step: int, weight:
         batch = next(batches)
         if step < start_step:
             continue  # resumed: these batches were trained on before the kill
+        for g in run.optimizer.param_groups:
+            g["lr"] = _lr(cfg, phase, epoch, step)
         sl = slice(run.rank, None, run.world)
         images = batch["image"][sl].to(run.device, non_blocking=True).contiguous(memory_format=torch.channels_last)
         with torch.autocast(run.device.type, dtype=torch.bfloat16, enabled=cuda):
