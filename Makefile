@@ -84,7 +84,7 @@ transfer: venv osmesa
 	  $(BIN)/bindelta render --category chair --n $(TRANSFER_TEST_N) --size $(TRANSFER_SIZE) --shard-size 600 --workers 2 --seed 1 --crop box \
 	    $(TRANSFER_BG) --models $(REFERENCE)/shapenet_chair/model.obj --frame shapenet --out $(TRANSFER)/test-real-chair; \
 	else echo "note: $(REFERENCE)/shapenet_chair/model.obj is not here: the real-chair test is skipped"; fi
-	@echo "== 3/5 train M_G+ ($(TRANSFER_INIT) steps of M_S+ first) and C on the train models' renders"
+	@echo "== 3/5 train M_G+ ($(TRANSFER_INIT) steps of M_S+ first, then the learning rate ramped over $(TRANSFER_RAMP) steps) and C on the train models' renders"
 	$(BIN)/bindelta train M_G+ --rendered $(TRANSFER)/data --out $(TRANSFER)/M_G+ $(TRANSFER_TRAIN) --init-steps $(TRANSFER_INIT) \
 	  --lr-ramp $(TRANSFER_RAMP)
 	$(BIN)/bindelta train C --rendered $(TRANSFER)/data --out $(TRANSFER)/C $(TRANSFER_TRAIN)
