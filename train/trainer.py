@@ -385,10 +385,11 @@ def _lr(cfg: TrainConfig, phase: dict, epoch: int, step: int) -> float:
     one Adam through both phases and no ramp): M_G / M_G+ switch from the warm-up's loss
     to their own (M_G+: alpha 10 on the geodesic loss) under one Adam, whose second-moment
     estimate (beta2 0.999: a memory of about 1000 steps) still holds the warm-up's smaller
-    gradients, so the first main steps can be several times the size lr intends. At the
-    quick preset's lr 1e-3 (10x the paper's 1e-4) that threw ``make transfer``'s M_G+ with
-    seed 1 off course (its final geodesic loss rose from 0.66 to 1.0 over main steps
-    70-200; README "Synthetic to real"); a ramp lets the estimate catch up first.
+    gradients, so the first main steps can be larger than lr intends (the likely reason;
+    what was measured is the effect). At the quick preset's lr 1e-3 (10x the paper's 1e-4)
+    the switch threw ``make transfer``'s M_G+ off course for seeds 1, 2 and 3 of 0-3 (seed
+    1: its final geodesic loss rose from 0.66 to 1.0 over main steps 70-200), and a ramp of
+    100 steps kept all four on course (README "Synthetic to real").
     """
     if phase["name"] == "init":
         return cfg.lr
