@@ -425,6 +425,8 @@ def train(
     list_backbones: bool = typer.Option(False, "--list-backbones", help="Print the feature networks and their weights."),
     rendered: Optional[Path] = typer.Option(None, help="Rendered data (bindelta render's --out); train models only."),
     pascal3d: Optional[Path] = typer.Option(None, help="Pascal3D+ root for the real training crops (split train)."),
+    rendered_only: bool = typer.Option(False, "--rendered-only", help="--preset paper on renders alone (the paper "
+                                                                      "trains on real and rendered images)."),
     out: Optional[Path] = typer.Option(None, help="Run folder."),
     preset: str = typer.Option("quick", help="paper (ResNet-50, 224 px, the authors' epochs; for a GPU) or quick "
                                              "(EfficientNet-Lite0 at 64 px; a 2-core CPU, minutes)."),

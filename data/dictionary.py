@@ -10,8 +10,11 @@ one dictionary per category. For a pose y* with rotation R* it gives:
   default: the paper gives no value; the authors' ``binDeltaGenerators.py``
   (``XPBDGenerator``) uses ``np.exp(-10.0*cdist(ydata, centres, 'sqeuclidean'))``.
 
-scikit-learn's KMeans below ``minibatch_above`` poses, MiniBatchKMeans above (a
-million poses fit in seconds); deterministic by seed. ``state_dict`` holds only
+Fitting follows the authors' ``learnKmeansDictionary.py``: full (Lloyd) K-Means of
+scikit-learn (``KMeans(num_clusters, verbose=1, n_jobs=10)``, so scikit-learn's defaults
+of then: 10 initialisations of k-means++, at most 300 iterations) on the poses of the
+*rendered* training images only (``image_path = 'data/renderforcnn'``; the trainer picks
+those poses, :func:`bindelta.train.trainer.build_data`). Deterministic by seed. ``state_dict`` holds only
 arrays and numbers, so the dictionary is saved inside a checkpoint and loaded with
 ``torch.load(weights_only=True)``.
 """
@@ -44,18 +47,15 @@ class PoseDictionary:
         return so3_exp(self.centres)
 
     @classmethod
-    def fit(cls, axis_angles: np.ndarray, K: int = 100, seed: int = 0, gamma: float = DEFAULT_GAMMA,
-            minibatch_above: int = 20000) -> "PoseDictionary":
-        """K-Means over (N, 3) axis-angle vectors."""
-        from sklearn.cluster import KMeans, MiniBatchKMeans
+    def fit(cls, axis_angles: np.ndarray, K: int = 100, seed: int = 0, gamma: float = DEFAULT_GAMMA) -> "PoseDictionary":
+        """Full K-Means (10 k-means++ starts, at most 300 Lloyd iterations, the authors'
+        scikit-learn defaults) over (N, 3) axis-angle vectors."""
+        from sklearn.cluster import KMeans
 
         y = np.asarray(axis_angles, dtype=np.float64).reshape(-1, 3)
         if len(y) < K:
             raise ValueError(f"K-Means with K={K} needs at least {K} poses (got {len(y)})")
-        if len(y) > minibatch_above:
-            km = MiniBatchKMeans(n_clusters=K, random_state=seed, batch_size=4096, n_init=3, max_iter=100)
-        else:
-            km = KMeans(n_clusters=K, random_state=seed, n_init=4)
+        km = KMeans(n_clusters=K, random_state=seed, n_init=10, max_iter=300, algorithm="lloyd")
         km.fit(y)
         return cls(np.asarray(km.cluster_centers_, dtype=np.float64), float(gamma), int(seed))
 

@@ -21,7 +21,8 @@ import torch
 
 from bindelta import CATEGORIES
 from bindelta.errors import BindeltaError
-from bindelta.evaluate.metrics import angle_errors_deg, combine_trials, format_table, summarize, table_rows
+from bindelta.evaluate.metrics import (angle_errors_deg, authors_errors_deg, combine_trials, format_table, summarize,
+                                       table_rows)
 from bindelta.evaluate.paper_tables import CITATION, paper_row
 
 
@@ -138,7 +139,9 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
         errors = angle_errors_deg(R_pred, R_true)
         cats = [i["category"] for i in info]
         summary = summarize(errors, cats)
-        per_trial.append({"run": str(trial), **summary})
+        # the same predictions, errors computed with the authors' R = Rz(theta) Rx(e) Rz(a)
+        per_trial.append({"run": str(trial), **summary,
+                          "authors_convention": summarize(authors_errors_deg(R_pred, R_true), cats)})
         for i, meta in enumerate(info):
             line = {"trial": k, "id": meta["id"], "category": meta["category"], "rotation": np.round(R_pred[i], 6).tolist(),
                     "rotation_gt": np.round(R_true[i], 6).tolist(), "error_deg": round(float(errors[i]), 4)}
@@ -151,13 +154,15 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
             f"on {len(errors)} {split} objects")
     combined = combine_trials(per_trial) if len(per_trial) > 1 else {**per_trial[0], "trials": 1}
     combined.pop("run", None)
+    authors = [t["authors_convention"] for t in per_trial]
+    combined["authors_convention"] = combine_trials(authors) if len(authors) > 1 else authors[0]
     # the published row trained with the run's K and alpha (Table 1, or an ablation row)
     paper = paper_row(model_name, resolved.get("K"), resolved.get("alpha")) if split == "pascal-val" else None
     metrics = {"split": split, "model": model_name, "run": str(run), "per_trial": per_trial, **combined,
                "K": resolved.get("K"), "alpha": resolved.get("alpha"),
                "paper": ({"citation": CITATION, **paper} if paper else None)}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")
-    header, rows = table_rows(combined, paper)
+    header, rows = table_rows(combined, paper, combined["authors_convention"] if split == "pascal-val" else None)
     (out / "table.md").write_text(f"{model_name} on {split} ({len(per_trial)} trial(s))\n\n"
                                   + format_table(header, rows, markdown=True))
     with open(out / "table.csv", "w", newline="") as f:

@@ -22,6 +22,31 @@ def angle_errors_deg(R_pred, R_true) -> np.ndarray:
     return np.degrees(np.asarray(geodesic_distance(np.asarray(R_pred, np.float64), np.asarray(R_true, np.float64))))
 
 
+def authors_rotation(azimuth, elevation, theta, degrees: bool = True):
+    """The authors' rotation of a viewpoint, R = Rz(theta) Rx(e) Rz(a) (``helperFunctions.py``
+    ``rotation_matrix``: ``R = np.dot(np.dot(Rc, Rb), Ra)``; ``get_R.m``; the Pascal3D+ test
+    images of ``dataGenerators.py`` ``TestImages`` use ``rotation_matrix(az, el, ct)``).
+    Not the Pascal3D+ camera of CONVENTIONS.md (Rz(theta) Rx(e - pi/2) Rz(-a), bindelta's
+    target): the two differ by more than a fixed rotation, so the same predictions give
+    different errors. (...) -> (..., 3, 3)."""
+    from bindelta.geometry import rot_x, rot_z
+
+    k = np.pi / 180.0 if degrees else 1.0
+    a, e, t = (np.asarray(v, dtype=np.float64) * k for v in (azimuth, elevation, theta))
+    return rot_z(t) @ rot_x(e) @ rot_z(a)
+
+
+def authors_errors_deg(R_pred, R_true) -> np.ndarray:
+    """(N,) errors in degrees computed the authors' way from the same predictions: each
+    rotation (bindelta's convention) read back as its viewpoint (a, e, theta), rebuilt as
+    :func:`authors_rotation`, and the geodesic distance taken between those. The figure to
+    set beside the paper's Table 1 (docs: "Two conventions, two errors")."""
+    from bindelta.geometry import rotation_to_viewpoint
+
+    rebuilt = [authors_rotation(*rotation_to_viewpoint(np.asarray(R, np.float64))) for R in (R_pred, R_true)]
+    return angle_errors_deg(*rebuilt)
+
+
 def summarize(errors_deg, categories) -> dict:
     """{'per_category': {c: {n, mederr_deg, acc}}, 'mean': {mederr_deg, acc}} over the categories present."""
     e = np.asarray(errors_deg, dtype=np.float64)
@@ -59,14 +84,22 @@ def _cell(d: dict, key: str, fmt: str) -> str:
     return s
 
 
-def table_rows(summary: dict, paper: dict | None = None) -> tuple[list[str], list[list[str]]]:
-    """(header, rows) of the paper's layout: rows MedErr and Acc_pi/6 (and the paper's rows)."""
+def _metric_rows(summary: dict, cats: list, suffix: str = "") -> list[list[str]]:
+    return [[f"MedErr{suffix}"] + [_cell(summary["per_category"][c], "mederr_deg", ".1f") for c in cats]
+            + [_cell(summary["mean"], "mederr_deg", ".2f")],
+            [f"Acc_pi/6{suffix}"] + [_cell(summary["per_category"][c], "acc", ".2f") for c in cats]
+            + [_cell(summary["mean"], "acc", ".4f")]]
+
+
+def table_rows(summary: dict, paper: dict | None = None, authors: dict | None = None) -> tuple[list[str], list[list[str]]]:
+    """(header, rows) of the paper's layout: rows MedErr and Acc_pi/6, then (``authors``, the
+    summary of :func:`authors_errors_deg`) the same predictions' errors in the authors'
+    convention, then the paper's rows."""
     cats = list(summary["per_category"])
     header = ["metric"] + [SHORT.get(c, c) for c in cats] + ["Mean"]
-    rows = [["MedErr"] + [_cell(summary["per_category"][c], "mederr_deg", ".1f") for c in cats]
-            + [_cell(summary["mean"], "mederr_deg", ".2f")],
-            ["Acc_pi/6"] + [_cell(summary["per_category"][c], "acc", ".2f") for c in cats]
-            + [_cell(summary["mean"], "acc", ".4f")]]
+    rows = _metric_rows(summary, cats)
+    if authors:
+        rows += _metric_rows(authors, cats, " (authors' R)")
     if paper:
         idx = [CATEGORIES.index(c) for c in cats]
         for name, table, fmt in (("MedErr (paper)", paper["mederr"], ".1f"), ("Acc_pi/6 (paper)", paper["acc"], ".2f")):

@@ -48,10 +48,16 @@ def test_soft_assignment():
     assert np.all(np.isfinite(far)) and far.sum() == pytest.approx(1.0)
 
 
-def test_deterministic_minibatch_and_checkpoint_round_trip():
+def test_full_kmeans_above_20k_poses_deterministic_and_checkpoint_round_trip():
+    """48k poses: full K-Means as the authors' learnKmeansDictionary.py (no MiniBatchKMeans
+    above 20k poses any more): the same centres as scikit-learn's KMeans with their defaults."""
+    from sklearn.cluster import KMeans
+
     y, _ = clustered_poses(n_per=3000, k=16, spread=0.05)
-    a = PoseDictionary.fit(y, K=16, seed=3, minibatch_above=10000)
-    b = PoseDictionary.fit(y, K=16, seed=3, minibatch_above=10000)
+    a = PoseDictionary.fit(y, K=16, seed=3)
+    b = PoseDictionary.fit(y, K=16, seed=3)
+    ref = KMeans(n_clusters=16, n_init=10, max_iter=300, random_state=3).fit(y)
+    np.testing.assert_allclose(a.centres, ref.cluster_centers_, atol=1e-12)
     np.testing.assert_array_equal(a.centres, b.centres)
     buf = io.BytesIO()
     torch.save({"dictionary": {k: torch.as_tensor(v) if isinstance(v, np.ndarray) else v

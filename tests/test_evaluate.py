@@ -62,7 +62,9 @@ def test_eval_pascal_val_prints_the_papers_row(trained, pascal3d_release):
     assert out.returncode == 0, out.stderr
     paper_row = [l for l in out.stdout.splitlines() if l.startswith("MedErr (paper)")][0]
     assert paper_row.split()[2:4] == ["5.2", "11.6"]  # R_G's published car and chair MedErr
+    assert [l for l in out.stdout.splitlines() if l.startswith("MedErr (authors' R)")]  # the Table-1-comparable row
     m = json.loads((base / "rg" / "eval-pascal-val" / "metrics.json").read_text())
+    assert set(m["authors_convention"]["per_category"]) == {"car", "chair"}
     assert m["per_category"]["car"]["n"] == 2 and m["per_category"]["chair"]["n"] == 1
     assert m["paper"]["mederr"][5] == 5.2
 

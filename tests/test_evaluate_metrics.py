@@ -34,3 +34,29 @@ def test_medErr_acc_strictly_below_30_and_mean_of_categories():
     assert s["mean"] == pytest.approx({"mederr_deg": (29.9 + 27.5) / 2, "acc": 0.55})
     both = combine_trials([s, {**s, "mean": {"mederr_deg": 30.7, "acc": 0.45}}])
     assert both["mean"]["acc"] == pytest.approx(0.5) and both["mean"]["acc_std"] == pytest.approx(0.05)
+
+
+def test_authors_convention_error_of_a_known_pair():
+    """The same predictions' error with the authors' R = Rz(theta) Rx(e) Rz(a): a known pair
+    where it differs from the Pascal3D+ camera's (bindelta's) error, each checked against
+    scipy's Euler angles."""
+    from bindelta.evaluate.metrics import authors_errors_deg, authors_rotation
+
+    true, pred = (30.0, 10.0, 0.0), (40.0, 20.0, 10.0)  # 10 degrees off in a, e and theta
+    R_true, R_pred = (g.viewpoint_to_rotation(*v)[None] for v in (true, pred))
+    ours = angle_errors_deg(R_pred, R_true)[0]
+    authors = authors_errors_deg(R_pred, R_true)[0]
+
+    def scipy_angle(conv, v1, v2):
+        r = [Rotation.from_euler("ZXZ", conv(*v), degrees=True) for v in (v1, v2)]
+        return np.degrees((r[0].inv() * r[1]).magnitude())
+
+    # R = Rz(t) Rx(e) Rz(a) is scipy's intrinsic ZXZ with angles (t, e, a); ours (t, e - 90, -a)
+    assert authors == pytest.approx(scipy_angle(lambda a, e, t: (t, e, a), true, pred), abs=1e-9)
+    assert ours == pytest.approx(scipy_angle(lambda a, e, t: (t, e - 90, -a), true, pred), abs=1e-9)
+    assert authors == pytest.approx(22.2015, abs=1e-3) and ours == pytest.approx(15.7298, abs=1e-3)
+    np.testing.assert_allclose(authors_rotation(*true), Rotation.from_euler("ZXZ", [0, 10, 30], degrees=True).as_matrix(),
+                               atol=1e-12)
+    # a pure azimuth error is the same in both conventions
+    same = authors_errors_deg(g.viewpoint_to_rotation(55.0, 10.0, 0.0)[None], R_true)[0]
+    assert same == pytest.approx(25.0, abs=1e-9) == angle_errors_deg(g.viewpoint_to_rotation(55.0, 10.0, 0.0)[None], R_true)[0]

@@ -1,5 +1,6 @@
 """train/trainer.py: the 11 models train on a tiny rendered set; phases, epochs, resume, NaN guard, DDP."""
 import json
+import math
 import os
 import subprocess
 import sys
@@ -115,14 +116,14 @@ def test_nan_loss_stops_and_keeps_the_last_good_checkpoint(tiny_data, tmp_path, 
     import bindelta.train.trainer as trainer
 
     calls = {"n": 0}
-    real_loss = trainer.loss
+    real_loss = trainer.loss_over_domains
 
     def poisoned(*args, **kw):
         total, parts = real_loss(*args, **kw)
         calls["n"] += 1
         return (total * float("nan") if calls["n"] == 5 else total), parts
 
-    monkeypatch.setattr(trainer, "loss", poisoned)
+    monkeypatch.setattr(trainer, "loss_over_domains", poisoned)
     cfg = tiny_config(tmp_path, "R_G", tiny_data)
     with pytest.raises(TrainingError, match="loss became nan at epoch 0 step 4; stopped, the last good checkpoint"):
         train(cfg, log=lambda m: None)
@@ -183,7 +184,7 @@ def test_paper_preset_resolves_the_authors_settings(pascal3d_release, library, t
     assert resolved["steps_per_epoch"] == min(-(-90 * 5 // 4), -(-n_rendered // 4)) == -(-n_rendered // 4)
     assert resolved["gamma"] == 10.0 and resolved["alpha"] == 1.0 and resolved["K"] == 4
     assert resolved["batch"] == 8 and "authors' epoch" in resolved["epoch"]
-    cfg = TrainConfig.resolve("M_G", str(tmp_path / "mg"), "paper")
+    cfg = TrainConfig.resolve("M_G", str(tmp_path / "mg"), "paper", rendered_only=True)
     assert cfg.kmeans is None and MODELS["M_G"].K == 200 and cfg.lr == 1e-4 and cfg.lr_decay == 0.1
 
 
@@ -225,3 +226,109 @@ def test_lr_ramp_rises_over_the_first_main_steps_and_resumes(tiny_data, tmp_path
     sa, sb = read_checkpoint(tmp_path / "a" / "M_G")["model"], read_checkpoint(tmp_path / "b" / "M_G")["model"]
     for k in sa:
         torch.testing.assert_close(sa[k], sb[k], rtol=0, atol=0, msg=k)
+
+
+def test_paper_preset_refuses_renders_only_and_missing_imagenet_weights(pascal3d_release, library, tmp_path,
+                                                                       monkeypatch):
+    """--preset paper: without --pascal3d it stops (unless --rendered-only); without ImageNet
+    weights it stops naming the file to give (unless --no-pretrained); with them, the first
+    log line names the weights file and its sha256, the reductions and the forward rule."""
+    import hashlib
+
+    import torchvision
+
+    from bindelta.render.job import RenderConfig, run_render_job
+
+    monkeypatch.setenv("TORCH_HOME", str(tmp_path / "hub"))  # an empty hub cache: no weights there
+    with pytest.raises(TrainingError, match="--preset paper trains on real and rendered images.*--rendered-only"):
+        TrainConfig.resolve("M_G", str(tmp_path / "a"), "paper", rendered=str(tmp_path / "D"))
+    assert TrainConfig.resolve("M_G", str(tmp_path / "a"), "paper", rendered_only=True).rendered_only
+    root, _ = pascal3d_release
+    run_render_job(RenderConfig(categories=["car"], n=20, size=32, out=tmp_path / "D", library=str(library)),
+                   progress_bar=False)
+    kw = dict(rendered=str(tmp_path / "D"), pascal3d=str(root), size=32, workers=0, kmeans=4, categories=["car"])
+    cfg = TrainConfig.resolve("M_S", str(tmp_path / "run"), "paper", **kw)  # ResNet-50, no weights here
+    with pytest.raises(TrainingError, match=r"--weights FILE .*resnet50-0676ba61\.pth \(IMAGENET1K_V1.*--no-pretrained"):
+        train(cfg, log=lambda m: None)
+    assert not (tmp_path / "run" / "checkpoint.pt").exists()
+    weights = tmp_path / "resnet18-imagenet.pth"  # a torchvision resnet18 state_dict file, as users hold
+    torch.save(torchvision.models.resnet18(weights=None).state_dict(), weights)
+    lines = []
+    cfg = TrainConfig.resolve("M_S", str(tmp_path / "run2"), "paper", backbone="resnet18", weights=str(weights), **kw)
+    train(cfg, log=lines.append, stop_after_steps=1)
+    first = lines[0]
+    assert f"weights {weights}" in first and hashlib.sha256(weights.read_bytes()).hexdigest() in first, first
+    assert "mean over batch x 3 (nn.MSELoss)" in first and "mean over batch x K (nn.KLDivLoss)" in first
+    assert "real and rendered in two forward passes" in first
+    resolved = json.loads((tmp_path / "run2" / "config.json").read_text())["resolved"]
+    assert resolved["backbone_weights_sha256"] == hashlib.sha256(weights.read_bytes()).hexdigest()
+    assert resolved["forward"].startswith("real and rendered in two") and resolved["dictionary_poses"] == "rendered"
+
+
+def test_resnet_weights_prefer_imagenet1k_v1_in_the_hub_cache(tmp_path, monkeypatch):
+    from bindelta.train.weights import cached_weights_file, weights_name
+
+    monkeypatch.setenv("TORCH_HOME", str(tmp_path))
+    hub = tmp_path / "hub" / "checkpoints"
+    hub.mkdir(parents=True)
+    assert cached_weights_file("resnet50") is None
+    (hub / "resnet50-11ad3fa6.pth").write_bytes(b"v2")
+    assert cached_weights_file("resnet50").name == "resnet50-11ad3fa6.pth"
+    (hub / "resnet50-0676ba61.pth").write_bytes(b"v1")
+    assert cached_weights_file("resnet50").name == "resnet50-0676ba61.pth"  # the paper's: V1 first
+    assert weights_name("resnet50", hub / "resnet50-0676ba61.pth") == "IMAGENET1K_V1"
+
+
+def test_a_mixed_batch_normalises_each_domain_on_its_own():
+    """PoseNet.forward(..., domains): every BatchNorm (backbone and heads) sees one domain at
+    a time, so each domain's outputs in a mixed batch equal that domain forwarded alone."""
+    torch.manual_seed(0)
+    net = PoseNet(MODELS["M_S+"], K=4, backbone="resnet18", categories=["car", "chair"]).train()
+    images = torch.randint(0, 255, (8, 3, 32, 32), dtype=torch.uint8)
+    cats = torch.tensor([5, 6] * 4)
+    real = torch.tensor([True, True, False, False, True, False, True, False])
+    seen = []
+    bn = net.features.net.bn1  # the backbone's first BatchNorm
+    bn.register_forward_hook(lambda m, inp, out: seen.append((len(inp[0]), inp[0].mean((0, 2, 3)).detach())))
+    mixed = net(images, cats, real)
+    assert [n for n, _ in seen] == [4, 4]  # two passes of 4, never one of 8
+    for mask in (real, ~real):
+        alone = net(images[mask], cats[mask])
+        for k in ("logits", "delta"):
+            torch.testing.assert_close(mixed[k][mask], alone[k], rtol=1e-5, atol=1e-5)
+    # the passes run rendered (False) then real (True); then real alone, rendered alone: the same BN inputs
+    torch.testing.assert_close(seen[1][1], seen[2][1])
+    torch.testing.assert_close(seen[0][1], seen[3][1])
+    pooled = net(images, cats)  # one pass over the 8: other statistics, other outputs
+    assert not torch.allclose(pooled["logits"][real], mixed["logits"][real], atol=1e-4)
+
+
+@pytest.mark.parametrize("name", ["R_E", "R_G"])
+def test_regression_outputs_are_pi_tanh(name):
+    """R_E / R_G end in pi tanh per component (the authors' axisAngle.py model_3layer): each
+    component in (-pi, pi) even for huge features."""
+    net = PoseNet(MODELS[name], backbone="resnet18", categories=["car"]).eval()
+    f = torch.randn(16, net.features.dim) * 1e4
+    with torch.no_grad():
+        y = net.heads(f, torch.full((16,), 5))["y"]
+        raw = net.pose(f.float(), net.slot[torch.full((16,), 5)])
+    assert torch.isfinite(y).all() and bool((y.abs() < math.pi + 1e-6).all())
+    assert float(y.abs().max()) > 3.0  # saturates near pi, so the bound is what holds it
+    torch.testing.assert_close(y, math.pi * torch.tanh(raw))
+
+
+def test_adaptive_alpha_weighs_the_warm_up_too(tiny_data, tmp_path):
+    """--alpha adaptive: the M_S warm-up weighs its squared term by 0.5 exp(-2 s), s = 0.5 log
+    of the previous step's term (so 0.5 / L_prev), and the main phase by exp(-s) = 1 / L_prev
+    with s reset to 0 (the authors' HEAD learnGeodesicBDModel.py)."""
+    cfg = tiny_config(tmp_path, "M_G", tiny_data, alpha="adaptive")
+    train(cfg, log=lambda m: None)
+    rows = [json.loads(l) for l in (tmp_path / "M_G" / "metrics.jsonl").read_text().splitlines() if '"loss"' in l]
+    init = [r for r in rows if r["phase"] == "init"]
+    main = [r for r in rows if r["phase"] == "main"]
+    assert init[0]["alpha"] == pytest.approx(0.5)
+    for prev, cur in zip(init, init[1:]):
+        assert cur["alpha"] == pytest.approx(0.5 / prev["delta"], rel=1e-6)
+    assert main[0]["alpha"] == pytest.approx(1.0)  # s reset at the main phase
+    for prev, cur in zip(main, main[1:]):
+        assert cur["alpha"] == pytest.approx(1.0 / prev["final_geodesic"], rel=1e-6)

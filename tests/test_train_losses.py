@@ -3,6 +3,10 @@
 A 3-bin dictionary with z_0 = 0, z_1 = (1, 0, 0), z_2 = (0, 1, 0); one sample whose
 ground truth y* = (0.1, 0, 0) lies in bin l* = 0, and bin scores whose argmax is bin 2,
 so that every term shows which bin it indexes. References use scipy's Rotation.
+
+Reductions are the authors' (nn.MSELoss: mean over the 3 components; nn.KLDivLoss: mean
+over the K bins; both then over the batch), so squared norms below are divided by 3 and
+the KL divergence by K = 3.
 """
 import math
 
@@ -70,10 +74,10 @@ def test_targets_of_the_sample(targets):
 def test_M_S_residual_target_is_the_ground_truth_bins_and_M_S_plus_uses_the_predicted_bins_delta(dic, targets):
     total, parts = loss(MODELS["M_S"], out_for("M_S"), targets, dic, 1.0)
     shared = DELTAS[2]  # the one shared delta
-    assert total.item() == pytest.approx(CE + ((shared - (Y_TRUE - Z[0])) ** 2).sum(), rel=1e-12)
+    assert total.item() == pytest.approx(CE + ((shared - (Y_TRUE - Z[0])) ** 2).sum() / 3, rel=1e-12)
     total, parts = loss(MODELS["M_S+"], out_for("M_S+"), targets, dic, 1.0)
     # delta_l^ = delta_2 (the argmax bin), target y* - z_l* = y* - z_0 (the ground-truth bin)
-    assert parts["delta"] == pytest.approx(((DELTAS[2] - (Y_TRUE - Z[0])) ** 2).sum(), rel=1e-12)
+    assert parts["delta"] == pytest.approx(((DELTAS[2] - (Y_TRUE - Z[0])) ** 2).sum() / 3, rel=1e-12)
     assert parts["cross_entropy"] == pytest.approx(CE, rel=1e-12)
 
 
@@ -89,14 +93,14 @@ def test_M_R_tangent_target_is_taken_at_the_predicted_bin(dic, targets):
     tangent = Rotation.from_matrix(rot(Z[2]).T @ rot(Y_TRUE)).as_rotvec()  # log(R~_2^T R*)
     for name in ("M_R", "M_R+"):
         _, parts = loss(MODELS[name], out_for(name), targets, dic, 0.1)
-        assert parts["tangent"] == pytest.approx(((DELTAS[2] - tangent) ** 2).sum(), rel=1e-9)
+        assert parts["tangent"] == pytest.approx(((DELTAS[2] - tangent) ** 2).sum() / 3, rel=1e-9)
         assert parts["alpha"] == 0.1
 
 
 def test_M_P_expected_geodesic_and_kl(dic, targets):
     p = torch.softmax(LOGITS, 1).numpy()[0]
     p_true = targets.soft.numpy()[0]
-    kl = float((p_true * (np.log(p_true) - np.log(p))).sum())  # KL(p* || p)
+    kl = float((p_true * (np.log(p_true) - np.log(p))).sum()) / 3  # KL(p* || p) / K
     for name, shared in (("M_P", True), ("M_P+", False)):
         deltas = np.repeat(DELTAS[2:3], 3, 0) if shared else DELTAS
         expected = sum(p[k] * angle(rot(Z[k] + deltas[k]), rot(Y_TRUE)) for k in range(3))
@@ -112,14 +116,14 @@ def test_kl_direction_is_target_to_prediction():
     p = torch.softmax(logits, 1)
     forward = (p_true * (p_true.log() - p.log())).sum()
     backward = (p * (p.log() - p_true.log())).sum()
-    assert kl_divergence(p_true, logits).item() == pytest.approx(forward.item(), rel=1e-12)
+    assert kl_divergence(p_true, logits).item() == pytest.approx(forward.item() / 3, rel=1e-12)
     assert abs(forward - backward) > 0.01  # the two directions differ here
 
 
 def test_regression_baselines_and_C(dic, targets):
     y = torch.tensor([[0.0, 0.0, 0.3]], dtype=torch.float64)
     total, _ = loss(MODELS["R_E"], {"y": y}, targets, dic, 1.0)
-    assert total.item() == pytest.approx(((y.numpy()[0] - Y_TRUE) ** 2).sum(), rel=1e-12)
+    assert total.item() == pytest.approx(((y.numpy()[0] - Y_TRUE) ** 2).sum() / 3, rel=1e-12)
     total, _ = loss(MODELS["R_G"], {"y": y}, targets, dic, 1.0)
     assert total.item() == pytest.approx(angle(rot(y.numpy()[0]), rot(Y_TRUE)), rel=1e-9)
     total, _ = loss(MODELS["C"], {"logits": LOGITS}, targets, dic, 1.0)
@@ -167,3 +171,41 @@ def test_adaptive_weight_is_one_over_the_previous_loss():
     fixed = RegressionWeight(10.0, "final_geodesic")
     fixed.observe(0.25)
     assert fixed.value == 10.0
+
+
+def test_reductions_are_the_authors_hand_computed():
+    """The squared and KL terms of two samples, by hand, equal the authors' torch modules
+    (binDeltaLosses.py: nn.MSELoss(), nn.KLDivLoss() with their default element means)."""
+    import warnings
+
+    from bindelta.train.losses import euclidean
+
+    a = torch.tensor([[0.0, 0.0, 0.3], [0.2, 0.0, 0.0]], dtype=torch.float64)
+    b = torch.tensor([[0.1, 0.0, 0.0], [0.0, 0.0, 0.0]], dtype=torch.float64)
+    # (0.01 + 0.09 + 0.04) / (2 x 3): the mean over 6 elements, not over 2 samples (0.07)
+    assert euclidean(a, b).item() == pytest.approx(0.14 / 6, rel=1e-12)
+    assert euclidean(a, b).item() == pytest.approx(torch.nn.MSELoss()(a, b).item(), rel=1e-12)
+    p_true = torch.tensor([[0.5, 0.5, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]], dtype=torch.float64)
+    logits = torch.zeros(2, 4, dtype=torch.float64)  # p = 1/4 everywhere
+    # sample 0: 2 x 0.5 log(0.5 / 0.25) = log 2; sample 1: log 4 = 2 log 2; mean over 2 x 4 elements
+    assert kl_divergence(p_true, logits).item() == pytest.approx(3 * math.log(2) / 8, rel=1e-12)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # torch warns that "mean" divides by the support size too
+        authors = torch.nn.KLDivLoss()(torch.log_softmax(logits, 1), p_true).item()
+    assert kl_divergence(p_true, logits).item() == pytest.approx(authors, rel=1e-12)
+
+
+def test_mixed_batch_loss_is_the_sum_of_the_two_domain_means(dic):
+    """loss_over_domains: real and rendered samples each averaged on their own, then added
+    (the authors' loss_real + loss_render), not one mean over the mixed batch."""
+    from bindelta.train.losses import loss_over_domains
+
+    y_true = np.array([[0.1, 0.0, 0.0], [0.0, 0.2, 0.0], [0.0, 0.0, 0.3]])
+    t = make_targets(torch.tensor(rot(y_true)), torch.tensor(y_true), dic)
+    y = torch.zeros(3, 3, dtype=torch.float64)
+    domains = torch.tensor([True, False, False])
+    total, parts = loss_over_domains(MODELS["R_E"], {"y": y}, t, dic, 1.0, domains)
+    # real: 0.01 / 3; rendered: (0.04 + 0.09) / (2 x 3)
+    assert total.item() == pytest.approx(0.01 / 3 + 0.13 / 6, rel=1e-12)
+    single, _ = loss_over_domains(MODELS["R_E"], {"y": y}, t, dic, 1.0, torch.tensor([False] * 3))
+    assert single.item() == pytest.approx(0.14 / 9, rel=1e-12)  # one domain: one mean

@@ -45,6 +45,12 @@ def read_checkpoint(path: str | Path) -> dict:
     return state
 
 
+def regression_bounded(resolved: dict) -> bool:
+    """Whether a run's regression output is pi tanh(.): every run that records
+    ``regression_output`` (all since the authors' bound came in); older runs were linear."""
+    return resolved.get("regression_output", "linear") != "linear"
+
+
 def load_model(path: str | Path, device: str = "cpu"):
     """(PoseNet in eval mode, DictionaryTensors or None, config dict) from a run folder or checkpoint.
 
@@ -68,7 +74,7 @@ def load_model(path: str | Path, device: str = "cpu"):
             dic = DictionaryTensors.from_dictionary(d, device)
         cats = list(ck.get("categories") or CATEGORIES)
         net = PoseNet(spec, K=dic.centres.shape[0] if dic is not None else None, backbone=cfg["backbone"],
-                      categories=cats)
+                      categories=cats, bounded=regression_bounded(ck.get("resolved") or {}))
         net.load_state_dict(ck["model"])
     except (KeyError, ValueError, RuntimeError, TypeError, AttributeError, BindeltaError) as exc:
         raise CheckpointError(f"{path}: checkpoint does not fit this bindelta ({type(exc).__name__}: "

@@ -43,6 +43,10 @@ class Targets:
     soft: torch.Tensor  # (B, K) p*_k proportional to exp(-gamma ||y* - z_k||^2)
     residual: torch.Tensor  # (B, 3) y* - z_l*
 
+    def subset(self, mask: torch.Tensor) -> "Targets":
+        """The targets of the samples where ``mask`` (B,) is true."""
+        return Targets(self.R[mask], self.y[mask], self.labels[mask], self.soft[mask], self.residual[mask])
+
 
 def make_targets(R: torch.Tensor, y: torch.Tensor, dic: DictionaryTensors | None) -> Targets:
     if dic is None:
@@ -63,8 +67,16 @@ def tangent_residual(dic: DictionaryTensors, R: torch.Tensor, bins: torch.Tensor
 # loss terms
 # --------------------------------------------------------------------------- #
 def euclidean(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """||a - b||^2 summed over the 3 components, mean over the batch."""
-    return ((a - b) ** 2).sum(-1).mean()
+    """||a - b||^2 / 3: the mean over the batch *and* the 3 components.
+
+    The authors' reduction: every squared term of theirs is ``nn.MSELoss()`` with its
+    default mean over all B x 3 elements (``learnEuclideanRegressionModel.py``:
+    ``criterion = nn.MSELoss()``; ``binDeltaLosses.py`` ``loss_m0`` / ``loss_m2``:
+    ``self.mse = nn.MSELoss()``), and the paper's alphas (appendix; Tables 5, 6) were
+    chosen under it. The paper's eq. 1 and 4 write the plain norm; the sum over the
+    components weighed these terms 3x (M_R's alpha 0.1 acting as 0.3).
+    """
+    return ((a - b) ** 2).mean()
 
 
 def geodesic(y: torch.Tensor, R_true: torch.Tensor) -> torch.Tensor:
@@ -78,8 +90,17 @@ def cross_entropy(logits: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
 
 
 def kl_divergence(soft_true: torch.Tensor, logits: torch.Tensor) -> torch.Tensor:
-    """KL(p* || p) = sum_k p*_k (log p*_k - log p_k), p = softmax(logits); mean over the batch."""
-    return F.kl_div(torch.log_softmax(logits, dim=1), soft_true, reduction="batchmean")
+    """KL(p* || p) / K = sum_k p*_k (log p*_k - log p_k) / K, p = softmax(logits): the mean
+    over the batch *and* the K bins.
+
+    The authors' reduction: ``binDeltaLosses.py`` ``loss_m3`` / ``loss_m4``: ``self.kl =
+    nn.KLDivLoss()``, whose default (``size_average``; today ``reduction="mean"``) averages
+    over all B x K elements; the paper's alpha 1 for M_P / M_P+ was chosen under it. The
+    batch mean alone (``batchmean``, the KL as eq. 6 writes it) weighs the KL term K times
+    more (100x for M_P, 16x for M_P+). Spelled as ``reduction="none"`` then ``mean`` because
+    torch warns on ``reduction="mean"`` for this loss.
+    """
+    return F.kl_div(torch.log_softmax(logits, dim=1), soft_true, reduction="none").mean()
 
 
 def expected_geodesic(probs: torch.Tensor, centres: torch.Tensor, delta: torch.Tensor,
@@ -164,3 +185,23 @@ def loss(spec: ModelSpec, out: dict, t: Targets, dic: DictionaryTensors | None,
             raise ValueError(f"unknown loss {kind!r}")
     w = alpha.value if isinstance(alpha, RegressionWeight) else float(alpha)
     return cls + w * reg, {**parts, kind: _num(reg), "regression": _num(reg), "alpha": w}
+
+
+def loss_over_domains(spec: ModelSpec, out: dict, t: Targets, dic: DictionaryTensors | None,
+                      alpha: float | RegressionWeight, domains: torch.Tensor | None = None) -> tuple[torch.Tensor, dict]:
+    """:func:`loss` of a batch that may hold several domains (real and rendered): the sum
+    over the domains of each domain's mean loss, as the authors' ``loss = loss_real +
+    loss_render`` (``learnGeodesicBDModel_multires.py``, ``training_m0`` / ``training_m1``;
+    ``learnEuclideanRegressionModel.py`` ``training``). The parts are summed the same way
+    (``alpha`` is the one weight). domains: (B,) labels, or None for one domain."""
+    values = torch.unique(domains) if domains is not None else None
+    if values is None or len(values) < 2:
+        return loss(spec, out, t, dic, alpha)
+    total, parts = 0.0, {}
+    for v in values:
+        m = domains == v
+        part_total, part = loss(spec, {k: o[m] for k, o in out.items()}, t.subset(m), dic, alpha)
+        total = total + part_total
+        for k, x in part.items():
+            parts[k] = x if k == "alpha" else parts.get(k, 0.0) + x
+    return total, parts

@@ -37,12 +37,20 @@ Losses (one function each in :mod:`bindelta.train.losses`):
   value (``binDeltaGenerators.py`` ``XPBDGenerator``: ``np.exp(-10.0*cdist(...))``); the
   paper gives no number. With gamma = 1 and K = 100 the target is nearly flat (mean
   max p* about 0.05). ``--gamma`` changes it.
-* Squared norms are summed over the 3 components and the KL divergence over the K bins,
-  as the paper writes them, then averaged over the batch. The authors' ``nn.MSELoss`` and
-  ``nn.KLDivLoss()`` also average over the components / bins (alpha / 3 and 1 / K in
-  effect); the paper is followed.
+* Reductions are the authors' (the paper's alphas were chosen under them): every
+  squared term is a mean over the batch and the 3 components (``nn.MSELoss()``), the KL
+  divergence a mean over the batch and the K bins (``nn.KLDivLoss()``), the geodesic and
+  expected geodesic terms a mean over the batch (``axisAngle.py`` ``geodesic_loss``,
+  ``loss_m3``: ``torch.mean``); :mod:`bindelta.train.losses` gives the lines.
+* Regression baselines R_E, R_G end in y = pi tanh(.) per component, as the authors'
+  ``axisAngle.py`` ``model_3layer.forward`` (``x = np.pi*F.tanh(self.fc3(x))``): each
+  component of the axis-angle output lies in (-pi, pi). That bounds the output to the cube
+  of half-side pi (the ball of radius pi in the max-norm), not the Euclidean pi-ball the
+  paper's bijection uses (theta in [0, pi)); exp of a vector beyond the ball is still a
+  rotation, so nothing breaks. The deltas stay linear (``binDeltaModels.py``
+  ``res_3layer``, ``res_2layer``).
 
-Prediction (every model, :func:`bindelta.train.losses.predict`): the argmax bin's key
+Prediction (every model, :func:`bindelta.train.predict.predict`): the argmax bin's key
 pose plus its delta, z_l^ + delta_l^ (M_R, M_R+: R~_l^ exp(delta_l^); C: the key pose
 R~_l^), as eq. 6's "the predicted pose is y_n = z_{l_n} + delta y_n" and every
 ``testing()`` of the authors' scripts.
@@ -85,6 +93,7 @@ bf16 autocast only the backbone runs in bf16.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 from typing import Literal, get_args, get_type_hints
 
@@ -174,6 +183,9 @@ class PoseNet(nn.Module):
     features: a built :class:`bindelta.train.backbones.FeatureNetwork` (default: the
     backbone ``backbone`` with random weights, e.g. to load a checkpoint into).
 
+    bounded: the regression output is pi tanh(.) per component (the authors'); False only for
+    runs made before that (their config has no ``regression_output``).
+
     forward(images (B, 3, H, W) uint8 or float in [0, 1], categories (B,) int64) -> dict:
       regression: ``y`` (B, 3) axis-angle;
       classification / bindelta: ``logits`` (B, K);
@@ -181,11 +193,13 @@ class PoseNet(nn.Module):
     """
 
     def __init__(self, spec: ModelSpec, K: int | None = None, backbone: str = "resnet50",
-                 categories=CATEGORIES, features: nn.Module | None = None):
+                 categories=CATEGORIES, features: nn.Module | None = None, bounded: bool = True):
         super().__init__()
         from bindelta.train.backbones import build
 
         self.spec = spec
+        # regression output pi tanh(.) (the authors'); False: linear, as runs made before it
+        self.bounded = bool(bounded)
         self.K = int(K if K is not None else spec.K)
         self.categories = [c for c in CATEGORIES if c in set(categories)]
         if not self.categories:
@@ -215,11 +229,28 @@ class PoseNet(nn.Module):
         with torch.autocast(f.device.type, enabled=False):
             f = f.float()
             if self.spec.head == "regression":
-                return {"y": self.pose(f, groups)}
+                # pi tanh per component: the authors' axisAngle.py model_3layer (module docstring)
+                y = self.pose(f, groups)
+                return {"y": math.pi * torch.tanh(y) if self.bounded else y}
             out = {"logits": self.bin(f, groups)}
             if self.spec.head == "bindelta":
                 out["delta"] = self.delta(f, groups)
             return out
 
-    def forward(self, images: torch.Tensor, categories: torch.Tensor) -> dict:
-        return self.heads(self.features(images), categories)
+    def forward(self, images: torch.Tensor, categories: torch.Tensor, domains: torch.Tensor | None = None) -> dict:
+        """domains: (B,) labels (e.g. real True / rendered False) or None. With two or more
+        domains in the batch, each domain runs through the network on its own, so every
+        BatchNorm (backbone and heads) normalises one domain at a time, as the authors' two
+        forward passes (``learnGeodesicBDModel_multires.py``, ``training_m0`` /
+        ``training_m1``: ``output_real = model(xdata_real, ...)``, then ``output_render =
+        model(xdata_render, ...)``); the outputs come back in the batch's order. One
+        forward call, so DistributedDataParallel sees one pass per step."""
+        if domains is None:
+            return self.heads(self.features(images), categories)
+        values = torch.unique(domains)
+        if len(values) < 2:
+            return self.heads(self.features(images), categories)
+        index = [torch.nonzero(domains == v).squeeze(1) for v in values]
+        parts = [self.heads(self.features(images[i]), categories[i]) for i in index]
+        inverse = torch.argsort(torch.cat(index))
+        return {k: torch.cat([p[k] for p in parts])[inverse] for k in parts[0]}

@@ -48,8 +48,8 @@ import torch
 
 from bindelta import CATEGORIES, package_versions
 from bindelta.errors import BindeltaError, BindeltaFailure, FolderLock
-from bindelta.train.checkpoint import CheckpointError, read_checkpoint, save_checkpoint
-from bindelta.train.losses import DictionaryTensors, RegressionWeight, loss, make_targets
+from bindelta.train.checkpoint import CheckpointError, read_checkpoint, regression_bounded, save_checkpoint
+from bindelta.train.losses import DictionaryTensors, RegressionWeight, loss_over_domains, make_targets
 from bindelta.train.models import PoseNet, get_spec
 
 PRESETS = {
@@ -89,6 +89,8 @@ class TrainConfig:
     :func:`_lr`). cache_images: keep decoded renders in memory. augment: photo-like
     augmentation of the renders (:class:`bindelta.data.augment.Augmentation`: box jitter,
     colour, blur, noise, JPEG), off in both presets (the paper's recipe has none).
+    rendered_only: ``--preset paper`` without real images, said so (the paper trains on
+    both; without it such a run is refused).
     """
 
     model: str
@@ -115,6 +117,7 @@ class TrainConfig:
     workers: int = 0
     cache_images: bool = False
     augment: bool = False
+    rendered_only: bool = False
     seed: int = 0
     checkpoint_every: int = 50
     device: str | None = None
@@ -170,6 +173,12 @@ class TrainConfig:
             (all(c in CATEGORIES for c in self.categories) and self.categories,
              f"unknown categories in {self.categories}; valid: {', '.join(CATEGORIES)}"),
             (self.weights is None or Path(self.weights).is_file(), f"--weights {self.weights}: no such file"),
+            # the paper trains on real and rendered images (appendix: "a batch of 4 real and 4
+            # rendered images"; learnGeodesicBDModel_multires.py zips real_loader and render_loader)
+            (self.preset != "paper" or self.pascal3d or self.rendered_only,
+             "--preset paper trains on real and rendered images as the paper: give --pascal3d ROOT, "
+             "or --rendered-only to train on the renders alone"),
+            (not (self.rendered_only and self.pascal3d), "--rendered-only and --pascal3d contradict each other; give one"),
         ]
         for ok, message in rules:
             if not ok:
@@ -189,7 +198,12 @@ class TrainConfig:
 # set-up
 # --------------------------------------------------------------------------- #
 def build_data(cfg: TrainConfig):
-    """(TrainingSet, sampler, all training rotations (N, 3, 3), categories present)."""
+    """(TrainingSet, sampler, the rotations the pose dictionary is fitted on (N, 3, 3),
+    categories present).
+
+    The dictionary's poses are the rendered training images' (the authors'
+    ``learnKmeansDictionary.py`` reads ``data/renderforcnn`` only); the real ones only when
+    the run has no renders."""
     from bindelta.data.datasets import CategoryBalancedBatchSampler, Pascal3DCrops, RenderedImages, TrainingSet
 
     real, rendered = [], []
@@ -224,7 +238,7 @@ def build_data(cfg: TrainConfig):
         [CATEGORIES.index(s.category) for s in real], [CATEGORIES.index(s.category) for s in rendered],
         real_per_category=cfg.real_per_category if real else 0, rendered_per_category=cfg.rendered_per_category,
         batches=cfg.steps_per_epoch, seed=cfg.seed, encode_epoch=True, real_variants=real_set.variants)
-    rotations = np.array([s.rotation for s in real] + [s.rotation for s in rendered])
+    rotations = np.array([s.rotation for s in (rendered or real)])
     present = [c for c in CATEGORIES if c in {s.category for s in real} | {s.category for s in rendered}]
     return dataset, sampler, rotations, present
 
@@ -267,7 +281,8 @@ def phases(cfg: TrainConfig, steps_per_epoch: int) -> list[dict]:
 
 @dataclass
 class Run:
-    """A set-up run: what :func:`train_one_epoch` needs."""
+    """A set-up run: what :func:`train_one_epoch` needs (``domains``: the batch holds real and
+    rendered images, each forwarded on its own, :meth:`PoseNet.forward`)."""
 
     cfg: TrainConfig
     out: Path
@@ -286,6 +301,7 @@ class Run:
     say: object
     metrics: object = None
     steps_done: int = 0
+    domains: bool = False
 
 
 def adam(params, lr: float) -> torch.optim.Optimizer:
@@ -298,7 +314,28 @@ def adam(params, lr: float) -> torch.optim.Optimizer:
         return torch.optim.Adam(params, lr=lr)
 
 
-def resolved_settings(cfg: TrainConfig, sampler, dataset, K, weights_from, present, run_phases) -> dict:
+#: the loss reductions (:mod:`bindelta.train.losses`), as config.json and the first log line say them
+REDUCTIONS = ("squared terms: mean over batch x 3 (nn.MSELoss); KL: mean over batch x K (nn.KLDivLoss); "
+              "geodesic terms: mean over the batch")
+
+
+def forward_rule(dataset) -> str:
+    """How a step forwards its batch, in words."""
+    if len(dataset.real) and len(dataset.rendered):
+        return "real and rendered in two forward passes (BatchNorm per domain), loss = sum of the two means"
+    return f"one forward pass ({'real' if len(dataset.real) else 'rendered'} images only)"
+
+
+def describe_weights(backbone: str, weights_from: str) -> dict:
+    """{file, sha256, torchvision}: the backbone's starting weights ("random": file "random")."""
+    from bindelta.train.weights import sha256_of, weights_name
+
+    if weights_from == "random":
+        return {"file": "random", "sha256": None, "torchvision": None}
+    return {"file": weights_from, "sha256": sha256_of(Path(weights_from)), "torchvision": weights_name(backbone, weights_from)}
+
+
+def resolved_settings(cfg: TrainConfig, sampler, dataset, K, weights, present, run_phases) -> dict:
     """What the config resolved to, for config.json, the checkpoint and ``bindelta eval``."""
     spec = get_spec(cfg.model)
     alpha = cfg.alpha if cfg.alpha is not None else spec.alpha
@@ -307,7 +344,12 @@ def resolved_settings(cfg: TrainConfig, sampler, dataset, K, weights_from, prese
             "steps_per_epoch": len(sampler), "epoch": epoch_rule(cfg, sampler), "batch": sampler.batch_size,
             "samples": {"real": len(dataset.real), "rendered": len(dataset.rendered)},
             "real_variants": dataset.real.variants if len(dataset.real) else None,
-            "phases": run_phases, "backbone_weights": weights_from, "categories": present,
+            "phases": run_phases, "backbone_weights": weights["file"], "backbone_weights_sha256": weights["sha256"],
+            "backbone_weights_torchvision": weights["torchvision"], "categories": present,
+            "reductions": REDUCTIONS, "forward": forward_rule(dataset),
+            "dictionary_poses": ("rendered" if len(dataset.rendered) else "real") if K else None,
+            "rendered_only": bool(cfg.rendered_only),
+            "regression_output": "pi tanh per component" if spec.head == "regression" else None,
             "lr_schedule": f"{cfg.lr:g} x {cfg.lr_decay:g}^epoch in the main phase"
                             + (f" (rising linearly over its first {cfg.lr_ramp} steps)" if cfg.lr_ramp else "")
                             + f", {cfg.lr:g} in the warm-up"}
@@ -326,6 +368,12 @@ def setup(cfg: TrainConfig, state: dict | None, log) -> Run:
     np.random.seed(cfg.seed)
     device = _device(cfg, rank)
     spec = get_spec(cfg.model)
+    try:
+        features, weights_from = build(cfg.backbone, cfg.weights, pretrained=cfg.pretrained and state is None)
+    except BackboneError as exc:
+        raise TrainingError(str(exc)) from None
+    if weights_from == "random" and state is None and cfg.pretrained and cfg.preset == "paper":
+        raise TrainingError(missing_weights_message(cfg.backbone))
     dataset, sampler, rotations, present = build_data(cfg)
     K = cfg.kmeans or spec.K
     dictionary = None
@@ -335,18 +383,17 @@ def setup(cfg: TrainConfig, state: dict | None, log) -> Run:
                                 f"render more images, or pass a smaller --kmeans")
         dictionary = PoseDictionary.fit(so3_log(rotations), K=K, seed=cfg.seed, gamma=cfg.gamma)
     dic = DictionaryTensors.from_dictionary(dictionary, device) if dictionary is not None else None
-    try:
-        features, weights_from = build(cfg.backbone, cfg.weights, pretrained=cfg.pretrained and state is None)
-    except BackboneError as exc:
-        raise TrainingError(str(exc)) from None
-    if weights_from == "random" and state is None:
-        say(f"WARNING: no ImageNet weights for {cfg.backbone} (pass --weights PATH, or bindelta train "
-            f"--list-backbones): the feature network starts from RANDOM weights")
+    # a run resumed from before the authors' pi tanh bound keeps its linear output
+    bounded = state is None or regression_bounded(state.get("resolved") or {})
     net = PoseNet(spec, K=K if dictionary is not None else None, backbone=cfg.backbone, categories=present,
-                  features=features)
+                  features=features, bounded=bounded)
     if state is not None:
         net.load_state_dict(state["model"])
-        weights_from = state.get("resolved", {}).get("backbone_weights", weights_from)
+        old = state.get("resolved", {})
+        weights = {"file": old.get("backbone_weights", weights_from), "sha256": old.get("backbone_weights_sha256"),
+                   "torchvision": old.get("backbone_weights_torchvision")}
+    else:
+        weights = describe_weights(cfg.backbone, weights_from)
     # channels_last on the GPU and the CPU alike: EfficientNet-Lite0 trains 1.6x faster in it
     # on this project's 2-core CPU (benchmarks/train_step.py)
     net = net.to(device, memory_format=torch.channels_last)
@@ -358,20 +405,39 @@ def setup(cfg: TrainConfig, state: dict | None, log) -> Run:
     if state is not None:
         optimizer.load_state_dict(state["optimizer"])
     run_phases = phases(cfg, len(sampler))
-    resolved = resolved_settings(cfg, sampler, dataset, K if dictionary is not None else None, weights_from, present,
+    resolved = resolved_settings(cfg, sampler, dataset, K if dictionary is not None else None, weights, present,
                                  run_phases)
+    if spec.head == "regression" and not bounded:
+        resolved["regression_output"] = "linear"
+    named = f", torchvision {weights['torchvision']}" if weights["torchvision"] else ""
     say(f"training {cfg.model} ({spec.summary}) on {device}, {world} process(es): {len(dataset)} samples of "
         f"{', '.join(present)}; batches of {sampler.batch_size}; epoch = {resolved['epoch']}; "
         + (f"K {resolved['K']}, " if resolved["K"] else "") + (f"alpha {resolved['alpha']}, " if resolved["alpha"] is not None else "")
         + (f"gamma {resolved['gamma']:g}, " if resolved["gamma"] is not None else "")
-        + f"backbone {cfg.backbone} ({weights_from})")
+        + f"backbone {cfg.backbone} (weights {weights['file']}"
+        + (f", sha256 {weights['sha256']}{named}" if weights["sha256"] else "") + "); "
+        + f"reductions: {REDUCTIONS}; forward: {resolved['forward']}")
+    if weights["file"] == "random" and state is None:
+        say(f"WARNING: no ImageNet weights for {cfg.backbone} (pass --weights PATH, or bindelta train "
+            f"--list-backbones): the feature network starts from RANDOM weights")
     workers = cfg.workers
     if workers > (os.cpu_count() or 1):
         workers = os.cpu_count() or 1
         say(f"warning: --workers {cfg.workers}: this machine has {workers} CPUs; using {workers}")
     loader = make_loader(dataset, sampler, workers=workers, pin_memory=cuda)
     return Run(cfg, Path(cfg.out), net, model, optimizer, loader, sampler, dic, dictionary, device, rank, world,
-               run_phases, resolved, say)
+               run_phases, resolved, say, domains=bool(len(dataset.real) and len(dataset.rendered)))
+
+
+def missing_weights_message(backbone: str) -> str:
+    """The one line for a paper-preset run without ImageNet weights."""
+    from bindelta.train.weights import hub_checkpoint_dir, torchvision_weights
+
+    names = [Path(w.url).name for w in torchvision_weights(backbone)]
+    want = f"torchvision's {names[0]} (IMAGENET1K_V1, what the paper started from)" if names else "a state_dict file"
+    hub = f", or put it in the torch hub cache as {hub_checkpoint_dir() / names[0]}" if names else ""
+    return (f"--preset paper starts {backbone} from ImageNet weights and none are here: give --weights FILE "
+            f"({want}){hub}; --no-pretrained trains from random weights instead")
 
 
 # --------------------------------------------------------------------------- #
@@ -446,10 +512,12 @@ def train_one_epoch(run: Run, p_index: int, epoch: int, start_step: int, weight:
             g["lr"] = _lr(cfg, phase, epoch, step)
         sl = slice(run.rank, None, run.world)
         images = batch["image"][sl].to(run.device, non_blocking=True).contiguous(memory_format=torch.channels_last)
+        domains = batch["real"][sl].to(run.device) if run.domains else None  # real and rendered: two passes
         with torch.autocast(run.device.type, dtype=torch.bfloat16, enabled=cuda):
-            outputs = run.model(images, batch["category"][sl].to(run.device))
+            outputs = run.model(images, batch["category"][sl].to(run.device), domains)
         t = make_targets(batch["rotation"][sl].to(run.device), batch["axis_angle"][sl].to(run.device), run.dic)
-        total, parts = loss(pspec, outputs, t, run.dic, weight if weight is not None else pspec.alpha)
+        total, parts = loss_over_domains(pspec, outputs, t, run.dic, weight if weight is not None else pspec.alpha,
+                                         domains)
         value = float(total.detach())
         if not math.isfinite(value):
             raise TrainingFailure(f"the {phase['name']} loss became {value} at epoch {epoch} step {step}; stopped, "
@@ -542,7 +610,12 @@ def _train_locked(cfg: TrainConfig, out: Path, resume: bool, log, stop_after_ste
             pspec = get_spec(phase["model"])
             weight = None
             if pspec.head == "bindelta":
-                alpha = cfg.alpha if (cfg.alpha is not None and phase["name"] == "main") else pspec.alpha
+                # --alpha adaptive weighs the warm-up's regression term adaptively too, s reset to 0
+                # at the main phase (the authors' HEAD learnGeodesicBDModel.py: training_init's
+                # "loss = Lc + 0.5*math.exp(-2*s)*Lr + s", then "s = 0  # reset"); a number
+                # --alpha is the main phase's alone, the warm-up keeps its model's alpha
+                adaptive = cfg.alpha == "adaptive"
+                alpha = cfg.alpha if (adaptive or (cfg.alpha is not None and phase["name"] == "main")) else pspec.alpha
                 weight = RegressionWeight(alpha, pspec.loss, state["weight_s"] if state and p_index == start[0] else 0.0)
             for epoch in range(start[1] if p_index == start[0] else 0, phase["epochs"]):
                 first = start[2] if (p_index, epoch) == start[:2] else 0
