@@ -20,8 +20,9 @@ DEMO := runs/demo
 #   the authors' whole-batch BatchNorm, so 12 categories cost 1.3x the step of 4, and each
 #   category needs its own images;
 # - 1500 renders per category over the library's 100 models (1050 of the 70 train models), 64 px:
-#   about 35 s; measured with the 100-model library (2026-12-15): M_G+ 18.5 degrees, Acc 0.683,
-#   R_G 71.0, against 77.0 for the best image-independent guess, in 19 min under CPU steal;
+#   about 35 s; measured on a fresh clone with the authors' loss reductions (2026-12-16):
+#   M_G+ 15.1 degrees, Acc 0.707, R_G 81.3, against 77.0 for the best image-independent guess,
+#   8 min 13 s on an idle machine (benchmarks/results/demo/);
 # - M_G+: 16 per category per batch, 150 warm-up steps of M_S+, 3 epochs of 100 steps, Adam 1e-3
 #   x 0.3 per epoch (3e-4 reached 21.7 degrees where 1e-3 reached 10.3 at 650 steps);
 # - R_G: the same batches, 3 epochs of 80 steps;

@@ -598,12 +598,28 @@ def predict_(
 
 
 def main() -> None:
-    """Entry point of the ``bindelta`` console script: a BindeltaError is one line and its exit code."""
-    try:
-        app()
-    except BindeltaError as exc:
-        typer.echo(f"error: {' '.join(str(exc).split())}", err=True)
-        sys.exit(exc.exit_code)
+    """Entry point of the ``bindelta`` console script: a BindeltaError is one line and its exit code.
+
+    Python warnings raised on the way (a library's RuntimeWarning about NaN vertices, torch's
+    note on pickle protocols) are held back: when the command ends in a BindeltaError the
+    user sees that one line and nothing before it; otherwise the warnings are printed as
+    the command ends, as Python would have printed them.
+    """
+    import warnings
+
+    outcome = None
+    with warnings.catch_warnings(record=True) as caught:  # the filters in force stay as they are
+        try:
+            app()
+        except BaseException as exc:  # noqa: BLE001 - SystemExit ends every command; a bug keeps its traceback
+            outcome = exc
+    if isinstance(outcome, BindeltaError):
+        typer.echo(f"error: {' '.join(str(outcome).split())}", err=True)
+        sys.exit(outcome.exit_code)
+    for w in caught:
+        warnings.showwarning(w.message, w.category, w.filename, w.lineno, w.file, w.line)
+    if outcome is not None:
+        raise outcome
 
 
 if __name__ == "__main__":

@@ -104,7 +104,47 @@ def read_manifest(folder: Path) -> dict | None:
     if not isinstance(m, dict) or not isinstance(m.get("shards"), list) or not isinstance(m.get("generation"), dict):
         raise ShardError(f"{path}: not a bindelta manifest (no shards or generation); move it away to start "
                          f"this category afresh")
+    for i, entry in enumerate(m["shards"]):
+        problem = entry_problem(entry)
+        if problem:
+            raise ShardError(f"{path}: shard entry {i}: {problem}; the manifest was edited or damaged: move the "
+                             f"folder away and render this category again")
     return m
+
+
+def _count(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool) and x >= 0
+
+
+def _plain_name(x) -> bool:
+    """A file name with no folder part: nothing a reader could follow out of the data folder."""
+    return isinstance(x, str) and x not in ("", ".", "..") and "/" not in x and "\\" not in x and "\0" not in x
+
+
+def entry_problem(entry) -> str | None:
+    """What is wrong with one manifest shard entry, checked against itself before anything
+    is read by it (None: nothing): the shard file a plain name inside the folder, counts and
+    sizes whole numbers >= 0, every member a plain name whose bytes [offset, offset + size)
+    lie inside the shard's recorded length. The one place every reader's trust comes from."""
+    if not isinstance(entry, dict):
+        return "not a mapping"
+    if not _plain_name(entry.get("file")):
+        return f"shard file {entry.get('file')!r} is not a plain file name in the folder"
+    for key in ("bytes", "count", "first"):
+        if not _count(entry.get(key)):
+            return f"{key} {entry.get(key)!r} is not a whole number >= 0"
+    if not isinstance(entry.get("members"), list):
+        return "no member list"
+    for member in entry["members"]:
+        if not (isinstance(member, list) and len(member) >= 3):
+            return f"member {member!r} is not [name, offset, size, ...]"
+        name, offset, size = member[:3]
+        if not _plain_name(name):
+            return f"member name {name!r} is not a plain file name"
+        if not (_count(offset) and _count(size)) or offset + size > entry["bytes"]:
+            return (f"member {name}: bytes [{offset}, {offset} + {size}) are not inside the shard's "
+                    f"{entry['bytes']} bytes")
+    return None
 
 
 def write_manifest(folder: Path, manifest: dict) -> None:

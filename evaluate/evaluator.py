@@ -102,7 +102,7 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
                  batch: int = 64, top_k: int = 3, device: str | None = None, pictures: bool = True,
                  log=print) -> dict:
     """Evaluate every trial of ``run``; returns the metrics dict (also written to ``out``)."""
-    from bindelta.train.checkpoint import CheckpointError, load_model
+    from bindelta.train.checkpoint import CheckpointCorrupt, CheckpointError, load_model
 
     device = device or ("cuda" if torch.cuda.is_available() else "cpu")
     models = None if models == "all" else models
@@ -125,6 +125,8 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
     for k, trial in enumerate(trials):
         try:
             net, dic, cfg = load_model(trial, device)
+        except CheckpointCorrupt:
+            raise  # exit 1: the work's own file is damaged
         except CheckpointError as exc:
             raise EvaluationError(str(exc)) from None
         spec = net.spec

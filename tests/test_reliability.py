@@ -320,6 +320,7 @@ def test_train_eval_predict_bad_input_is_one_line(data, tmp_path):
                     "loads safely")
     assert "weights_only=False" not in line and not (tmp_path / "pwned").exists()
     ck = torch.load(base / "rg" / "checkpoint.pt", weights_only=True)
+    del ck["sha256"]  # as a checkpoint of an older bindelta, with no checksum to catch the NaN first
     next(v for v in ck["model"].values() if v.is_floating_point()).fill_(float("nan"))
     (tmp_path / "nan").mkdir()
     torch.save(ck, tmp_path / "nan" / "checkpoint.pt")
@@ -349,3 +350,107 @@ def test_a_huge_photo_is_refused_before_it_is_decoded(monkeypatch, tmp_path):
     monkeypatch.setattr(P, "MAX_PIXELS", 10_000)
     with pytest.raises(P.PredictInputError, match="200x100 pixels is more than"):
         P.open_photo(tmp_path / "big.png")
+
+
+
+# --------------------------------------------------------------------------- #
+# second pass (issue 24): checksummed checkpoints, manifests checked before they are
+# trusted, resume by settings not path spellings, no warning before the one line
+# --------------------------------------------------------------------------- #
+def _largest_stored_tensor(path: Path) -> tuple[int, int]:
+    """(data offset, size) in the file of the largest tensor storage of a torch.save zip."""
+    import zipfile
+
+    with zipfile.ZipFile(path) as z:
+        info = max((i for i in z.infolist() if "/data/" in i.filename), key=lambda i: i.file_size)
+    with open(path, "rb") as f:
+        f.seek(info.header_offset + 26)
+        name_len, extra_len = int.from_bytes(f.read(2), "little"), int.from_bytes(f.read(2), "little")
+    return info.header_offset + 30 + name_len + extra_len, info.file_size
+
+
+def test_a_flipped_bit_in_a_checkpoint_is_one_line_and_exit_1(data, tmp_path):
+    base, env = data
+    run_dir = tmp_path / "copy"
+    run_dir.mkdir()
+    (run_dir / "checkpoint.pt").write_bytes((base / "rg" / "checkpoint.pt").read_bytes())
+    ok = run(["eval", "--split", "rendered", "--root", base / "D", "--checkpoint", run_dir, "--no-pictures"], env)
+    assert ok.returncode == 0, ok.stderr  # an intact copy evaluates
+    offset, size = _largest_stored_tensor(run_dir / "checkpoint.pt")
+    raw = bytearray((run_dir / "checkpoint.pt").read_bytes())
+    raw[offset + size // 2] ^= 0x10  # one bit of one weight
+    (run_dir / "checkpoint.pt").write_bytes(bytes(raw))
+    for args in (["eval", "--split", "rendered", "--root", base / "D", "--checkpoint", run_dir, "--no-pictures"],
+                 ["predict", base / "photo.jpg", "--category", "car", "--checkpoint", run_dir]):
+        one_line(run(args, env), 1, "do not match the checksum", "restore it from a copy or retrain")
+    one_line(run(["train", "R_G", "--rendered", base / "D", "--out", run_dir, "--resume"], env), 1,
+             "do not match the checksum")
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda e: e["members"][0].__setitem__(1, -100), "are not inside the shard"),
+    (lambda e: e["members"][0].__setitem__(2, 10 ** 15), "are not inside the shard"),
+    (lambda e: e.__setitem__("file", "/etc/passwd"), "not a plain file name in the folder"),
+    (lambda e: e["members"][0].__setitem__(0, "../../x.jpg"), "not a plain file name"),
+    (lambda e: e.__setitem__("bytes", "many"), "not a whole number"),
+])
+def test_a_manifest_is_checked_before_it_is_trusted(data, tmp_path, edit, words):
+    """An edited manifest (offsets, sizes, paths out of the folder) is one line in data
+    verify, eval and train, before any byte is read through it."""
+    import shutil
+
+    base, env = data
+    shutil.copytree(base / "D", tmp_path / "D")
+    path = tmp_path / "D" / "car" / "manifest.json"
+    m = json.loads(path.read_text())
+    edit(m["shards"][0])
+    path.write_text(json.dumps(m))
+    out = run(["data", "verify", tmp_path / "D"], env)
+    assert out.returncode != 0 and "Traceback" not in out.stderr and words in out.stdout + out.stderr, out
+    one_line(run(["eval", "--split", "rendered", "--root", tmp_path / "D", "--checkpoint", base / "rg",
+                  "--out", tmp_path / "ev"], env), 2, words)
+    one_line(run(["train", "R_G", "--rendered", tmp_path / "D", "--out", tmp_path / "t", "--steps-per-epoch", "1",
+                  "--epochs", "1", "--size", "32", "--backbone", "resnet18", "--no-pretrained"], env), 2, words)
+
+
+def test_resume_compares_settings_not_path_spellings(data, tmp_path, monkeypatch):
+    """A run copied elsewhere (cp -a) resumes there, and absolute or relative spellings of
+    the same data folder are the same setting; another data folder is not."""
+    import shutil
+
+    base, env = data
+    args = ["--steps-per-epoch", "2", "--epochs", "2", "--size", "32", "--backbone", "resnet18", "--no-pretrained",
+            "--rendered-per-category", "4"]
+    monkeypatch.chdir(base)
+    out = run(["train", "R_G", "--rendered", "D", "--out", tmp_path / "a", "--steps-per-epoch", "2", "--epochs", "1",
+               *args[4:]], env)
+    assert out.returncode == 0, out.stderr
+    shutil.copytree(tmp_path / "a", tmp_path / "moved", symlinks=True)
+    (tmp_path / "moved" / ".bindelta.lock").unlink(missing_ok=True)
+    out = run(["train", "R_G", "--rendered", base / "D", "--out", tmp_path / "moved", "--resume",
+               "--steps-per-epoch", "2", "--epochs", "1", *args[4:]], env)
+    assert out.returncode == 0 and "already finished" in out.stderr, out.stderr
+    shutil.copytree(base / "D", tmp_path / "D2")
+    one_line(run(["train", "R_G", "--rendered", tmp_path / "D2", "--out", tmp_path / "moved", "--resume",
+                  "--steps-per-epoch", "2", "--epochs", "1", *args[4:]], env), 2, "other settings (rendered)")
+
+
+def test_no_warning_is_printed_before_the_one_line(data, tmp_path):
+    """A pickle payload (torch warns about it), a mesh with NaN vertices (numpy warns): the
+    user sees the one error line and nothing before it."""
+    base, env = data
+
+    class Evil:
+        def __reduce__(self):
+            return (os.system, ("true",))
+
+    torch.save({"model": Evil(), "config": {}}, tmp_path / "evil.pt")
+    out = run(["predict", base / "photo.jpg", "--category", "car", "--checkpoint", tmp_path / "evil.pt"], env)
+    one_line(out, 2, "loads safely")
+    assert len(out.stderr.strip().splitlines()) == 1, out.stderr
+    (tmp_path / "nan.obj").write_text("v nan 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 2 3 4\n")
+    out = run(["render", "--category", "car", "--n", "2", "--size", "32", "--models", tmp_path / "nan.obj",
+               "--out", tmp_path / "r"], env)
+    # the product's own "warning: skipped model" line names the file; no Python warning with its source line
+    assert out.returncode == 2 and "Warning" not in out.stderr, out.stderr
+    assert [l.split(":")[0] for l in out.stderr.strip().splitlines()] == ["warning", "error"], out.stderr

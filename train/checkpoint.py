@@ -4,26 +4,63 @@ A checkpoint (``RUN/checkpoint.pt``) holds tensors and plain values only (model,
 optimiser, phase, epoch, step, the regression weight's state, config, resolved
 settings, pose dictionary, categories, versions), so ``torch.load(weights_only=True)``
 reads it: nothing in it is unpickled as code.
+
+Each checkpoint carries ``sha256``, a digest of everything else in it (every tensor's
+name, dtype, shape and bytes, and every other value's repr, in key order), computed when
+it is saved and checked on every load: a flipped bit in a weight is one line and exit 1
+(:class:`CheckpointCorrupt`), never a quietly worse network. The digest lives inside the
+file, so writing stays one atomic rename. Checkpoints of an older bindelta, without it,
+still load.
 """
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path
 
 import torch
 
 from bindelta import CATEGORIES
-from bindelta.errors import BindeltaError
+from bindelta.errors import BindeltaError, BindeltaFailure
 
 
 class CheckpointError(BindeltaError):
     """A checkpoint cannot be read or used (one line)."""
 
 
+class CheckpointCorrupt(CheckpointError, BindeltaFailure):
+    """A checkpoint's contents do not match the digest it was saved with (exit code 1)."""
+
+
+def state_digest(state: dict) -> str:
+    """sha256 (hex) over a checkpoint's contents but its own ``sha256``: tensors by name,
+    dtype, shape and bytes, other values by repr, dict keys in sorted order."""
+    h = hashlib.sha256()
+
+    def walk(prefix: str, value) -> None:
+        if isinstance(value, dict):
+            for k in sorted(value, key=str):
+                if not (prefix == "" and k == "sha256"):
+                    walk(f"{prefix}/{k}", value[k])
+        elif isinstance(value, (list, tuple)):
+            for i, v in enumerate(value):
+                walk(f"{prefix}/{i}", v)
+        elif torch.is_tensor(value):
+            t = value.detach().cpu().contiguous()
+            h.update(f"{prefix}:{t.dtype}:{tuple(t.shape)}".encode())
+            h.update(t.reshape(-1).view(torch.uint8).numpy())
+        else:
+            h.update(f"{prefix}={value!r}".encode())
+
+    walk("", state)
+    return h.hexdigest()
+
+
 def save_checkpoint(path: Path, state: dict) -> None:
-    """Write ``state`` to ``path`` through a temporary file and a rename (never half-written)."""
+    """Write ``state`` and its digest to ``path`` through a temporary file and a rename
+    (never half-written)."""
     tmp = path.with_name(path.name + ".tmp")
-    torch.save(state, tmp)
+    torch.save({**state, "sha256": state_digest(state)}, tmp)
     os.replace(tmp, path)
 
 
@@ -42,6 +79,9 @@ def read_checkpoint(path: str | Path) -> dict:
     missing = [k for k in ("model", "config") if not isinstance(state, dict) or k not in state]
     if missing:
         raise CheckpointError(f"{path}: not a bindelta checkpoint (no {', '.join(missing)})")
+    if "sha256" in state and state_digest(state) != state["sha256"]:
+        raise CheckpointCorrupt(f"{path}: its contents do not match the checksum bindelta saved with it (the file was "
+                                f"changed or damaged after it was written); restore it from a copy or retrain")
     return state
 
 

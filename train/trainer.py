@@ -48,7 +48,8 @@ import torch
 
 from bindelta import CATEGORIES, package_versions
 from bindelta.errors import BindeltaError, BindeltaFailure, FolderLock
-from bindelta.train.checkpoint import CheckpointError, read_checkpoint, regression_bounded, save_checkpoint
+from bindelta.train.checkpoint import (CheckpointCorrupt, CheckpointError, read_checkpoint, regression_bounded,
+                                       save_checkpoint)
 from bindelta.train.losses import DictionaryTensors, RegressionWeight, loss_over_domains, make_targets
 from bindelta.train.models import PoseNet, get_spec
 
@@ -553,6 +554,21 @@ def train_one_epoch(run: Run, p_index: int, epoch: int, start_step: int, weight:
     return True
 
 
+#: the TrainConfig fields that name files or folders: compared as the places they name
+PATH_FIELDS = ("rendered", "pascal3d", "weights")
+
+
+def _same_setting(name: str, old, new) -> bool:
+    """Whether a resumed run's setting is the one it was trained with. Paths are compared as
+    the places they name (relative or absolute, through symlinks), not as spellings; the run
+    folder itself is not a setting (a run copied or moved elsewhere resumes there)."""
+    if old == new:
+        return True
+    if name in PATH_FIELDS and old is not None and new is not None:
+        return os.path.realpath(old) == os.path.realpath(new)
+    return False
+
+
 def _resume_state(cfg: TrainConfig, resume: bool, say) -> tuple[dict | None, bool]:
     """(the checkpoint to continue from or None, whether the run is already finished)."""
     out = Path(cfg.out)
@@ -563,12 +579,14 @@ def _resume_state(cfg: TrainConfig, resume: bool, say) -> tuple[dict | None, boo
         raise TrainingError(f"{out} already holds a run; pass --resume to continue it, or use another --out")
     try:
         state = read_checkpoint(ckpt_path)
+    except CheckpointCorrupt:
+        raise  # exit 1: the run's own checkpoint is damaged
     except CheckpointError as exc:
         raise TrainingError(str(exc)) from None
     # a field this bindelta added since the run was made counts as its default there
     defaults = {f.name: f.default for f in fields(TrainConfig) if f.default is not MISSING}
     old, new = state["config"], asdict(cfg)
-    diff = sorted(k for k in new if old.get(k, defaults.get(k)) != new[k])
+    diff = sorted(k for k in new if k != "out" and not _same_setting(k, old.get(k, defaults.get(k)), new[k]))
     if diff:
         raise TrainingError(f"{out} was trained with other settings ({', '.join(diff)}); resume with the same ones")
     if state.get("finished"):
