@@ -28,16 +28,18 @@ DEMO := runs/demo
 # - R_G: the same batches, 3 epochs of 80 steps;
 # - workers 0 with decoded images cached in memory: on 2 cores a DataLoader worker competes with
 #   the training step for a core, and 1050 x 4 decoded 64 px images take 52 MB.
+# (the demo's pictures are passed --overwrite: runs/demo is the Makefile's own folder, and a
+# picture made by an older bindelta is not listed as bindelta's)
 DEMO_CATEGORIES := aeroplane,car,chair,sofa
 # (--preset quick is these settings; they are spelled out here to be seen)
 DEMO_TRAIN := --preset quick --rendered-per-category 16 --lr 1e-3 --lr-decay 0.3 --workers 0 --cache-images --resume
 
 demo: venv osmesa
 	@echo "== 1/6 offscreen rendering check (the orientation test scene: $(DEMO)/test_scene.png)"
-	$(BIN)/bindelta info --sheet $(DEMO)/test_scene.png
+	$(BIN)/bindelta info --sheet $(DEMO)/test_scene.png --overwrite
 	@echo "== 2/6 render 1500 images of each of $(DEMO_CATEGORIES) from the bundled CAD library (resumable)"
 	$(BIN)/bindelta render --category $(DEMO_CATEGORIES) --n 1500 --size 64 --shard-size 500 --workers 2 \
-	  --out $(DEMO)/data --preview $(DEMO)/render_preview.png
+	  --out $(DEMO)/data --preview $(DEMO)/render_preview.png --overwrite
 	@echo "== 3/6 train M_G+ (150 steps of M_S+ first) on the train models' renders, ImageNet EfficientNet-Lite0"
 	$(BIN)/bindelta train M_G+ --rendered $(DEMO)/data --out $(DEMO)/M_G+ $(DEMO_TRAIN) \
 	  --init-steps 150 --steps-per-epoch 100 --epochs 3
@@ -77,7 +79,7 @@ TRANSFER_BG = $(if $(wildcard $(REFERENCE)/backgrounds),--backgrounds $(REFERENC
 transfer: venv osmesa
 	@echo "== 1/5 render $(TRANSFER_N) training images of each of $(TRANSFER_CATEGORIES) (random colours and textures, resumable)"
 	$(BIN)/bindelta render --category $(TRANSFER_CATEGORIES) --n $(TRANSFER_N) --size $(TRANSFER_SIZE) --shard-size 500 \
-	  --workers 2 --materials textured --out $(TRANSFER)/data --preview $(TRANSFER)/render_preview.png
+	  --workers 2 --materials textured --out $(TRANSFER)/data --preview $(TRANSFER)/render_preview.png --overwrite
 	@echo "== 2/5 test sets: ground-truth box crops of the held-out library models (and the real chair)"
 	$(BIN)/bindelta render --category $(TRANSFER_CATEGORIES) --n $(TRANSFER_TEST_N) --size $(TRANSFER_SIZE) --shard-size 600 --workers 2 --seed 1 \
 	  --crop box $(TRANSFER_BG) --out $(TRANSFER)/test-library

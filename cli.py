@@ -32,7 +32,7 @@ from typing import Optional
 
 import typer
 
-from bindelta.errors import BindeltaError
+from bindelta.errors import LIMIT_ERRNOS, BindeltaError, check_output, record_output, write_failure
 
 app = typer.Typer(
     name="bindelta",
@@ -56,10 +56,22 @@ def _warn(msg: str) -> None:
     typer.echo(f"warning: {msg}", err=True)
 
 
-def _image_file(option: str, path: Optional[Path]) -> None:
-    """Refuse, before any work, a picture to write that is not .png / .jpg."""
+def _image_file(option: str, path: Optional[Path], overwrite: bool = False, inputs=()) -> None:
+    """Refuse, before any work, a picture to write that is not .png / .jpg, or whose path is
+    an input, inside the CAD library, or a file bindelta did not write (bindelta.errors.check_output)."""
     if path is not None and path.suffix.lower() not in (".png", ".jpg", ".jpeg"):
         raise BindeltaError(f"{option} {path}: give a .png or .jpg file name")
+    if path is not None:
+        check_output(path, option, inputs, overwrite)
+
+
+def _written(path: Optional[Path]) -> None:
+    """Note an output file as bindelta's (so that the next run may replace it, and only it)."""
+    if path is not None and Path(path).is_file():
+        record_output(path)
+
+
+_OVERWRITE = typer.Option(False, "--overwrite", help="Replace an existing output file that bindelta did not write.")
 
 
 # --------------------------------------------------------------------------- #
@@ -72,6 +84,7 @@ def info(
         None, help="Offscreen OpenGL backend: osmesa (CPU) or egl (GPU). Default: $PYOPENGL_PLATFORM or osmesa."
     ),
     sheet: Optional[Path] = typer.Option(None, help="Also save a contact sheet of the test scene to this PNG."),
+    overwrite: bool = _OVERWRITE,
 ) -> None:
     """Versions, the renderer backend (renders a test scene), torch devices, and data/weights locations.
 
@@ -84,7 +97,7 @@ def info(
     from bindelta.render.backend import RenderBackendError, select_backend
     from bindelta.render.testscene import check_offscreen
 
-    _image_file("--sheet", sheet)
+    _image_file("--sheet", sheet, overwrite)
     typer.echo(f"bindelta     {__version__}  (python {platform.python_version()}, {sys.platform})")
     dists = ("torch", "torchvision", "timm", "pyrender2", "PyOpenGL", "trimesh", "numpy", "scikit-learn")
     versions = package_versions(*dists)
@@ -95,6 +108,7 @@ def info(
         name = select_backend(backend)
         typer.echo(f"renderer     backend {name} (PYOPENGL_PLATFORM={name}; choose with --backend osmesa|egl)")
         typer.echo(f"offscreen    ok: {check_offscreen(name, sheet)}")
+        _written(sheet)
     except RenderBackendError as exc:
         render_error = str(exc)
         typer.echo(f"offscreen    FAILED: {render_error}")
@@ -207,13 +221,15 @@ def assets_sheet(
     per_category: Optional[int] = typer.Option(None, help="Only the first N library models of each category."),
     library: Optional[Path] = _LIBRARY_OPT,
     backend: Optional[str] = typer.Option(None, help="osmesa or egl."),
+    overwrite: bool = _OVERWRITE,
 ) -> None:
     """A contact sheet of every model (default view: azimuth 30, elevation 15)."""
     from bindelta.render.preview import sheet
 
-    _image_file("--out", out)
+    _image_file("--out", out, overwrite)
     path, n_models, n_views = sheet(out, models=models, frame=frame, library=library, category=category,
                                     per_category=per_category, views=views, size=size, backend=backend, warn=_warn)
+    _written(path)
     typer.echo(f"wrote {path} ({n_models} models x {n_views} views)")
 
 
@@ -253,12 +269,13 @@ def render(
     image_format: str = typer.Option("jpg", "--format", help="jpg or png."),
     supersample: int = typer.Option(1, help="Render at k x size and average (anti-aliasing)."),
     backend: Optional[str] = typer.Option(None, help="osmesa (CPU) or egl (GPU)."),
+    overwrite: bool = _OVERWRITE,
 ) -> None:
     """Render Render-for-CNN-style training images of CAD models, resumably, in shards."""
     from bindelta import CATEGORIES
     from bindelta.render.job import RenderConfig, run_render_job
 
-    _image_file("--preview", preview)
+    _image_file("--preview", preview, overwrite)
     cats = list(CATEGORIES) if category == "all" else [c.strip() for c in category.split(",") if c.strip()]
     if pascal3d is not None:
         from bindelta.data.pascal3d_fit import write_kde_files
@@ -279,6 +296,7 @@ def render(
         from bindelta.render.preview import dataset_preview
 
         path = dataset_preview(out / cats[0], preview)
+        _written(path)
         typer.echo(f"preview of the first 64 {cats[0]} samples: {path}")
 
 
@@ -513,6 +531,7 @@ def eval_(
     pictures: bool = typer.Option(True, help="Write the PNGs."),
     as_json: bool = typer.Option(False, "--json", help="Print metrics.json to stdout."),
     device: Optional[str] = typer.Option(None, help="cpu or cuda."),
+    overwrite: bool = _OVERWRITE,
 ) -> None:
     """MedErr and Acc_pi/6 per category and mean, in the paper's layout (beside its numbers on pascal-val)."""
     import json as _json
@@ -521,7 +540,7 @@ def eval_(
 
     m = evaluate_run(checkpoint, split, root, out, models=None if models == "all" else models,
                      keep_difficult=keep_difficult, batch=batch, top_k=top_k, device=device, pictures=pictures,
-                     log=_echo_err)
+                     log=_echo_err, overwrite=overwrite)
     table = m.pop("table")
     if as_json:
         typer.echo(_json.dumps(m))
@@ -540,11 +559,12 @@ def compare(
     runs: list[Path] = typer.Argument(..., help="Run folders evaluated with bindelta eval."),
     split: str = typer.Option("pascal-val", help="Which evaluation to compare (RUN/eval-SPLIT)."),
     out: Optional[Path] = typer.Option(None, help="Also write the tables (markdown) and the models figure here."),
+    overwrite: bool = _OVERWRITE,
 ) -> None:
     """One table across models (the paper's Table 1 and 2 layout; mean +- std over trials)."""
     from bindelta.evaluate.evaluator import compare_runs
 
-    typer.echo(compare_runs(runs, split, out), nl=False)
+    typer.echo(compare_runs(runs, split, out, overwrite=overwrite), nl=False)
 
 
 @app.command()
@@ -552,11 +572,22 @@ def report(
     runs: list[Path] = typer.Argument(..., help="Run folders evaluated with bindelta eval."),
     split: str = typer.Option("rendered", help="Which evaluation (RUN/eval-SPLIT)."),
     out: Path = typer.Option(..., help="The markdown file to write."),
+    overwrite: bool = _OVERWRITE,
 ) -> None:
     """A markdown report: each run's table and pictures beside the two references."""
     from bindelta.evaluate.report import write_report
 
-    path, margins = write_report(runs, split, out, commands=[f"bindelta {' '.join(sys.argv[1:])}"])
+    def a_report(p: Path) -> bool:  # one bindelta report wrote, before outputs were listed
+        return p.read_text(errors="replace").startswith("# bindelta report")
+
+    check_output(out, "--out", overwrite=overwrite, ours=a_report)
+    try:
+        path, margins = write_report(runs, split, out, commands=[f"bindelta {' '.join(sys.argv[1:])}"])
+    except OSError as exc:
+        if exc.errno not in LIMIT_ERRNOS:
+            raise
+        raise write_failure(out, exc) from None
+    _written(path)
     typer.echo(f"report: {path}")
     for line in margins:
         typer.echo(line)
@@ -571,6 +602,7 @@ def predict_(
     top_k: int = typer.Option(3, help="Hypotheses to print (bin models)."),
     overlay: Optional[Path] = typer.Option(None, help="Write the photo with the CAD model drawn at the predicted pose."),
     as_json: bool = typer.Option(False, "--json", help="Print the prediction as JSON."),
+    overwrite: bool = _OVERWRITE,
 ) -> None:
     """The 3D pose of one object: azimuth, elevation, theta, axis-angle, R and the top-k hypotheses."""
     import json as _json
@@ -578,10 +610,11 @@ def predict_(
     from bindelta.evaluate.predict import overlay as draw_overlay
     from bindelta.evaluate.predict import predict_image
 
-    _image_file("--overlay", overlay)
+    _image_file("--overlay", overlay, overwrite, inputs=(image,))
     result = predict_image(image, category, checkpoint, bbox, top_k, note=_echo_err)
     if overlay is not None:
         draw_overlay(image, result, overlay)
+        _written(overlay)
     if as_json:
         typer.echo(_json.dumps(result))
         return
@@ -613,6 +646,8 @@ def main() -> None:
             app()
         except BaseException as exc:  # noqa: BLE001 - SystemExit ends every command; a bug keeps its traceback
             outcome = exc
+    if isinstance(outcome, OSError) and outcome.errno in LIMIT_ERRNOS:  # a machine's limit, not a bug
+        outcome = write_failure(outcome.filename or "a file", outcome)
     if isinstance(outcome, BindeltaError):
         typer.echo(f"error: {' '.join(str(outcome).split())}", err=True)
         sys.exit(outcome.exit_code)

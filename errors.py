@@ -28,6 +28,21 @@ class LockError(BindeltaFailure):
     """Another process is writing the same folder."""
 
 
+class WriteFailure(BindeltaFailure):
+    """The machine refused a write (a full disk, a read-only folder): one line, exit 1, and
+    no half-written file left behind."""
+
+
+#: the errors of a machine's limits rather than of bindelta: said in one line
+LIMIT_ERRNOS = {28, 30, 13, 122, 40}  # ENOSPC, EROFS, EACCES, EDQUOT, ELOOP
+
+
+def write_failure(path, exc: OSError, kept: str = "") -> WriteFailure:
+    """The one line for a write the machine refused."""
+    return WriteFailure(f"{path}: cannot write it ({exc.strerror or exc}); free space or give a writable folder"
+                        + (f"; {kept}" if kept else ""))
+
+
 LOCK_NAME = ".bindelta.lock"
 
 
@@ -52,7 +67,11 @@ class FolderLock:
     def __enter__(self) -> "FolderLock":
         import fcntl
 
-        key = str(self.folder.resolve())
+        try:
+            key = str(self.folder.resolve())
+        except (RuntimeError, OSError):  # a symlink loop on the way
+            raise BindeltaError(f"{self.folder}: a symlink loop (it or a folder above it leads back to itself); "
+                                f"give another output") from None
         if key in FolderLock._held:
             FolderLock._held[key][1] += 1
             return self
@@ -95,3 +114,119 @@ class FolderLock:
             del FolderLock._held[key]
             fcntl.flock(entry[0], fcntl.LOCK_UN)
             os.close(entry[0])
+
+
+# --------------------------------------------------------------------------- #
+# sizes checked before the work starts
+# --------------------------------------------------------------------------- #
+class TooBigError(BindeltaError):
+    """A job that cannot fit this machine's memory or disk, said before it starts (exit 2)."""
+
+
+def free_disk_bytes(path: str | Path) -> int:
+    """Free bytes on the file system that holds ``path`` (or its nearest existing parent)."""
+    import shutil
+
+    p = Path(path).absolute()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return shutil.disk_usage(p).free
+
+
+def available_memory_bytes() -> int:
+    """Memory available to a new job: MemAvailable of /proc/meminfo, else the physical memory."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def _size(n: float) -> str:
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{n / 1e3:.3g} kB"
+
+
+def check_fits(need: float, have: float, what: str, where: str, fix: str) -> None:
+    """TooBigError when a job needs more than there is: "WHAT needs at least NEED of WHERE,
+    which has HAVE: FIX". ``need`` is a lower bound, so nothing that fits is refused."""
+    if need > have:
+        raise TooBigError(f"{what} needs at least {_size(need)} of {where}, which has {_size(have)}: {fix}")
+
+
+# --------------------------------------------------------------------------- #
+# outputs: never a file of the user's replaced
+# --------------------------------------------------------------------------- #
+#: the file beside bindelta's single-file outputs that lists them, each with its sha256
+OUTPUTS = ".bindelta-outputs.json"
+#: the marker of a bindelta CAD library folder (assets/library.py writes it)
+LIBRARY_MARKER = ".bindelta-library"
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _outputs(folder: Path) -> dict:
+    import json
+
+    try:
+        data = json.loads((folder / OUTPUTS).read_text())
+        return data if isinstance(data, dict) else {}
+    except (OSError, ValueError):
+        return {}
+
+
+def written_by_bindelta(path: str | Path) -> bool:
+    """Whether ``path`` is a file bindelta wrote and nobody changed since: listed, with the
+    same sha256, in the ``.bindelta-outputs.json`` of its folder."""
+    path = Path(path)
+    recorded = _outputs(path.parent).get(path.name)
+    try:
+        return recorded is not None and path.is_file() and _sha256(path) == recorded
+    except OSError:
+        return False
+
+
+def check_output(path: str | Path, option: str, inputs=(), overwrite: bool = False, ours=None) -> Path:
+    """Before a command writes the file ``path`` (its ``option``): BindeltaError when it is
+    one of ``inputs``, lies inside a CAD library folder, is a folder, or exists and is not
+    an unchanged file bindelta wrote (unless ``overwrite``). ``ours``: a test that
+    recognises the command's own kind of output (e.g. a report an older bindelta wrote)."""
+    path = Path(path)
+    for i in inputs:
+        if i is not None and Path(i).exists() and path.exists() and os.path.samefile(path, i):
+            raise BindeltaError(f"{option} {path} is also an input of this command; give another path for the output")
+    for parent in path.absolute().parents:
+        if (parent / LIBRARY_MARKER).is_file():
+            raise BindeltaError(f"{option} {path} is inside the CAD library {parent}, which bindelta rebuilds; "
+                                f"give a path outside it")
+    if path.is_dir():
+        raise BindeltaError(f"{option} {path}: is a folder; give a file path")
+    if path.exists() and not overwrite and not written_by_bindelta(path) and not (ours and ours(path)):
+        raise BindeltaError(f"{option} {path}: exists and was not written by bindelta (or was changed since); "
+                            f"give another path, or --overwrite to replace it")
+    return path
+
+
+def record_output(path: str | Path) -> None:
+    """After writing ``path``: list it, with its sha256, in its folder's ``.bindelta-outputs.json``
+    (so that the next run may replace it, and nothing else)."""
+    import json
+
+    path = Path(path)
+    table = _outputs(path.parent)
+    table[path.name] = _sha256(path)
+    tmp = path.parent / (OUTPUTS + ".tmp")
+    tmp.write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")
+    os.replace(tmp, path.parent / OUTPUTS)

@@ -32,7 +32,7 @@ import time
 from pathlib import Path
 
 from bindelta import CATEGORIES
-from bindelta.errors import BindeltaError, FolderLock
+from bindelta.errors import BindeltaError, FolderLock, write_failure
 
 MANIFEST = "manifest.json"
 FORMAT_VERSION = 2  # 2: shard and member checksums
@@ -82,13 +82,23 @@ def shard_entry(k: int, first: int, data: bytes, members: list, count: int) -> d
 
 
 def write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file, fsync and rename."""
+    """Write ``data`` to ``path`` via a temporary file, fsync and rename. A write the machine
+    refuses (a full disk, a read-only folder) removes the temporary file and is one line
+    (:class:`bindelta.errors.WriteFailure`, exit 1): the shards already written stay, and
+    the same command resumes."""
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        try:
+            tmp.unlink(missing_ok=True)
+        except OSError:
+            pass
+        raise write_failure(path, exc, "what was written before stays; run the same command again to resume") from None
 
 
 def read_manifest(folder: Path) -> dict | None:

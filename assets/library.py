@@ -38,7 +38,7 @@ import numpy as np
 
 from bindelta import CATEGORIES
 from bindelta.assets.categories import GENERATORS, Model
-from bindelta.errors import BindeltaError
+from bindelta.errors import LIBRARY_MARKER, BindeltaError
 
 LIBRARY_VERSION = 1
 LIBRARY_SEED = 20181203  # BMVC 2018
@@ -47,7 +47,7 @@ LIBRARY_SEED = 20181203  # BMVC 2018
 DEFAULT_VARIANTS = 100
 TEST_INDICES = (7, 8, 9)  # within each block of 10
 ENV_VAR = "BINDELTA_LIBRARY"
-MARKER = ".bindelta-library"
+MARKER = LIBRARY_MARKER  # (bindelta.errors: outputs inside a library are refused)
 _CODE_FILES = ("categories.py", "shapes.py", "library.py")
 
 
@@ -155,6 +155,11 @@ def build_library(out: Path | str | None = None, variants: int = DEFAULT_VARIANT
     if variants < 1:
         raise LibraryError(f"--variants must be at least 1 (got {variants})")
     out = Path(out) if out is not None else default_library_dir()
+    from bindelta.errors import check_fits, free_disk_bytes
+
+    # the default library: 1,200 models in 157 MB, about 130 kB a model; 50 kB is a lower bound
+    check_fits(variants * len(categories) * 50e3, free_disk_bytes(out), f"assets build --variants {variants} "
+               f"({variants * len(categories)} models)", f"disk at {out}", "give a smaller --variants")
     check_replaceable(out)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)

@@ -11,9 +11,9 @@ one dictionary per category. For a pose y* with rotation R* it gives:
   (``XPBDGenerator``) uses ``np.exp(-10.0*cdist(ydata, centres, 'sqeuclidean'))``.
 
 Fitting follows the authors' ``learnKmeansDictionary.py``: full (Lloyd) K-Means of
-scikit-learn (``KMeans(num_clusters, verbose=1, n_jobs=10)``, so scikit-learn's defaults
+scikit-learn (line 41 ``KMeans(num_clusters, verbose=1, n_jobs=10)``, so scikit-learn's defaults
 of then: 10 initialisations of k-means++, at most 300 iterations) on the poses of the
-*rendered* training images only (``image_path = 'data/renderforcnn'``; the trainer picks
+*rendered* training images only (line 17 ``image_path = 'data/renderforcnn'``; the trainer picks
 those poses, :func:`bindelta.train.trainer.build_data`). Deterministic by seed. Full
 K-Means costs minutes for 200k poses at K = 200 on a 2-core CPU (seconds at K = 16); the
 MiniBatchKMeans bindelta used above 20k poses before was faster but not the authors'. ``state_dict`` holds only

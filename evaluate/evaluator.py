@@ -13,6 +13,8 @@ rotations), and PNGs: per-category bars, error CDFs, best/worst galleries.
 from __future__ import annotations
 
 import csv
+import errno
+import io
 import json
 from pathlib import Path
 
@@ -20,7 +22,7 @@ import numpy as np
 import torch
 
 from bindelta import CATEGORIES
-from bindelta.errors import BindeltaError
+from bindelta.errors import BindeltaError, BindeltaFailure
 from bindelta.evaluate.metrics import (angle_errors_deg, authors_errors_deg, combine_trials, format_table, summarize,
                                        table_rows)
 from bindelta.evaluate.paper_tables import CITATION, paper_row
@@ -28,6 +30,10 @@ from bindelta.evaluate.paper_tables import CITATION, paper_row
 
 class EvaluationError(BindeltaError):
     """The evaluation cannot run (one line)."""
+
+
+class EvaluationFailure(EvaluationError, BindeltaFailure):
+    """The evaluation ran and could not write its results (a full disk, a read-only folder): exit 1."""
 
 
 def find_trials(run: str | Path) -> list[Path]:
@@ -41,24 +47,44 @@ def find_trials(run: str | Path) -> list[Path]:
     return trials
 
 
+def left_out_lines(left: dict) -> list[str]:
+    """One line per kind of test object an evaluation left out, with its count (empty: none)."""
+    lines = []
+    if left.get("categories"):
+        n = sum(left["categories"].values())
+        per = ", ".join(f"{c} {k}" for c, k in left["categories"].items())
+        lines.append(f"left out {n} test objects of categories this run has no heads for ({per})")
+    if left.get("unreadable"):
+        lines.append(f"left out {len(left['unreadable'])} images or annotations that could not be read (named in "
+                     f"metrics.json, left_out.unreadable)")
+    return lines
+
+
 def test_set(split: str, root, size: int, models: str = "test", keep_difficult: bool = False, categories=None):
-    """(dataset, per-sample info dicts with id, category and the CAD model to draw)."""
+    """(dataset, per-sample info dicts with id, category and the CAD model to draw, what was
+    left out: {categories: {category: objects the run has no heads for}, unreadable: [lines]})."""
+    run_cats = list(categories or CATEGORIES)
+    others = [c for c in CATEGORIES if c not in run_cats]
     if split == "pascal-val":
         from bindelta.data.datasets import Pascal3DCrops
         from bindelta.data.pascal3d import Pascal3DError, load_split
 
         try:
-            res = load_split(root, "pascal-val", categories, keep_difficult=keep_difficult)
+            res = load_split(root, "pascal-val", run_cats, keep_difficult=keep_difficult)
+            # the root's objects of other categories: counted, so that leaving them out is said
+            rest = load_split(root, "pascal-val", others, keep_difficult=keep_difficult).samples if others else []
         except Pascal3DError as exc:
             raise EvaluationError(str(exc)) from None
+        counts = {c: sum(1 for s in rest if s.category == c) for c in others}
+        left = {"categories": {c: k for c, k in counts.items() if k}, "unreadable": list(res.skipped)}
         info = [{"id": s.id, "category": s.category, "model": None} for s in res.samples]
-        return Pascal3DCrops(res.samples, size, train=False), info
+        return Pascal3DCrops(res.samples, size, train=False), info, left
     if split == "rendered":
         from bindelta.data.datasets import RenderedImages
         from bindelta.data.rendered import RenderedDataError, load_rendered
         from bindelta.shards import categories_present, read_manifest
 
-        present = categories_present(root, categories or CATEGORIES)
+        present = categories_present(root, run_cats)
         if not present:
             raise EvaluationError(f"{root}: no rendered data of the checkpoint's categories "
                                   f"(DATA/{{category}}/manifest.json)")
@@ -73,7 +99,11 @@ def test_set(split: str, root, size: int, models: str = "test", keep_difficult: 
         info = [dict(zip(("id", "category", "model", "frame"),
                          (s.id, s.category, *models_of.get((s.category, s.model_id), (None, None)))))
                 for s in samples]
-        return RenderedImages(samples, size), info
+        left = {"categories": {}, "unreadable": []}
+        for c in categories_present(root, others):
+            m = read_manifest(Path(root) / c) or {}
+            left["categories"][c] = sum(int(e.get("count", 0)) for e in m.get("shards", []))
+        return RenderedImages(samples, size), info, left
     raise EvaluationError(f"unknown --split {split!r}; use pascal-val or rendered")
 
 
@@ -98,10 +128,58 @@ def run_inference(net, spec, dic, dataset, batch: int = 64, top_k: int = 3, devi
     return np.concatenate(preds), np.concatenate(truths), (tops or None)
 
 
+#: the files ``eval`` writes into its folder (besides the PNGs)
+EVAL_FILES = ("metrics.json", "table.md", "table.csv", "predictions.jsonl")
+
+
+def _ours(folder: Path) -> bool:
+    """Whether ``folder`` holds an evaluation bindelta wrote (its metrics.json is of our kind)."""
+    try:
+        m = json.loads((folder / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(m, dict) and {"split", "model", "per_trial"} <= set(m)
+
+
+def check_output_folder(out: Path, names, overwrite: bool) -> None:
+    """EvaluationError (one line) before any work when ``out`` is a file, or would have files of
+    the user's replaced: each of ``names`` already there must be bindelta's (listed in the
+    folder's outputs, or the folder an evaluation of ours), unless ``overwrite``."""
+    from bindelta.errors import check_output
+
+    if out.is_symlink() and not out.exists():
+        raise EvaluationError(f"--out {out}: a symlink that leads nowhere (or loops); give a folder")
+    if out.exists() and not out.is_dir():
+        raise EvaluationError(f"--out {out}: exists and is not a folder; give a folder for the evaluation")
+    if _ours(out):
+        return
+    for name in names:
+        try:
+            check_output(out / name, "--out", overwrite=overwrite)
+        except BindeltaError as exc:
+            raise EvaluationError(str(exc)) from None
+
+
+def _write(path: Path, text: str) -> None:
+    """Write one output file and list it as bindelta's; a full disk or a read-only folder is one
+    line (exit 1), and no half-written file is left behind."""
+    from bindelta.errors import record_output
+
+    try:
+        path.write_text(text)
+        record_output(path)
+    except OSError as exc:
+        if exc.errno == errno.ENOSPC:
+            path.unlink(missing_ok=True)
+        raise EvaluationFailure(f"{path}: cannot write it ({exc.strerror}); free space or give another --out") from None
+
+
 def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_difficult: bool = False,
                  batch: int = 64, top_k: int = 3, device: str | None = None, pictures: bool = True,
-                 log=print) -> dict:
-    """Evaluate every trial of ``run``; returns the metrics dict (also written to ``out``)."""
+                 log=print, overwrite: bool = False) -> dict:
+    """Evaluate every trial of ``run``; returns the metrics dict (also written to ``out``).
+
+    overwrite: replace files in ``out`` that bindelta did not write (refused otherwise)."""
     from bindelta.train.checkpoint import CheckpointCorrupt, CheckpointError, load_model
 
     device = device or ("cuda" if torch.cuda.is_available() else "cpu")
@@ -114,12 +192,14 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
         raise EvaluationError("--split rendered needs --root DATA (the folder bindelta render wrote)")
     trials = find_trials(run)
     out = Path(out) if out else Path(run) / f"eval-{split}"
-    if out.exists() and not out.is_dir():
-        raise EvaluationError(f"--out {out}: exists and is not a folder; give a folder for the evaluation")
+    check_output_folder(out, EVAL_FILES + ("per_category.png", "error_cdf.png"), overwrite)
     try:
         out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".bindelta-write-test"
+        probe.write_text("")
+        probe.unlink()
     except OSError as exc:
-        raise EvaluationError(f"--out {out}: cannot write there ({exc.strerror})") from None
+        raise EvaluationFailure(f"--out {out}: cannot write there ({exc.strerror}); give another folder") from None
     per_trial, pred_lines, model_name, gallery_rows, resolved = [], [], None, None, {}
     sets: dict = {}
     for k, trial in enumerate(trials):
@@ -134,7 +214,9 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
         key = (cfg["size"], tuple(cfg.get("categories", CATEGORIES)))
         if key not in sets:  # trials of one run share their test set: read it once
             sets[key] = test_set(split, root, key[0], models, keep_difficult, list(key[1]))
-        dataset, info = sets[key]
+            for line in left_out_lines(sets[key][2]):
+                log(line)
+        dataset, info, left_out = sets[key]
         if len(dataset) == 0:
             raise EvaluationError(f"no {split} test samples for the checkpoint's categories")
         R_pred, R_true, tops = run_inference(net, spec, dic, dataset, batch, top_k, device)
@@ -161,15 +243,18 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
     # the published row trained with the run's K and alpha (Table 1, or an ablation row)
     paper = paper_row(model_name, resolved.get("K"), resolved.get("alpha")) if split == "pascal-val" else None
     metrics = {"split": split, "model": model_name, "run": str(run), "per_trial": per_trial, **combined,
+               "left_out": left_out,
                "K": resolved.get("K"), "alpha": resolved.get("alpha"),
                "paper": ({"citation": CITATION, **paper} if paper else None)}
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")
+    _write(out / "metrics.json", json.dumps(metrics, indent=1) + "\n")
     header, rows = table_rows(combined, paper, combined["authors_convention"] if split == "pascal-val" else None)
-    (out / "table.md").write_text(f"{model_name} on {split} ({len(per_trial)} trial(s))\n\n"
-                                  + format_table(header, rows, markdown=True))
-    with open(out / "table.csv", "w", newline="") as f:
-        csv.writer(f).writerows([header] + rows)
-    (out / "predictions.jsonl").write_text("\n".join(pred_lines) + "\n")
+    notes = "".join(f"\n{line}.\n" for line in left_out_lines(left_out))
+    _write(out / "table.md", f"{model_name} on {split} ({len(per_trial)} trial(s))\n\n"
+           + format_table(header, rows, markdown=True) + notes)
+    buf = io.StringIO()
+    csv.writer(buf).writerows([header] + rows)
+    _write(out / "table.csv", buf.getvalue())
+    _write(out / "predictions.jsonl", "\n".join(pred_lines) + "\n")
     metrics["table"] = format_table(header, rows)
     if pictures:
         _pictures(out, model_name, split, combined, gallery_rows)
@@ -205,11 +290,29 @@ def _pictures(out: Path, model_name: str, split: str, summary: dict, rows) -> No
                                  "R_pred": R_pred[i], "R_true": R_true[i], "error": float(errors[i]),
                                  "label": "best" if i in order[:4] else "worst"})
         gallery(gallery_rows, out / f"gallery_{c}.png")
+    from bindelta.errors import record_output
+
+    for name in ["per_category.png", "error_cdf.png"] + [f"gallery_{c}.png" for c in sorted(set(cats))]:
+        record_output(out / name)
 
 
-def compare_runs(runs: list, split: str, out=None) -> str:
-    """One table across models from each RUN/eval-{split}/metrics.json (mean +- std over trials)."""
+def compare_runs(runs: list, split: str, out=None, overwrite: bool = False) -> str:
+    """One table across models from each RUN/eval-{split}/metrics.json (mean +- std over trials).
+
+    out: also write compare_mederr_deg.md, compare_acc.md and models.png there (files of the
+    user's are refused, unless ``overwrite``)."""
+    from bindelta.errors import check_output, record_output
     from bindelta.evaluate.metrics import SHORT, _cell
+
+    if out:
+        out = Path(out)
+        if out.exists() and not out.is_dir():
+            raise EvaluationError(f"--out {out}: exists and is not a folder; give a folder for the comparison")
+        for name in ("compare_mederr_deg.md", "compare_acc.md", "models.png"):
+            try:
+                check_output(out / name, "--out", overwrite=overwrite)
+            except BindeltaError as exc:
+                raise EvaluationError(str(exc)) from None
 
     summaries = {}
     for run in runs:
@@ -227,10 +330,14 @@ def compare_runs(runs: list, split: str, out=None) -> str:
                 for n, m in summaries.items()]
         text.append(f"{title} on {split}\n" + format_table(header, rows))
         if out:
-            Path(out).mkdir(parents=True, exist_ok=True)
-            (Path(out) / f"compare_{key}.md").write_text(format_table(header, rows, markdown=True))
+            try:
+                out.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise EvaluationFailure(f"--out {out}: cannot write there ({exc.strerror})") from None
+            _write(out / f"compare_{key}.md", format_table(header, rows, markdown=True))
     if out:
         from bindelta.evaluate.plots import models_figure
 
-        models_figure(summaries, Path(out) / "models.png")
+        models_figure(summaries, out / "models.png")
+        record_output(out / "models.png")
     return "\n".join(text)

@@ -23,9 +23,10 @@ def angle_errors_deg(R_pred, R_true) -> np.ndarray:
 
 
 def authors_rotation(azimuth, elevation, theta, degrees: bool = True):
-    """The authors' rotation of a viewpoint, R = Rz(theta) Rx(e) Rz(a) (``helperFunctions.py``
-    ``rotation_matrix``: ``R = np.dot(np.dot(Rc, Rb), Ra)``; ``get_R.m``; the Pascal3D+ test
-    images of ``dataGenerators.py`` ``TestImages`` use ``rotation_matrix(az, el, ct)``).
+    """The authors' rotation of a viewpoint, R = Rz(theta) Rx(e) Rz(a) (75c8f74
+    ``helperFunctions.py`` ``rotation_matrix`` line 44: ``R = np.dot(np.dot(Rc, Rb), Ra)``;
+    ``get_R.m``; real Pascal3D+ images in ``dataGenerators.py`` line 56 ``R =
+    rotation_matrix(az, el, ct)``).
     Not the Pascal3D+ camera of CONVENTIONS.md (Rz(theta) Rx(e - pi/2) Rz(-a), bindelta's
     target): the two differ by more than a fixed rotation, so the same predictions give
     different errors. (...) -> (..., 3, 3)."""

@@ -424,6 +424,28 @@ def plan_category(config: RenderConfig, category: str, warn) -> tuple[dict, list
     return manifest, tasks
 
 
+#: a lower bound on a sample's bytes on disk: two 512-byte tar headers, the label, and the
+#: image at 0.15 bytes a pixel (a JPEG of a plain render; the demo's 64 px samples take 5.5 kB)
+SAMPLE_BYTES_FIXED, SAMPLE_BYTES_PER_PIXEL = 1024 + 200, 0.15
+
+
+def _check_disk(config: RenderConfig, out: Path) -> None:
+    """TooBigError before anything is planned when the renders still to make cannot fit the disk."""
+    from bindelta.errors import check_fits, free_disk_bytes
+
+    done = 0
+    for c in config.categories:
+        try:
+            done += int((sh.read_manifest(out / c) or {}).get("n", 0))
+        except sh.ShardError:
+            pass  # said in one line when the category is planned
+    todo = max(0, config.n * len(config.categories) - done)
+    need = todo * (SAMPLE_BYTES_FIXED + SAMPLE_BYTES_PER_PIXEL * config.size ** 2)
+    check_fits(need, free_disk_bytes(out), f"render --n {config.n} of {len(config.categories)} categories at "
+               f"{config.size} px ({todo} images to make)", f"disk at {out}",
+               "render fewer or smaller images, or free space there")
+
+
 def check_config(config: RenderConfig, warn) -> RenderConfig:
     """One line for every option out of range; caps --workers at the CPU count."""
     for c in config.categories:
@@ -450,6 +472,13 @@ def check_config(config: RenderConfig, warn) -> RenderConfig:
     out = Path(config.out)
     if out.exists() and not out.is_dir():
         raise RenderJobError(f"--out {out}: exists and is not a folder; give a folder for the data")
+    from bindelta.errors import LIBRARY_MARKER
+
+    for folder in (out.absolute(), *out.absolute().parents):
+        if (folder / LIBRARY_MARKER).is_file():
+            raise RenderJobError(f"--out {out} is inside the CAD library {folder}, which bindelta rebuilds (and would "
+                                 f"delete the renders with it); give a folder outside it")
+    _check_disk(config, out)
     cpus = os.cpu_count() or 1
     if config.workers > cpus and not config.force_workers and not config.ray_address:
         warn(f"--workers {config.workers}: this machine has {cpus} CPUs; using {cpus} (--force-workers to insist)")

@@ -454,3 +454,142 @@ def test_no_warning_is_printed_before_the_one_line(data, tmp_path):
     # the product's own "warning: skipped model" line names the file; no Python warning with its source line
     assert out.returncode == 2 and "Warning" not in out.stderr, out.stderr
     assert [l.split(":")[0] for l in out.stderr.strip().splitlines()] == ["warning", "error"], out.stderr
+
+
+def test_eval_says_what_it_left_out(data, pascal3d_release, tmp_path):
+    """A car-only run on a Pascal3D+ root that also holds a chair, and an unreadable
+    annotation: eval says both, with counts, and writes them to metrics.json."""
+    base, env = data
+    root, _ = pascal3d_release
+    out = run(["eval", "--split", "pascal-val", "--root", root, "--checkpoint", base / "rg", "--out", tmp_path / "ev",
+               "--no-pictures"], env)
+    assert out.returncode == 0, out.stderr
+    assert "left out 1 test objects of categories this run has no heads for (chair 1)" in out.stderr, out.stderr
+    assert "left out 1 images or annotations that could not be read" in out.stderr, out.stderr
+    m = json.loads((tmp_path / "ev" / "metrics.json").read_text())
+    assert m["left_out"]["categories"] == {"chair": 1} and len(m["left_out"]["unreadable"]) == 1
+    assert "left out 1 test objects" in (tmp_path / "ev" / "table.md").read_text()
+
+
+def test_no_file_of_the_users_is_overwritten(data, library, tmp_path):
+    """An output that exists and bindelta did not write is refused (or needs --overwrite); an
+    output never equals an input; nothing is written inside the CAD library."""
+    base, env = data
+    photo = tmp_path / "photo.jpg"
+    photo.write_bytes((base / "photo.jpg").read_bytes())
+    before = photo.read_bytes()
+    one_line(run(["predict", photo, "--category", "car", "--checkpoint", base / "rg", "--overlay", photo], env), 2,
+             "is also an input")
+    assert photo.read_bytes() == before
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "table.md").write_text("my notes")
+    (mine / "metrics.json").write_text('{"mine": 1}')
+    one_line(run(["eval", "--split", "rendered", "--root", base / "D", "--checkpoint", base / "rg", "--out", mine,
+                  "--no-pictures"], env), 2, "was not written by bindelta", "--overwrite")
+    assert (mine / "table.md").read_text() == "my notes"
+    one_line(run(["render", "--category", "car", "--n", "2", "--out", library / "car" / "renders"], env), 2,
+             "inside the CAD library")
+    for args in (["report", base / "rg", "--out", mine / "table.md"],
+                 ["assets", "sheet", "--category", "car", "--per-category", "1", "--out", mine / "sheet.png"],
+                 ["render", "--category", "car", "--n", "2", "--size", "32", "--out", tmp_path / "r",
+                  "--preview", mine / "sheet.png"]):
+        (mine / "sheet.png").write_bytes(b"my picture")
+        one_line(run(args, env), 2, "was not written by bindelta")
+        assert (mine / "sheet.png").read_bytes() == b"my picture" and (mine / "table.md").read_text() == "my notes"
+    # bindelta's own outputs are replaced on the next run, and --overwrite replaces the user's
+    out = tmp_path / "ev"
+    for _ in range(2):
+        assert run(["eval", "--split", "rendered", "--root", base / "D", "--checkpoint", base / "rg", "--out", out,
+                    "--no-pictures"], env).returncode == 0
+    sheet = tmp_path / "s.png"
+    for _ in range(2):
+        assert run(["assets", "sheet", "--category", "car", "--per-category", "1", "--size", "32", "--out", sheet],
+                   env).returncode == 0
+    (mine / "sheet.png").write_bytes(b"my picture")
+    assert run(["assets", "sheet", "--category", "car", "--per-category", "1", "--size", "32", "--out",
+                mine / "sheet.png", "--overwrite"], env).returncode == 0
+
+
+@pytest.fixture
+def tiny_disk(tmp_path):
+    """A 2 MB tmpfs (root can mount one here, as in CI); skipped where mounting is not allowed."""
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mnt)], capture_output=True).returncode:
+        pytest.skip("cannot mount a 2 MB tmpfs here (needs root and mount rights) for the full-disk cases")
+    yield mnt
+    subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+def test_a_full_disk_is_one_line_and_leaves_no_tmp(data, library, tiny_disk):
+    base, env = data
+    out = run(["render", "--category", "car", "--n", "600", "--size", "64", "--shard-size", "50", "--out",
+               tiny_disk / "D"], env)
+    one_line(out, 1, "cannot write it", "resume")
+    assert not list(tiny_disk.rglob("*.tmp")), list(tiny_disk.rglob("*"))
+    assert (tiny_disk / "D" / "car" / "shard-000000.tar").is_file()  # what was written stays
+    for p in tiny_disk.rglob("*.tar"):
+        p.unlink()
+    out = run(["train", "R_G", "--rendered", base / "D", "--out", tiny_disk / "run", "--steps-per-epoch", "1",
+               "--epochs", "1", "--size", "32", "--backbone", "resnet18", "--no-pretrained"], env)
+    one_line(out, 1, "cannot write it")
+    assert not list(tiny_disk.rglob("*.tmp")), list(tiny_disk.rglob("*"))
+
+
+def test_machine_limits_are_one_line(data, tmp_path, monkeypatch):
+    """A read-only run folder under eval and report, compare --out a file, a symlink loop as
+    --out: one line each (root ignores chmod, so the read-only folder is a write refused with
+    EROFS, as a read-only mount refuses it)."""
+    import errno
+    import pathlib
+
+    from bindelta.errors import BindeltaError
+    from bindelta.evaluate.evaluator import evaluate_run
+
+    base, env = data
+    real_write = pathlib.Path.write_text
+
+    def read_only(self, *a, **k):
+        if str(self).startswith(str(tmp_path / "ro")):
+            raise OSError(errno.EROFS, "Read-only file system", str(self))
+        return real_write(self, *a, **k)
+
+    monkeypatch.setattr(pathlib.Path, "write_text", read_only)
+    with pytest.raises(BindeltaError, match="cannot write there .Read-only file system") as e:
+        evaluate_run(base / "rg", "rendered", base / "D", tmp_path / "ro", pictures=False, log=lambda m: None)
+    assert e.value.exit_code == 1
+    monkeypatch.undo()
+    (tmp_path / "afile").write_text("x")
+    one_line(run(["compare", base / "rg", "--split", "rendered", "--out", tmp_path / "afile"], env), 2,
+             "exists and is not a folder")
+    (tmp_path / "loop").symlink_to(tmp_path / "loop")
+    for args in (["eval", "--split", "rendered", "--root", base / "D", "--checkpoint", base / "rg", "--out",
+                  tmp_path / "loop", "--no-pictures"],
+                 ["report", base / "rg", "--split", "rendered", "--out", tmp_path / "loop"],
+                 ["render", "--category", "car", "--n", "2", "--out", tmp_path / "loop"]):
+        out = run(args, env)
+        assert out.returncode in (1, 2) and len([l for l in out.stderr.splitlines() if l.startswith("error:")]) == 1 \
+            and "Traceback" not in out.stderr, out.stderr
+
+
+@pytest.mark.parametrize("args, words", [
+    (["render", "--category", "car", "--n", str(10 ** 20), "--size", "64"], "needs at least"),
+    (["train", "R_G", "--size", "100000", "--backbone", "resnet18", "--no-pretrained"], "a training step of"),
+    (["train", "R_G", "--rendered-per-category", "100000", "--backbone", "resnet18", "--no-pretrained"],
+     "a training step of 100000 images"),
+    (["assets", "build", "--variants", str(10 ** 11)], "needs at least"),
+])
+def test_sizes_are_checked_before_the_work(data, tmp_path, args, words):
+    """Jobs that cannot fit the machine's memory or disk: one line, exit 2, within seconds."""
+    base, env = data
+    if args[0] == "render":
+        args = args + ["--out", tmp_path / "D"]
+    elif args[0] == "train":
+        args = args + ["--rendered", base / "D", "--out", tmp_path / "run"]
+    else:
+        args = args + ["--out", tmp_path / "lib"]
+    t0 = time.time()
+    one_line(run(args, env), 2, words)
+    assert time.time() - t0 < 120
+    assert not (tmp_path / "run" / "checkpoint.pt").exists() and not list(tmp_path.rglob("*.tar"))

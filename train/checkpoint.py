@@ -21,7 +21,7 @@ from pathlib import Path
 import torch
 
 from bindelta import CATEGORIES
-from bindelta.errors import BindeltaError, BindeltaFailure
+from bindelta.errors import BindeltaError, BindeltaFailure, write_failure
 
 
 class CheckpointError(BindeltaError):
@@ -60,8 +60,18 @@ def save_checkpoint(path: Path, state: dict) -> None:
     """Write ``state`` and its digest to ``path`` through a temporary file and a rename
     (never half-written)."""
     tmp = path.with_name(path.name + ".tmp")
-    torch.save({**state, "sha256": state_digest(state)}, tmp)
-    os.replace(tmp, path)
+    try:
+        torch.save({**state, "sha256": state_digest(state)}, tmp)
+        os.replace(tmp, path)
+    except (OSError, RuntimeError) as exc:  # torch.save reports a full disk as a RuntimeError of its zip writer
+        try:
+            tmp.unlink(missing_ok=True)
+        except OSError:
+            pass
+        kept = "the last checkpoint is kept" if path.is_file() else "no checkpoint was written"
+        if isinstance(exc, RuntimeError):
+            exc = OSError(None, f"torch.save failed: {str(exc).splitlines()[0][:120]}; is the disk full?")
+        raise write_failure(path, exc, kept) from None
 
 
 def read_checkpoint(path: str | Path) -> dict:

@@ -70,10 +70,11 @@ def euclidean(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """||a - b||^2 / 3: the mean over the batch *and* the 3 components.
 
     The authors' reduction: every squared term of theirs is ``nn.MSELoss()`` with its
-    default mean over all B x 3 elements (``learnEuclideanRegressionModel.py``:
-    ``criterion = nn.MSELoss()``; ``binDeltaLosses.py`` ``loss_m0`` / ``loss_m2``:
-    ``self.mse = nn.MSELoss()``), and the paper's alphas (appendix; Tables 5, 6) were
-    chosen under it. The paper's eq. 1 and 4 write the plain norm; the sum over the
+    default mean over all B x 3 elements (paper-era commit 75c8f74:
+    ``learnEuclideanRegressionModel.py`` line 157 ``criterion = nn.MSELoss()``;
+    ``binDeltaModels.py`` ``loss_m0`` line 90 and ``loss_m2`` line 129 ``self.mse =
+    nn.MSELoss()``; HEAD ``binDeltaLosses.py`` the same), and the paper's alphas (appendix;
+    Tables 5, 6) were chosen under it. The paper's eq. 1 and 4 write the plain norm; the sum over the
     components weighed these terms 3x (M_R's alpha 0.1 acting as 0.3).
     """
     return ((a - b) ** 2).mean()
@@ -93,9 +94,10 @@ def kl_divergence(soft_true: torch.Tensor, logits: torch.Tensor) -> torch.Tensor
     """KL(p* || p) / K = sum_k p*_k (log p*_k - log p_k) / K, p = softmax(logits): the mean
     over the batch *and* the K bins.
 
-    The authors' reduction: ``binDeltaLosses.py`` ``loss_m3`` / ``loss_m4``: ``self.kl =
-    nn.KLDivLoss()``, whose default (``size_average``; today ``reduction="mean"``) averages
-    over all B x K elements; the paper's alpha 1 for M_P / M_P+ was chosen under it. The
+    The authors' reduction: ``loss_m3`` / ``loss_m4``: ``self.kl = nn.KLDivLoss()``
+    (75c8f74 ``binDeltaModels.py`` line 155; HEAD ``binDeltaLosses.py`` line 311), whose
+    default (``size_average``; today ``reduction="mean"``) averages over all B x K
+    elements; the paper's alpha 1 for M_P / M_P+ was chosen under it. The
     batch mean alone (``batchmean``, the KL as eq. 6 writes it) weighs the KL term K times
     more (100x for M_P, 16x for M_P+). Spelled as ``reduction="none"`` then ``mean`` because
     torch warns on ``reduction="mean"`` for this loss.
@@ -193,7 +195,10 @@ def loss_over_domains(spec: ModelSpec, out: dict, t: Targets, dic: DictionaryTen
     over the domains of each domain's mean loss, as the authors' ``loss = loss_real +
     loss_render`` (``learnGeodesicBDModel_multires.py``, ``training_m0`` / ``training_m1``;
     ``learnEuclideanRegressionModel.py`` ``training``). The parts are summed the same way
-    (``alpha`` is the one weight). domains: (B,) labels, or None for one domain."""
+    (``alpha`` is the one weight). domains: (B,) labels, or None for one domain.
+    Source lines (75c8f74 ``learnGeodesicBDModel_multires.py``): 124 ``output_real =
+    model(xdata_real, label_real)``, 129 ``output_render = model(xdata_render, ...)``, 131
+    ``loss = loss_real + loss_render``."""
     values = torch.unique(domains) if domains is not None else None
     if values is None or len(values) < 2:
         return loss(spec, out, t, dic, alpha)

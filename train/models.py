@@ -43,7 +43,9 @@ Losses (one function each in :mod:`bindelta.train.losses`):
   expected geodesic terms a mean over the batch (``axisAngle.py`` ``geodesic_loss``,
   ``loss_m3``: ``torch.mean``); :mod:`bindelta.train.losses` gives the lines.
 * Regression baselines R_E, R_G end in y = pi tanh(.) per component, as the authors'
-  ``axisAngle.py`` ``model_3layer.forward`` (``x = np.pi*F.tanh(self.fc3(x))``): each
+  ``axisAngle.py`` ``model_3layer.forward`` (75c8f74, line 88: ``x =
+  np.pi*F.tanh(self.fc3(x))``; the pose network of ``learnEuclideanRegressionModel.py`` and
+  ``learnGeodesicRegressionModel.py``): each
   component of the axis-angle output lies in (-pi, pi). That bounds the output to the cube
   of half-side pi (the ball of radius pi in the max-norm), not the Euclidean pi-ball the
   paper's bijection uses (theta in [0, pi)); exp of a vector beyond the ball is still a
@@ -242,8 +244,9 @@ class PoseNet(nn.Module):
         domains in the batch, each domain runs through the network on its own, so every
         BatchNorm (backbone and heads) normalises one domain at a time, as the authors' two
         forward passes (``learnGeodesicBDModel_multires.py``, ``training_m0`` /
-        ``training_m1``: ``output_real = model(xdata_real, ...)``, then ``output_render =
-        model(xdata_render, ...)``); the outputs come back in the batch's order. One
+        ``training_m1``: ``output_real = model(xdata_real, ...)`` line 124, then
+        ``output_render = model(xdata_render, ...)`` line 129, at commit 75c8f74); the outputs
+        come back in the batch's order. One
         forward call, so DistributedDataParallel sees one pass per step."""
         if domains is None:
             return self.heads(self.features(images), categories)

@@ -47,7 +47,7 @@ import numpy as np
 import torch
 
 from bindelta import CATEGORIES, package_versions
-from bindelta.errors import BindeltaError, BindeltaFailure, FolderLock
+from bindelta.errors import LIMIT_ERRNOS, BindeltaError, BindeltaFailure, FolderLock, write_failure
 from bindelta.train.checkpoint import (CheckpointCorrupt, CheckpointError, read_checkpoint, regression_bounded,
                                        save_checkpoint)
 from bindelta.train.losses import DictionaryTensors, RegressionWeight, loss_over_domains, make_targets
@@ -175,7 +175,8 @@ class TrainConfig:
              f"unknown categories in {self.categories}; valid: {', '.join(CATEGORIES)}"),
             (self.weights is None or Path(self.weights).is_file(), f"--weights {self.weights}: no such file"),
             # the paper trains on real and rendered images (appendix: "a batch of 4 real and 4
-            # rendered images"; learnGeodesicBDModel_multires.py zips real_loader and render_loader)
+            # rendered images"; 75c8f74 learnGeodesicBDModel_multires.py zips real_loader and
+            # render_loader in every training loop)
             (self.preset != "paper" or self.pascal3d or self.rendered_only,
              "--preset paper trains on real and rendered images as the paper: give --pascal3d ROOT, "
              "or --rendered-only to train on the renders alone"),
@@ -376,6 +377,7 @@ def setup(cfg: TrainConfig, state: dict | None, log) -> Run:
     if weights_from == "random" and state is None and cfg.pretrained and cfg.preset == "paper":
         raise TrainingError(missing_weights_message(cfg.backbone))
     dataset, sampler, rotations, present = build_data(cfg)
+    check_memory(cfg, sampler.batch_size, len(dataset.rendered), device)
     K = cfg.kmeans or spec.K
     dictionary = None
     if spec.head != "regression":
@@ -428,6 +430,31 @@ def setup(cfg: TrainConfig, state: dict | None, log) -> Run:
     loader = make_loader(dataset, sampler, workers=workers, pin_memory=cuda)
     return Run(cfg, Path(cfg.out), net, model, optimizer, loader, sampler, dic, dictionary, device, rank, world,
                run_phases, resolved, say, domains=bool(len(dataset.real) and len(dataset.rendered)))
+
+
+#: a lower bound on a training step's memory per input pixel of the batch: the backbone's
+#: activations kept for the backward pass, in float32 (ResNet-50 at 224 px keeps about 100 MB
+#: an image, some 2,000 bytes a pixel; EfficientNet-Lite0 as much again), so nothing that fits
+#: is refused
+TRAIN_BYTES_PER_PIXEL = 1000
+
+
+def check_memory(cfg: TrainConfig, batch: int, rendered: int, device: torch.device) -> None:
+    """TooBigError before the first step when a batch's activations (on the training device)
+    or the decoded-image cache (in this process) cannot fit."""
+    from bindelta.errors import available_memory_bytes, check_fits
+
+    pixels = cfg.size ** 2
+    if device.type == "cuda":
+        have, where = torch.cuda.mem_get_info(device)[0], f"free memory on {device}"
+    else:
+        have, where = available_memory_bytes(), "available memory"
+    check_fits(batch * pixels * TRAIN_BYTES_PER_PIXEL, have, f"a training step of {batch} images at {cfg.size} px",
+               where, "give a smaller --size or fewer images per category (--rendered-per-category, "
+                      "--real-per-category)")
+    if cfg.cache_images:
+        check_fits(rendered * 3 * pixels, available_memory_bytes(), f"caching {rendered} decoded renders at "
+                   f"{cfg.size} px", "available memory", "give a smaller --size, or --no-cache-images")
 
 
 def missing_weights_message(backbone: str) -> str:
@@ -609,7 +636,17 @@ def train(cfg: TrainConfig, resume: bool = False, log=None, stop_after_steps: in
     if out.exists() and not out.is_dir():
         raise TrainingError(f"--out {out}: exists and is not a folder; give a folder for the run")
     with FolderLock(out, "bindelta train") if rank0 else nullcontext():  # one writer of a run folder
-        return _train_locked(cfg, out, resume, log, stop_after_steps)
+        try:
+            return _train_locked(cfg, out, resume, log, stop_after_steps)
+        except OSError as exc:  # config.json or metrics.jsonl refused by the machine (checkpoints say it themselves)
+            if exc.errno not in LIMIT_ERRNOS:
+                raise
+            raise write_failure(getattr(exc, "filename", None) or out, exc, _kept_line(out)) from None
+
+
+def _kept_line(out: Path) -> str:
+    return "the last checkpoint is kept; resume with --resume" if (out / "checkpoint.pt").is_file() else \
+        "no checkpoint was written"
 
 
 def _train_locked(cfg: TrainConfig, out: Path, resume: bool, log, stop_after_steps) -> Path:
@@ -629,8 +666,9 @@ def _train_locked(cfg: TrainConfig, out: Path, resume: bool, log, stop_after_ste
             weight = None
             if pspec.head == "bindelta":
                 # --alpha adaptive weighs the warm-up's regression term adaptively too, s reset to 0
-                # at the main phase (the authors' HEAD learnGeodesicBDModel.py: training_init's
-                # "loss = Lc + 0.5*math.exp(-2*s)*Lr + s", then "s = 0  # reset"); a number
+                # at the main phase (the authors' HEAD learnGeodesicBDModel.py: line 128
+                # "loss = Lc + 0.5*math.exp(-2*s)*Lr + s", 133 "s = 0.5*math.log(Lr)", 240
+                # "s = 0  # reset", 180 "loss = Lc + math.exp(-s)*Lr + s"); a number
                 # --alpha is the main phase's alone, the warm-up keeps its model's alpha
                 adaptive = cfg.alpha == "adaptive"
                 alpha = cfg.alpha if (adaptive or (cfg.alpha is not None and phase["name"] == "main")) else pspec.alpha

@@ -30,7 +30,7 @@ def cached_weights_file(arch: str) -> Path | None:
     Looks for the file name of each of the architecture's torchvision weights in
     :func:`hub_checkpoint_dir`, the oldest first: IMAGENET1K_V1 (``resnet50-0676ba61.pth``)
     before IMAGENET1K_V2 (``resnet50-11ad3fa6.pth``). V1 is what the paper started from: the
-    authors' ``featureModels.py`` builds ``models.resnet50(pretrained=True)``, which in the
+    authors' ``featureModels.py`` (line 17) builds ``models.resnet50(pretrained=True)``, which in the
     torchvision of 2018 was the only set of ImageNet weights, later named IMAGENET1K_V1.
     """
     for weights in torchvision_weights(arch):
