@@ -123,14 +123,17 @@ class TooBigError(BindeltaError):
     """A job that cannot fit this machine's memory or disk, said before it starts (exit 2)."""
 
 
-def free_disk_bytes(path: str | Path) -> int:
-    """Free bytes on the file system that holds ``path`` (or its nearest existing parent)."""
+def free_disk_bytes(path: str | Path) -> int | None:
+    """Free bytes on the file system that holds ``path`` (or its nearest existing parent);
+    None where it reports no size at all (/proc and other pseudo file systems: the write
+    itself will say what is wrong)."""
     import shutil
 
     p = Path(path).absolute()
     while not p.exists() and p != p.parent:
         p = p.parent
-    return shutil.disk_usage(p).free
+    usage = shutil.disk_usage(p)
+    return usage.free if usage.total else None
 
 
 def available_memory_bytes() -> int:
@@ -151,10 +154,10 @@ def _size(n: float) -> str:
     return f"{n / 1e3:.3g} kB"
 
 
-def check_fits(need: float, have: float, what: str, where: str, fix: str) -> None:
+def check_fits(need: float, have: float | None, what: str, where: str, fix: str) -> None:
     """TooBigError when a job needs more than there is: "WHAT needs at least NEED of WHERE,
     which has HAVE: FIX". ``need`` is a lower bound, so nothing that fits is refused."""
-    if need > have:
+    if have is not None and need > have:
         raise TooBigError(f"{what} needs at least {_size(need)} of {where}, which has {_size(have)}: {fix}")
 
 
@@ -167,7 +170,8 @@ OUTPUTS = ".bindelta-outputs.json"
 LIBRARY_MARKER = ".bindelta-library"
 
 
-def _sha256(path: Path) -> str:
+def sha256_of(path: str | Path) -> str:
+    """The sha256 (hex) of a file, read in 1 MiB pieces."""
     import hashlib
 
     h = hashlib.sha256()
@@ -193,7 +197,7 @@ def written_by_bindelta(path: str | Path) -> bool:
     path = Path(path)
     recorded = _outputs(path.parent).get(path.name)
     try:
-        return recorded is not None and path.is_file() and _sha256(path) == recorded
+        return recorded is not None and path.is_file() and sha256_of(path) == recorded
     except OSError:
         return False
 
@@ -226,7 +230,7 @@ def record_output(path: str | Path) -> None:
 
     path = Path(path)
     table = _outputs(path.parent)
-    table[path.name] = _sha256(path)
+    table[path.name] = sha256_of(path)
     tmp = path.parent / (OUTPUTS + ".tmp")
     tmp.write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")
     os.replace(tmp, path.parent / OUTPUTS)

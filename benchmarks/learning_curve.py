@@ -34,7 +34,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from bindelta.evaluate.evaluator import evaluate_run

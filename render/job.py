@@ -431,7 +431,7 @@ SAMPLE_BYTES_FIXED, SAMPLE_BYTES_PER_PIXEL = 1024 + 200, 0.15
 
 def _check_disk(config: RenderConfig, out: Path) -> None:
     """TooBigError before anything is planned when the renders still to make cannot fit the disk."""
-    from bindelta.errors import check_fits, free_disk_bytes
+    from bindelta.errors import available_memory_bytes, check_fits, free_disk_bytes
 
     done = 0
     for c in config.categories:
@@ -444,6 +444,11 @@ def _check_disk(config: RenderConfig, out: Path) -> None:
     check_fits(need, free_disk_bytes(out), f"render --n {config.n} of {len(config.categories)} categories at "
                f"{config.size} px ({todo} images to make)", f"disk at {out}",
                "render fewer or smaller images, or free space there")
+    # each render process holds at least its RGBA colour and float depth buffers of (k x size)^2 pixels
+    side = config.size * config.supersample
+    check_fits(8 * side ** 2 * min(config.workers, os.cpu_count() or 1), available_memory_bytes(),
+               f"rendering at {config.size} px (x{config.supersample} supersampling)", "available memory",
+               "give a smaller --size or --supersample")
 
 
 def check_config(config: RenderConfig, warn) -> RenderConfig:

@@ -555,10 +555,19 @@ def test_machine_limits_are_one_line(data, tmp_path, monkeypatch):
             raise OSError(errno.EROFS, "Read-only file system", str(self))
         return real_write(self, *a, **k)
 
+    evaluate_run(base / "rg", "rendered", base / "D", None, pictures=False, log=lambda m: None)  # RUN/eval-rendered
     monkeypatch.setattr(pathlib.Path, "write_text", read_only)
     with pytest.raises(BindeltaError, match="cannot write there .Read-only file system") as e:
         evaluate_run(base / "rg", "rendered", base / "D", tmp_path / "ro", pictures=False, log=lambda m: None)
     assert e.value.exit_code == 1
+    (tmp_path / "ro").mkdir(exist_ok=True)
+    monkeypatch.setattr(sys, "argv", ["bindelta", "report", str(base / "rg"), "--split", "rendered",
+                                      "--out", str(tmp_path / "ro" / "report.md")])
+    from bindelta import cli
+
+    with pytest.raises(SystemExit) as done:
+        cli.main()
+    assert done.value.code == 1 and not (tmp_path / "ro" / "report.md").exists()
     monkeypatch.undo()
     (tmp_path / "afile").write_text("x")
     one_line(run(["compare", base / "rg", "--split", "rendered", "--out", tmp_path / "afile"], env), 2,

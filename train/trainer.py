@@ -330,7 +330,8 @@ def forward_rule(dataset) -> str:
 
 def describe_weights(backbone: str, weights_from: str) -> dict:
     """{file, sha256, torchvision}: the backbone's starting weights ("random": file "random")."""
-    from bindelta.train.weights import sha256_of, weights_name
+    from bindelta.errors import sha256_of
+    from bindelta.train.weights import weights_name
 
     if weights_from == "random":
         return {"file": "random", "sha256": None, "torchvision": None}

@@ -47,13 +47,3 @@ def weights_name(arch: str, path: Path) -> str | None:
             return weights.name
     return None
 
-
-def sha256_of(path: Path) -> str:
-    """The sha256 (hex) of a file, read in 1 MiB pieces."""
-    import hashlib
-
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
