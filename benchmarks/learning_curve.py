@@ -55,6 +55,17 @@ def schedule(name: str, budget: int) -> dict:
     return {"epochs": 3, "steps_per_epoch": per, "init_steps": None, "total": 3 * per}
 
 
+def finished(run: Path, trials: int) -> bool:
+    """Whether every trial of ``run`` has trained to its end."""
+    from bindelta.train.checkpoint import CheckpointError, read_checkpoint
+
+    paths = [run] if trials == 1 else [run / f"trial-{k}" for k in range(trials)]
+    try:
+        return all(read_checkpoint(p).get("finished") for p in paths)
+    except CheckpointError:
+        return False
+
+
 def commit() -> str:
     try:
         head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE, capture_output=True, text=True,
@@ -92,14 +103,15 @@ def plot(results: dict, refs: dict, budgets: list, path: Path) -> None:
     plt.close(fig)
 
 
-def write(args, results: dict, refs: dict, budgets: list, plan: list, seconds: float) -> None:
+def write(args, results: dict, refs: dict, budgets: list, plan: list, seconds: float, commits: list) -> None:
     done = sum(1 for b, n, k in plan if str(b) in results.get(n, {}) and results[n][str(b)]["trials"] > k)
     complete = done == len(plan)
     cmd = " ".join([Path(sys.executable).name, *sys.argv])
     machine = (torch.cuda.get_device_name(0) if torch.cuda.is_available()
                else f"{platform.platform()}, {os.cpu_count()} cores, no GPU")
     md = ["# Learning curve: R_E, R_G, C and M_G+ (benchmarks/learning_curve.py)", "",
-          f"Command: `{cmd}`", "", f"Commit: {commit()}", "", f"Machine: {machine}, torch {torch.__version__}", "",
+          f"Command: `{cmd}`", "", f"Commits (one per invocation, as each started): {', '.join(commits)}", "",
+          f"Machine: {machine}, torch {torch.__version__}", "",
           f"Wall time: {seconds / 60:.1f} minutes over all invocations so far. "
           f"Runs finished: {done} of {len(plan)} planned" + ("" if complete else " (PARTIAL: the missing cells are "
                                                               "runs not made yet)") + ".", "",
@@ -125,7 +137,7 @@ def write(args, results: dict, refs: dict, budgets: list, plan: list, seconds: f
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "learning_curve.md").write_text("\n".join(md) + "\n")
     (RESULTS / "learning_curve.json").write_text(json.dumps(
-        {"command": cmd, "commit": commit(), "machine": machine, "wall_seconds": round(seconds, 1),
+        {"command": cmd, "commits": commits, "machine": machine, "wall_seconds": round(seconds, 1),
          "complete": complete, "runs_done": done, "runs_planned": len(plan), "budgets": budgets, "args": vars(args),
          "results": results, "references": refs}, indent=1) + "\n")
     plot(results, refs, budgets, RESULTS / "learning_curve.png")
@@ -140,6 +152,8 @@ def main():
     ap.add_argument("--categories", default="aeroplane,car,chair,sofa")
     ap.add_argument("--n", type=int, default=1500, help="renders per category")
     ap.add_argument("--work", default=str(Path.home() / ".cache" / "bindelta" / "learning_curve"))
+    ap.add_argument("--report-only", action="store_true",
+                    help="train nothing: rewrite the results from the runs already finished")
     args = ap.parse_args()
     budgets = sorted(int(b) for b in args.budgets.split(","))
     names = args.models.split(",")
@@ -149,7 +163,9 @@ def main():
     t0 = time.perf_counter()
     run_render_job(RenderConfig(categories=cats, n=args.n, size=64, seed=0, shard_size=min(args.n, 1000),
                                 out=work / "data", workers=min(os.cpu_count() or 1, 16)), progress_bar=False)
-    before = json.loads(timing_file.read_text())["seconds"] if timing_file.is_file() else 0.0
+    state = json.loads(timing_file.read_text()) if timing_file.is_file() else {}
+    before = state.get("seconds", 0.0)
+    commits = state.get("commits", []) + [commit()]
 
     def elapsed() -> float:
         return before + time.perf_counter() - t0
@@ -168,16 +184,18 @@ def main():
                                       init_steps=s["init_steps"], rendered_per_category=16, workers=0,
                                       cache_images=True)
             t = time.perf_counter()
+            if args.report_only and not finished(run, trials):
+                continue
             train_trials(cfg, trials=trials, resume=True, log=lambda m: None)
             m = evaluate_run(run, "rendered", work / "data", pictures=False, log=lambda s: None)
             m.pop("table", None)
             results.setdefault(name, {})[str(b)] = {"mean": m["mean"], "per_category": m["per_category"],
                                                    "trials": trials, "schedule": s}
             refs = refs or references(run, "rendered")
-            timing_file.write_text(json.dumps({"seconds": elapsed()}))
+            timing_file.write_text(json.dumps({"seconds": elapsed(), "commits": commits}))
             print(f"{b} steps {name}: MedErr {m['mean']['mederr_deg']:.2f} Acc {m['mean']['acc']:.4f} "
                   f"({time.perf_counter() - t:.0f} s)", flush=True)
-            write(args, results, refs, budgets, plan, elapsed())
+            write(args, results, refs, budgets, plan, elapsed(), commits)
 
 
 if __name__ == "__main__":
