@@ -91,6 +91,7 @@ def plot(results: dict, refs: dict, budgets: list, path: Path) -> None:
         ax.errorbar(xs, ys, yerr=es, marker="o", capsize=3, label=name)
     ax.axhline(refs["constant"]["mean"]["mederr_deg"], color="grey", ls="--", lw=1, label="best image-independent guess")
     ax.set_xscale("log")
+    ax.minorticks_off()
     ax.set_xticks(budgets)
     ax.set_xticklabels([str(b) for b in budgets])
     ax.set_xlabel("optimiser steps per run (batches of 64 renders)")
