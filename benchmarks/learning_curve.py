@@ -152,7 +152,8 @@ def main():
     ap.add_argument("--models", default="R_E,R_G,C,M_G+")
     ap.add_argument("--categories", default="aeroplane,car,chair,sofa")
     ap.add_argument("--n", type=int, default=1500, help="renders per category")
-    ap.add_argument("--work", default=str(Path.home() / ".cache" / "bindelta" / "learning_curve"))
+    ap.add_argument("--work", default="~/.cache/bindelta/learning_curve",
+                    help="where the renders and runs are kept (outside the checkout; ~ is expanded)")
     ap.add_argument("--report-only", action="store_true",
                     help="train nothing: rewrite the results from the runs already finished")
     args = ap.parse_args()
