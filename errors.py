@@ -229,6 +229,8 @@ def record_output(path: str | Path) -> None:
     import json
 
     path = Path(path)
+    if not path.is_file():
+        return  # nothing was written there this time
     table = _outputs(path.parent)
     table[path.name] = sha256_of(path)
     tmp = path.parent / (OUTPUTS + ".tmp")

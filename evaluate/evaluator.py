@@ -82,7 +82,7 @@ def test_set(split: str, root, size: int, models: str = "test", keep_difficult: 
     if split == "rendered":
         from bindelta.data.datasets import RenderedImages
         from bindelta.data.rendered import RenderedDataError, load_rendered
-        from bindelta.shards import categories_present, read_manifest
+        from bindelta.shards import ShardError, categories_present, read_manifest
 
         present = categories_present(root, run_cats)
         if not present:
@@ -101,7 +101,10 @@ def test_set(split: str, root, size: int, models: str = "test", keep_difficult: 
                 for s in samples]
         left = {"categories": {}, "unreadable": []}
         for c in categories_present(root, others):
-            m = read_manifest(Path(root) / c) or {}
+            try:
+                m = read_manifest(Path(root) / c) or {}
+            except ShardError:  # a category this run does not use: its count is unknown, not an error
+                m = {}
             left["categories"][c] = sum(int(e.get("count", 0)) for e in m.get("shards", []))
         return RenderedImages(samples, size), info, left
     raise EvaluationError(f"unknown --split {split!r}; use pascal-val or rendered")
