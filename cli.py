@@ -581,12 +581,8 @@ def report(
         return p.read_text(errors="replace").startswith("# bindelta report")
 
     check_output(out, "--out", overwrite=overwrite, ours=a_report)
-    try:
-        path, margins = write_report(runs, split, out, commands=[f"bindelta {' '.join(sys.argv[1:])}"])
-    except OSError as exc:
-        if exc.errno not in LIMIT_ERRNOS:
-            raise
-        raise write_failure(out, exc) from None
+    # a write the machine refuses is one line at main(), as for every command
+    path, margins = write_report(runs, split, out, commands=[f"bindelta {' '.join(sys.argv[1:])}"])
     _written(path)
     typer.echo(f"report: {path}")
     for line in margins:

@@ -37,6 +37,14 @@ class WriteFailure(BindeltaFailure):
 LIMIT_ERRNOS = {28, 30, 13, 122, 40}  # ENOSPC, EROFS, EACCES, EDQUOT, ELOOP
 
 
+def remove_quietly(path: Path) -> None:
+    """Delete a temporary file a refused write left, if the machine lets us."""
+    try:
+        Path(path).unlink(missing_ok=True)
+    except OSError:
+        pass
+
+
 def write_failure(path, exc: OSError, kept: str = "") -> WriteFailure:
     """The one line for a write the machine refused."""
     return WriteFailure(f"{path}: cannot write it ({exc.strerror or exc}); free space or give a writable folder"

@@ -32,7 +32,7 @@ import time
 from pathlib import Path
 
 from bindelta import CATEGORIES
-from bindelta.errors import BindeltaError, FolderLock, write_failure
+from bindelta.errors import BindeltaError, FolderLock, remove_quietly, write_failure
 
 MANIFEST = "manifest.json"
 FORMAT_VERSION = 2  # 2: shard and member checksums
@@ -94,10 +94,7 @@ def write_atomic(path: Path, data: bytes) -> None:
             os.fsync(f.fileno())
         os.replace(tmp, path)
     except OSError as exc:
-        try:
-            tmp.unlink(missing_ok=True)
-        except OSError:
-            pass
+        remove_quietly(tmp)
         raise write_failure(path, exc, "what was written before stays; run the same command again to resume") from None
 
 

@@ -21,7 +21,7 @@ from pathlib import Path
 import torch
 
 from bindelta import CATEGORIES
-from bindelta.errors import BindeltaError, BindeltaFailure, write_failure
+from bindelta.errors import BindeltaError, BindeltaFailure, remove_quietly, write_failure
 
 
 class CheckpointError(BindeltaError):
@@ -64,10 +64,7 @@ def save_checkpoint(path: Path, state: dict) -> None:
         torch.save({**state, "sha256": state_digest(state)}, tmp)
         os.replace(tmp, path)
     except (OSError, RuntimeError) as exc:  # torch.save reports a full disk as a RuntimeError of its zip writer
-        try:
-            tmp.unlink(missing_ok=True)
-        except OSError:
-            pass
+        remove_quietly(tmp)
         kept = "the last checkpoint is kept" if path.is_file() else "no checkpoint was written"
         if isinstance(exc, RuntimeError):
             exc = OSError(None, f"torch.save failed: {str(exc).splitlines()[0][:120]}; is the disk full?")
