@@ -216,7 +216,7 @@ def assets_sheet(
     category: Optional[str] = typer.Option(None, help="Only this category (library models)."),
     views: str = typer.Option("default", help="Comma list of front, side, back, above, default (= 30:15) or AZ:EL[:THETA]."),
     models: Optional[Path] = typer.Option(None, help="Draw these model files instead (a file or folder), e.g. to check a frame."),
-    frame: Optional[str] = typer.Option(None, help="Axes of --models files: pascal3d, shapenet or UP,FRONT (e.g. +y,+x)."),
+    frame: Optional[str] = typer.Option(None, help="Axes of --models files: pascal3d, shapenet, shapenet-v2 or UP,FRONT (e.g. +y,-z; FRONT may be none). Default: a frame file beside the model (frame: up=+Y front=-Z), else by source."),
     size: int = typer.Option(112, help="Tile size in pixels."),
     per_category: Optional[int] = typer.Option(None, help="Only the first N library models of each category."),
     library: Optional[Path] = _LIBRARY_OPT,
@@ -244,7 +244,7 @@ def render(
     models: Optional[Path] = typer.Option(None, help="Mesh file, folder, ShapeNetCore synset folder or Pascal3D+ CAD/ "
                                                      "(default: the bundled library). With --category all: a folder "
                                                      "holding {category}/, {synset}/ or {category}.mat."),
-    frame: Optional[str] = typer.Option(None, help="Axes of --models files: pascal3d, shapenet or UP,FRONT (default by source)."),
+    frame: Optional[str] = typer.Option(None, help="Axes of --models files: pascal3d, shapenet, shapenet-v2 or UP,FRONT (e.g. +y,-z; FRONT may be none). Default: a frame file beside the model (frame: up=+Y front=-Z), else by source."),
     variants: Optional[int] = typer.Option(None, help="The bundled library: only its first N models per category "
                                                       "(default all; a larger N builds them)."),
     backgrounds: Optional[Path] = typer.Option(None, help="SUN397-style folder of photos (default: procedural clutter)."),
@@ -255,7 +255,7 @@ def render(
     ray: Optional[str] = typer.Option(None, help="Run the shard tasks on a Ray cluster at this address ('local' starts one)."),
     shard_size: int = typer.Option(1000, help="Samples per shard."),
     save_masks: bool = typer.Option(False, help="Also write {key}.mask.png."),
-    viewpoints: str = typer.Option("prior", help="prior (built-in), kde (fitted to --pascal3d / --kde) or uniform (SO(3))."),
+    viewpoints: str = typer.Option("prior", help="prior (built-in), kde (fitted to --pascal3d / --kde), uniform (SO(3)) or azimuth (every azimuth alike: elevation -5..35, theta N(0, 6))."),
     crop: str = typer.Option("truncated", help="truncated (Render for CNN's truncation crops, for training) or box "
                                                "(the object's tight box, as Pascal3D+ test crops)."),
     materials: str = typer.Option("as-is", help="as-is (each part's own material), random (part colours redrawn "

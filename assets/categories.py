@@ -193,55 +193,92 @@ def build_car(p) -> Model:
 # --------------------------------------------------------------------------- #
 # bus
 # --------------------------------------------------------------------------- #
+#: bus kinds: a low-floor city single-decker, a double-decker, a touring coach (high floor,
+#: luggage bays, raked windscreen), a school bus (a bonnet ahead of the windscreen) and a
+#: minibus (short, van-like raked front); Pascal3D+'s bus subtypes hold single- and
+#: double-deckers and coaches (issue 23)
+BUS_KINDS = ["city", "city", "double", "coach", "school", "minibus"]
+
+
 def sample_bus(rng) -> dict:
-    decks = 2 if rng.uniform() < 0.2 else 1
+    kind = _pick(rng, BUS_KINDS)
+    length = {"minibus": rng.uniform(6.0, 7.5), "school": rng.uniform(9.0, 11.0),
+              "coach": rng.uniform(12.0, 13.5)}.get(kind, rng.uniform(9.0, 13.0))
+    height = {"double": rng.uniform(4.1, 4.4), "coach": rng.uniform(3.5, 3.8), "minibus": rng.uniform(2.5, 2.8),
+              "school": rng.uniform(2.9, 3.1)}.get(kind, rng.uniform(2.9, 3.4))
+    paints = [(0.95, 0.75, 0.10), (0.75, 0.10, 0.10), (0.90, 0.90, 0.90), (0.12, 0.30, 0.65), (0.15, 0.50, 0.25),
+              (0.95, 0.50, 0.10)]
     return {
-        "length": _r(rng.uniform(9.0, 13.0)),
-        "width": _r(rng.uniform(2.45, 2.55)),
-        "height": _r(rng.uniform(4.1, 4.4) if decks == 2 else rng.uniform(2.9, 3.4)),
-        "decks": decks,
-        "wheel_radius": _r(rng.uniform(0.48, 0.54)),
-        "front_overhang": _r(rng.uniform(2.2, 2.8)),
-        "rear_overhang": _r(rng.uniform(2.6, 3.6)),
-        "tag_axle": bool(rng.uniform() < 0.25),
-        "paint": _r(list(_pick(rng, [(0.95, 0.75, 0.10), (0.75, 0.10, 0.10), (0.90, 0.90, 0.90),
-                                     (0.12, 0.30, 0.65), (0.15, 0.50, 0.25), (0.95, 0.50, 0.10)]))),
+        "kind": kind,
+        "length": _r(length),
+        "width": _r(rng.uniform(2.45, 2.55) if kind != "minibus" else rng.uniform(2.0, 2.2)),
+        "height": _r(height),
+        "decks": 2 if kind == "double" else 1,
+        "wheel_radius": _r(rng.uniform(0.48, 0.54) if kind != "minibus" else rng.uniform(0.36, 0.4)),
+        "front_overhang": _r({"minibus": rng.uniform(0.9, 1.2), "school": rng.uniform(1.3, 1.6)}.get(
+            kind, rng.uniform(2.2, 2.8))),
+        "rear_overhang": _r(rng.uniform(1.0, 1.4) if kind == "minibus" else rng.uniform(2.6, 3.6)),
+        "tag_axle": bool(kind == "coach" and rng.uniform() < 0.5),
+        "paint": _r(list((0.96, 0.72, 0.05) if kind == "school" else _pick(rng, paints))),
         "stripe": _r(list(_pick(rng, PAINTS))),
+        "bonnet": _r(rng.uniform(1.3, 1.7) if kind == "school" else 0.0),
+        "rake": _r({"coach": rng.uniform(0.5, 0.8), "minibus": rng.uniform(0.8, 1.1)}.get(kind, 0.1)),
     }
 
 
 def build_bus(p) -> Model:
+    """Front at -y. A coach and a minibus rake their windscreen back by ``rake`` metres at
+    the roof; a school bus's body starts ``bonnet`` metres behind its nose."""
     m = Model("bus", p)
     paint = m.colour("paint", p["paint"], 0.5, 60.0)
     stripe = m.colour("stripe", p["stripe"], 0.5, 60.0)
     L, W, H, rw = p["length"], p["width"], p["height"], p["wheel_radius"]
-    c = 0.35
+    kind = p["kind"]
+    c = {"coach": 0.45, "minibus": 0.3}.get(kind, 0.35)
     y0, y1 = -L / 2, L / 2
     r = 0.18
+    yb = y0 + p["bonnet"]  # where the body (and windscreen) begins
+    rake = p["rake"]
     m.add(loft([
-        rounded_rect_y(y0, W * 0.96, c + 0.05, H - 0.08, r),
-        rounded_rect_y(y0 + 0.1, W, c, H, r),
+        rounded_rect_y(yb, W * 0.96, c + 0.05, H - 0.08 - rake * 0.6, r),
+        rounded_rect_y(yb + 0.1 + rake, W, c, H, r),
         rounded_rect_y(y1 - 0.1, W, c, H, r),
         rounded_rect_y(y1, W * 0.97, c + 0.05, H - 0.05, r),
     ], paint))
+    if p["bonnet"] > 0:  # a school bus's engine bonnet and grille ahead of the body
+        hb = c + (H - c) * 0.38
+        m.add(loft([rounded_rect_y(y0, W * 0.7, c + 0.1, hb - 0.1, 0.12),
+                    rounded_rect_y(yb + 0.05, W * 0.8, c, hb, 0.12)], paint))
+        m.add(box([0.0, y0 - 0.01, c + 0.35], [W * 0.45, 0.03, 0.4], "darkmetal"))
+        m.add(box([0.0, y0 - 0.02, c + 0.05], [W * 0.95, 0.12, 0.2], "black"))  # bumper
+        m.add_pair(wheel([W / 2 - 0.16, y0 + p["front_overhang"], rw], rw, 0.3, "rubber", "metal"))
     deck_h = (H - c) / p["decks"]
     for d in range(p["decks"]):
-        zw0, zw1 = c + d * deck_h + deck_h * 0.42, c + d * deck_h + deck_h * 0.9
-        ys0 = y0 + (1.6 if d == 0 else 0.4)
+        lo, hi = (0.5, 0.92) if kind == "coach" else (0.42, 0.9)
+        zw0, zw1 = c + d * deck_h + deck_h * lo, c + d * deck_h + deck_h * hi
+        ys0 = yb + rake + (1.6 if d == 0 and kind != "minibus" else 0.6)
         m.add_pair(box([W / 2 + 0.005, (ys0 + y1 - 0.5) / 2, (zw0 + zw1) / 2], [0.02, y1 - 0.5 - ys0, zw1 - zw0], "glass"))
-        for y in np.linspace(ys0 + 1.2, y1 - 0.9, 5):  # window pillars
+        for y in np.linspace(ys0 + 1.2, y1 - 0.9, 5 if kind != "minibus" else 3):  # window pillars
             m.add_pair(box([W / 2 + 0.012, y, (zw0 + zw1) / 2], [0.02, 0.12, zw1 - zw0], paint))
-    # big windscreen, destination sign, rear window
-    m.add(box([0.0, y0 - 0.005, c + deck_h * 0.72], [W * 0.9, 0.02, deck_h * 0.7], "glass"))
-    m.add(box([0.0, y0 - 0.01, H - 0.25 if p["decks"] == 1 else c + deck_h * 1.55], [W * 0.7, 0.03, 0.28], "black"))
+    # big windscreen (leaning back with the rake), destination sign, rear window
+    zs0, zs1 = c + deck_h * 0.37, c + deck_h * 0.95
+    m.add(panel([[W * 0.45, yb - 0.005, zs0], [-W * 0.45, yb - 0.005, zs0],
+                 [-W * 0.45, yb + rake * 0.95 - 0.005, zs1], [W * 0.45, yb + rake * 0.95 - 0.005, zs1]][::-1], 0.02,
+                "glass"))
+    m.add(box([0.0, yb + rake - 0.01, H - 0.25 if p["decks"] == 1 else c + deck_h * 1.55], [W * 0.7, 0.03, 0.28],
+              "black"))
     m.add(box([0.0, y1 + 0.005, H - deck_h * 0.35], [W * 0.7, 0.02, deck_h * 0.3], "glass"))
     m.add_pair(box([W / 2 + 0.01, 0.0, c + 0.5], [0.02, L - 0.4, 0.25], stripe))
+    if kind == "coach":  # luggage bay doors between the axles
+        for y in np.linspace(y0 + p["front_overhang"] + 1.4, y1 - p["rear_overhang"] - 1.0, 3):
+            m.add_pair(box([W / 2 + 0.012, y, c + 0.45], [0.02, 1.2, 0.6], "darkmetal"))
     # door on the right (kerb) side, behind the front wheels: buses are not mirror symmetric
-    m.add(box([W / 2 + 0.012, y0 + 1.1, c + deck_h * 0.5], [0.02, 1.1, deck_h * 0.85], "glass"))
-    m.add_pair(box([W * 0.38, y0 - 0.01, c + 0.35], [0.3, 0.03, 0.15], "headlight"))
+    m.add(box([W / 2 + 0.012, yb + rake + 0.8, c + deck_h * 0.5], [0.02, 0.9, deck_h * 0.85], "glass"))
+    zl = c + 0.35 if p["bonnet"] == 0 else c + 0.6
+    m.add_pair(box([W * 0.38 if p["bonnet"] == 0 else W * 0.3, y0 - 0.01, zl], [0.3, 0.03, 0.15], "headlight"))
     m.add_pair(box([W * 0.4, y1 + 0.01, c + 0.5], [0.2, 0.03, 0.3], "taillight"))
-    m.add(box([0.0, y0 + 0.02, c + 0.1], [W * 0.98, 0.1, 0.3], "darkmetal"))
-    axles = [y0 + p["front_overhang"], y1 - p["rear_overhang"]]
+    m.add(box([0.0, yb + 0.02, c + 0.1], [W * 0.98, 0.1, 0.3], "darkmetal"))
+    axles = [y0 + p["front_overhang"], y1 - p["rear_overhang"]] if p["bonnet"] == 0 else [y1 - p["rear_overhang"]]
     if p["tag_axle"]:
         axles.append(y1 - p["rear_overhang"] + 1.3)
     for y in axles:
@@ -253,29 +290,79 @@ def build_bus(p) -> Model:
 # --------------------------------------------------------------------------- #
 # train
 # --------------------------------------------------------------------------- #
+#: train kinds: a high-speed train (long bullet nose), an electric multiple unit (slanted
+#: cab front), a diesel locomotive (a cab at the front end, a narrower engine hood behind
+#: it with walkways along both sides) and a tram (short low cars, a blunt rounded front,
+#: tall windows, a pantograph); Pascal3D+'s train subtypes hold locomotives, carriages and
+#: trams (issue 23)
+TRAIN_KINDS = ["highspeed", "emu", "locomotive", "tram"]
+
+
 def sample_train(rng) -> dict:
-    nose = _pick(rng, ["blunt", "slanted", "bullet"])
+    kind = _pick(rng, TRAIN_KINDS)
+    nose = {"highspeed": "bullet", "emu": "slanted"}.get(kind, "blunt")
     return {
+        "kind": kind,
         "nose": nose,
-        "car_length": _r(rng.uniform(16.0, 22.0)),
-        "width": _r(rng.uniform(2.9, 3.2)),
-        "height": _r(rng.uniform(3.6, 4.2)),
+        "car_length": _r({"tram": rng.uniform(9.0, 13.0), "locomotive": rng.uniform(16.0, 20.0)}.get(
+            kind, rng.uniform(16.0, 22.0))),
+        "width": _r(rng.uniform(2.9, 3.2) if kind != "tram" else rng.uniform(2.3, 2.65)),
+        "height": _r(rng.uniform(3.6, 4.2) if kind != "tram" else rng.uniform(3.2, 3.5)),
         "nose_length": _r({"blunt": rng.uniform(0.6, 1.2), "slanted": rng.uniform(2.0, 3.0),
                            "bullet": rng.uniform(4.0, 6.0)}[nose]),
-        "cars": 1 if rng.uniform() < 0.7 else 2,
-        "pantograph": bool(rng.uniform() < 0.6),
+        "cars": 1 if (kind == "locomotive" or rng.uniform() < 0.7) else 2,
+        "pantograph": bool(kind == "tram" or (kind != "locomotive" and rng.uniform() < 0.6)),
         "paint": _r(list(_pick(rng, [(0.92, 0.92, 0.92), (0.75, 0.10, 0.10), (0.15, 0.30, 0.60),
                                      (0.95, 0.75, 0.10), (0.20, 0.45, 0.25), (0.45, 0.48, 0.52)]))),
         "stripe": _r(list(_pick(rng, PAINTS))),
+        "hood_width": _r(rng.uniform(0.6, 0.75)),
     }
 
 
+def _locomotive(p) -> Model:
+    """A diesel locomotive, front at -y: a full-width cab with a windscreen, then a hood
+    narrower than the frame (walkway and handrails either side), on two three-axle bogies."""
+    m = Model("train", p)
+    paint = m.colour("paint", p["paint"], 0.5, 60.0)
+    stripe = m.colour("stripe", p["stripe"], 0.5, 60.0)
+    L, W, H = p["car_length"], p["width"], p["height"]
+    c = 1.1
+    ya, yb = -L / 2, L / 2
+    cab = 3.0
+    m.add(box([0.0, 0.0, c + 0.15], [W, L, 0.3], "darkmetal"))  # frame and walkway deck
+    m.add(loft([rounded_rect_y(ya + 0.3, W * 0.95, c + 0.3, H - 0.1, 0.25), rounded_rect_y(ya + 0.6, W, c + 0.3, H, 0.3),
+                rounded_rect_y(ya + cab, W, c + 0.3, H, 0.3)], paint))
+    hw = W * p["hood_width"]
+    m.add(loft([rounded_rect_y(ya + cab, hw, c + 0.3, H - 0.35, 0.3), rounded_rect_y(yb - 0.4, hw, c + 0.3, H - 0.35, 0.3),
+                rounded_rect_y(yb - 0.2, hw * 0.9, c + 0.3, H - 0.5, 0.3)], paint))
+    zs = c + 0.3 + (H - c - 0.3) * 0.55
+    m.add(box([0.0, ya + 0.28, zs + 0.25], [W * 0.75, 0.04, 0.7], "glass"))  # windscreen
+    m.add_pair(box([W / 2 + 0.005, ya + 1.6, zs + 0.25], [0.02, 1.2, 0.6], "glass"))  # cab side windows
+    m.add_pair(box([W * 0.3, ya + 0.27, c + 0.7], [0.3, 0.04, 0.2], "headlight"))
+    m.add_pair(box([hw / 2 + 0.01, 0.0 + cab / 2, c + 0.9], [0.02, L - cab - 1.0, 0.25], stripe))
+    m.add_pair(tube([[W / 2 - 0.05, ya + cab, c + 1.3], [W / 2 - 0.05, yb - 0.3, c + 1.3]], 0.03, "metal", 6))  # rails
+    for y in np.linspace(ya + cab + 1.5, yb - 1.5, 4):  # radiator grilles on the hood sides
+        m.add_pair(box([hw / 2 + 0.01, y, c + 1.6], [0.02, 1.2, 0.7], "darkmetal"))
+    m.add(box([0.0, ya - 0.05, c + 0.1], [W * 0.9, 0.2, 0.4], "darkmetal"))  # buffer beam
+    for yc in (ya + 0.22 * L, yb - 0.22 * L):
+        m.add(box([0.0, yc, c * 0.55], [W * 0.75, 3.6, 0.6], "darkmetal"))
+        for dy in (-1.3, 0.0, 1.3):
+            m.add_pair(cylinder([W * 0.36, yc + dy, 0.5], [W * 0.28, yc + dy, 0.5], 0.5, "darkmetal", 16))
+    m.add(box([0.0, 0.0, c * 0.5], [W * 0.5, L * 0.25, 0.8], "darkmetal"))  # fuel tank
+    return m
+
+
 def build_train(p) -> Model:
+    """Front at -y: the leading car's nose (blunt for a tram, slanted for an EMU, a long
+    bullet for a high-speed train); a locomotive is built by ``_locomotive``."""
+    if p["kind"] == "locomotive":
+        return _locomotive(p)
     m = Model("train", p)
     paint = m.colour("paint", p["paint"], 0.5, 60.0)
     stripe = m.colour("stripe", p["stripe"], 0.5, 60.0)
     Lc, W, H, nl = p["car_length"], p["width"], p["height"], p["nose_length"]
-    c, gap = 1.0, 0.6
+    tram = p["kind"] == "tram"
+    c, gap = (0.45, 0.4) if tram else (1.0, 0.6)
     y_front = -(p["cars"] * Lc + (p["cars"] - 1) * gap) / 2
     r = 0.35
     for k in range(p["cars"]):
@@ -299,7 +386,7 @@ def build_train(p) -> Model:
                      rounded_rect_y(yb, W, c, H, r)]
         m.add(loft(rings, paint))
         y_win0 = ya + (nl + 1.0 if k == 0 else 1.0)
-        zw0, zw1 = c + (H - c) * 0.5, c + (H - c) * 0.78
+        zw0, zw1 = (c + (H - c) * 0.32, c + (H - c) * 0.82) if tram else (c + (H - c) * 0.5, c + (H - c) * 0.78)
         m.add_pair(box([W / 2 + 0.005, (y_win0 + yb - 1.0) / 2, (zw0 + zw1) / 2], [0.02, yb - 1.0 - y_win0, zw1 - zw0], "glass"))
         for y in np.linspace(y_win0 + 1.5, yb - 2.5, 6):
             m.add_pair(box([W / 2 + 0.012, y, (zw0 + zw1) / 2], [0.02, 0.15, zw1 - zw0], paint))
@@ -322,9 +409,12 @@ def build_train(p) -> Model:
 # aeroplane
 # --------------------------------------------------------------------------- #
 #: aeroplane kinds: a swept-wing airliner with wing engines, a fighter-style jet, a
-#: straight-wing propeller aircraft, a glider (long slender wings, T-tail, no engine) and a
-#: business jet (engines on the rear fuselage, T-tail)
-AEROPLANE_KINDS = ["airliner", "airliner", "jet", "propeller", "glider", "bizjet"]
+#: straight-wing propeller aircraft, a glider (long slender wings, T-tail, no engine), a
+#: business jet (engines on the rear fuselage, T-tail) and a biplane (two stacked straight
+#: wings joined by struts, a radial engine and propeller in the nose, fixed gear, open
+#: cockpit): Pascal3D+'s aeroplane CAD subtypes span airliners, fighters, propeller planes
+#: and biplanes (issue 23)
+AEROPLANE_KINDS = ["airliner", "airliner", "jet", "propeller", "glider", "bizjet", "biplane"]
 
 
 def sample_aeroplane(rng) -> dict:
@@ -333,9 +423,9 @@ def sample_aeroplane(rng) -> dict:
         "kind": kind,
         "fuselage_radius": _r({"jet": rng.uniform(0.035, 0.045), "glider": rng.uniform(0.028, 0.036)}.get(
             kind, rng.uniform(0.045, 0.06))),
-        "span": _r({"jet": rng.uniform(0.6, 0.8), "glider": rng.uniform(1.4, 1.8), "bizjet": rng.uniform(0.75, 0.95)}
-                   .get(kind, rng.uniform(0.9, 1.2))),
-        "sweep_deg": _r(rng.uniform(20, 35) if kind not in ("propeller", "glider") else rng.uniform(0, 8)),
+        "span": _r({"jet": rng.uniform(0.6, 0.8), "glider": rng.uniform(1.4, 1.8), "bizjet": rng.uniform(0.75, 0.95),
+                    "biplane": rng.uniform(0.8, 1.0)}.get(kind, rng.uniform(0.9, 1.2))),
+        "sweep_deg": _r(rng.uniform(20, 35) if kind not in ("propeller", "glider", "biplane") else rng.uniform(0, 8)),
         "root_chord": _r({"jet": rng.uniform(0.3, 0.4), "glider": rng.uniform(0.08, 0.11)}.get(
             kind, rng.uniform(0.18, 0.24))),
         "taper": _r(rng.uniform(0.25, 0.4)),
@@ -348,6 +438,8 @@ def sample_aeroplane(rng) -> dict:
 
 
 def build_aeroplane(p) -> Model:
+    if p["kind"] == "biplane":
+        return _biplane(p)
     m = Model("aeroplane", p)
     body = m.colour("body", p["body_colour"], 0.5, 80.0)
     tail = m.colour("tail", p["tail_colour"], 0.5, 80.0)
@@ -405,6 +497,46 @@ def build_aeroplane(p) -> Model:
     return m
 
 
+def _biplane(p) -> Model:
+    """A biplane, nose at -y: a short fuselage tapering to the tail, a radial engine cowl
+    and two-blade propeller at the nose, two straight wings (the upper one ahead of the
+    lower, stagger) joined by struts, an open cockpit behind the upper wing, fixed main
+    gear with wheels under the nose and a tail skid."""
+    m = Model("aeroplane", p)
+    body = m.colour("body", p["body_colour"], 0.4, 40.0)
+    tail = m.colour("tail", p["tail_colour"], 0.4, 40.0)
+    rf = p["fuselage_radius"] * 1.5
+    profile = [(-0.42, 0.75, 0.0), (-0.38, 1.0, 0.0), (-0.1, 1.0, 0.1), (0.2, 0.6, 0.35), (0.42, 0.2, 0.6)]
+    m.add(loft([circle([0.0, y, z * rf], [0.0, 1.0, 0.0], f * rf, 16) for y, f, z in profile], body, smooth_along=True))
+    m.add(cylinder([0.0, -0.45, 0.0], [0.0, -0.39, 0.0], rf * 1.05, "darkmetal", 16, rf * 0.95))  # engine cowl
+    m.add(box([0.0, -0.46, 0.0], [rf * 3.6, 0.008, rf * 0.3], "black"))  # two-blade propeller
+    m.add(ellipsoid([0.0, -0.465, 0.0], [rf * 0.25, 0.02, rf * 0.25], "metal"))
+    m.add(torus([0.0, -0.16, rf * 0.95], [0, 0, 1], rf * 0.45, rf * 0.1, "black", 16, 6))  # cockpit rim
+    s, c = p["span"] / 2, p["root_chord"]
+    gap = rf * 2.6
+    y_up, y_low = p["wing_y"] - 0.3 * c - 0.1, p["wing_y"] - 0.1
+    for y, z, span in ((y_up, rf * 0.3 + gap, s), (y_low, -rf * 0.7, s * 0.92)):
+        m.add_pair(panel([[0.0, y + c, z], [0.0, y, z], [span, y, z + 0.02 * span], [span, y + c, z + 0.02 * span]],
+                         0.016, body))
+    for x in (s * 0.45, s * 0.85):  # interplane struts, leaning back from the upper wing's stagger
+        for dy in (0.2 * c, 0.8 * c):
+            m.add_pair(cylinder([x, y_low + dy, -rf * 0.7], [x, y_up + dy, rf * 0.3 + gap], 0.004, "darkmetal", 6))
+    m.add_pair(cylinder([rf * 0.5, y_up + 0.5 * c, rf * 0.9], [rf * 1.4, y_up + 0.5 * c, rf * 0.3 + gap], 0.004,
+                        "darkmetal", 6))  # cabane struts
+    st = s * 0.4
+    m.add_pair(panel([[0.0, 0.44, rf * 0.6], [0.0, 0.33, rf * 0.6], [st, 0.37, rf * 0.6], [st, 0.44, rf * 0.6]],
+                     0.01, body))
+    m.add(panel([[0.0, 0.46, rf * 0.6], [0.0, 0.43, rf * 0.6 + 0.12], [0.0, 0.38, rf * 0.6 + 0.12],
+                 [0.0, 0.32, rf * 0.6]], 0.01, tail))
+    yg, zg = y_low - 0.02, -rf * 2.4
+    m.add_pair(tube([[rf * 0.4, yg - 0.05, -rf * 0.8], [rf * 1.6, yg, zg], [rf * 0.4, yg + 0.06, -rf * 0.8]], 0.005,
+                    "darkmetal", 6))
+    m.add(cylinder([-rf * 1.6, yg, zg], [rf * 1.6, yg, zg], 0.004, "darkmetal", 6))  # axle
+    m.add_pair(wheel([rf * 1.75, yg, zg], rf * 0.7, rf * 0.35, "rubber", "metal", 16))
+    m.add(tube([[0.0, 0.4, rf * 0.2], [0.0, 0.43, -rf * 0.3]], 0.004, "darkmetal", 6))  # tail skid
+    return m
+
+
 # --------------------------------------------------------------------------- #
 # boat
 # --------------------------------------------------------------------------- #
@@ -416,8 +548,14 @@ def _hull_ring(y, width, z_deck, z_keel, z_chine, sheer=0.0) -> np.ndarray:
     return np.asarray(pts)
 
 
+#: boat kinds: a motorboat (cabin, outboard), a sailboat (mast, main and jib, keel fin), a
+#: ship (superstructure, funnel, cargo hatches) and a rowboat (thwarts, oars): Pascal3D+'s
+#: boats are sail, motor and rowing boats and ships
+BOAT_KINDS = ["motorboat", "sailboat", "ship", "rowboat"]
+
+
 def sample_boat(rng) -> dict:
-    kind = _pick(rng, ["motorboat", "sailboat", "ship", "rowboat"])
+    kind = _pick(rng, BOAT_KINDS)
     beam = {"ship": rng.uniform(0.16, 0.2), "rowboat": rng.uniform(0.35, 0.42)}.get(kind, rng.uniform(0.28, 0.36))
     return {
         "kind": kind,
@@ -487,16 +625,25 @@ def build_boat(p) -> Model:
 # --------------------------------------------------------------------------- #
 # bicycle
 # --------------------------------------------------------------------------- #
+#: bicycle kinds: a road bike (drop bars, thin tyres), a city bike (mudguards, upright
+#: bar), a mountain bike (thick tyres, sloping top tube) and a children's bicycle (small
+#: wheels, high riser bar, stabilisers at the rear wheel); Pascal3D+'s bicycle subtypes
+#: hold road, mountain and children's bicycles (issue 23)
+BICYCLE_KINDS = ["road", "city", "mountain", "child"]
+
+
 def sample_bicycle(rng) -> dict:
-    kind = _pick(rng, ["road", "city", "mountain"])
+    kind = _pick(rng, BICYCLE_KINDS)
+    child = kind == "child"
     return {
         "kind": kind,
-        "wheel_radius": _r(rng.uniform(0.33, 0.35) if kind != "mountain" else rng.uniform(0.31, 0.34)),
-        "wheelbase": _r(rng.uniform(0.98, 1.08)),
-        "frame_size": _r(rng.uniform(0.5, 0.6)),
-        "tube_radius": _r(rng.uniform(0.014, 0.018) if kind != "mountain" else rng.uniform(0.018, 0.024)),
+        "wheel_radius": _r(rng.uniform(0.2, 0.24) if child else
+                           rng.uniform(0.33, 0.35) if kind != "mountain" else rng.uniform(0.31, 0.34)),
+        "wheelbase": _r(rng.uniform(0.66, 0.76) if child else rng.uniform(0.98, 1.08)),
+        "frame_size": _r(rng.uniform(0.28, 0.34) if child else rng.uniform(0.5, 0.6)),
+        "tube_radius": _r(rng.uniform(0.014, 0.018) if kind not in ("mountain", "child") else rng.uniform(0.018, 0.024)),
         "top_tube_drop": _r(rng.uniform(0.0, 0.05) if kind == "road" else rng.uniform(0.08, 0.25)),
-        "tyre_radius": _r(0.013 if kind == "road" else (0.02 if kind == "city" else 0.028)),
+        "tyre_radius": _r({"road": 0.013, "city": 0.02}.get(kind, 0.028)),
         "frame_colour": _r(list(_pick(rng, PAINTS))),
     }
 
@@ -507,9 +654,12 @@ def build_bicycle(p) -> Model:
     rw, wb, fs, tr = p["wheel_radius"], p["wheelbase"], p["frame_size"], p["tube_radius"]
     front = np.array([0.0, -wb / 2, rw])
     rear = np.array([0.0, wb / 2, rw])
-    bb = np.array([0.0, wb / 2 - 0.42, 0.29])
+    child = p["kind"] == "child"
+    # a child's bicycle: the adult geometry scaled to its wheelbase, the head tube high
+    k = wb / 1.03 if child else 1.0
+    bb = np.array([0.0, wb / 2 - 0.42 * k, 0.29 * rw / 0.34 if child else 0.29])
     seat_top = bb + np.array([0.0, 0.2 * fs / 0.55, fs])
-    head_top = np.array([0.0, -wb / 2 + 0.17, fs + 0.3 - p["top_tube_drop"] * 0.2])
+    head_top = np.array([0.0, -wb / 2 + 0.17 * k, (fs + 0.3 - p["top_tube_drop"] * 0.2) * (1.25 * k if child else 1.0)])
     head_bot = head_top + np.array([0.0, -0.05, -0.16])
     for centre in (front, rear):
         m.add(torus(centre, [1, 0, 0], rw - p["tyre_radius"], p["tyre_radius"], "rubber", 36, 8))
@@ -534,7 +684,14 @@ def build_bicycle(p) -> Model:
     m.add(ellipsoid(post + [0, 0.02, 0.02], [0.07, 0.13, 0.03], "black"))
     stem = head_top + np.array([0.0, -0.08, 0.05])
     m.add(tube([head_top, stem], tr * 0.8, "metal"))
-    if p["kind"] == "road":
+    if child:  # a riser bar well above the saddle, and stabilisers beside the rear wheel
+        stem = stem + np.array([0.0, 0.03, 0.08])
+        m.add(tube([head_top, stem], tr * 0.8, "metal"))
+        m.add(cylinder(stem - [0.2, 0, 0], stem + [0.2, 0, 0], 0.012, "metal", 10))
+        m.add_pair(cylinder(stem + [0.14, 0, 0], stem + [0.2, 0, 0], 0.02, "black", 10))
+        m.add_pair(tube([rear + [0.05, 0, 0], rear + [0.16, 0.02, -rw * 0.45], [0.17, rear[1] + 0.02, 0.07]], 0.008, "metal"))
+        m.add_pair(wheel([0.18, rear[1] + 0.02, 0.07], 0.07, 0.025, "rubber", "white", 16))
+    elif p["kind"] == "road":
         m.add(cylinder(stem - [0.21, 0, 0], stem + [0.21, 0, 0], 0.012, "black", 10))
         m.add_pair(tube([[0.2, stem[1], stem[2]], [0.2, stem[1] - 0.08, stem[2] - 0.04], [0.2, stem[1] - 0.02, stem[2] - 0.13]], 0.011, "black"))
     else:
@@ -558,8 +715,14 @@ def build_bicycle(p) -> Model:
 # --------------------------------------------------------------------------- #
 # motorbike
 # --------------------------------------------------------------------------- #
+#: motorbike kinds: a sport bike (fairing), a cruiser (long rake and wheelbase), a naked
+#: bike and a scooter (small wheels, step-through floor): Pascal3D+'s sport bikes,
+#: cruisers and scooters
+MOTORBIKE_KINDS = ["sport", "cruiser", "naked", "scooter"]
+
+
 def sample_motorbike(rng) -> dict:
-    kind = _pick(rng, ["sport", "cruiser", "naked", "scooter"])
+    kind = _pick(rng, MOTORBIKE_KINDS)
     return {
         "kind": kind,
         "wheel_radius": _r(rng.uniform(0.3, 0.34) if kind != "scooter" else rng.uniform(0.22, 0.26)),
@@ -622,8 +785,13 @@ def build_motorbike(p) -> Model:
 # --------------------------------------------------------------------------- #
 # bottle
 # --------------------------------------------------------------------------- #
+#: bottle kinds (solids of revolution): wine, beer, a ridged plastic water bottle, a jar and
+#: a soda bottle: Pascal3D+'s wine, water and soda bottles and more
+BOTTLE_KINDS = ["wine", "beer", "water", "jar", "soda"]
+
+
 def sample_bottle(rng) -> dict:
-    kind = _pick(rng, ["wine", "beer", "water", "jar", "soda"])
+    kind = _pick(rng, BOTTLE_KINDS)
     base = {"wine": (0.26, 0.55, 0.1, 0.3), "beer": (0.28, 0.48, 0.11, 0.26), "water": (0.33, 0.58, 0.14, 0.14),
             "jar": (0.42, 0.7, 0.3, 0.06), "soda": (0.3, 0.5, 0.12, 0.2)}[kind]
     j = rng.uniform(0.9, 1.1, 4)
@@ -861,10 +1029,17 @@ def _windsor_chair(m: Model, p: dict, wood: str, fabric: str) -> None:
 # --------------------------------------------------------------------------- #
 # dining table
 # --------------------------------------------------------------------------- #
+#: dining table kinds: the top's shape (rectangular, oval, round) with its base (four legs,
+#: a pedestal, trestles); a rectangular top stands on legs or trestles: Pascal3D+'s round
+#: and rectangular tables
+DININGTABLE_KINDS = ["rect-four", "rect-trestle", "oval-four", "oval-pedestal", "oval-trestle", "round-four",
+                     "round-pedestal", "round-trestle"]
+
+
 def sample_diningtable(rng) -> dict:
     shape = _pick(rng, ["rect", "rect", "rect", "oval", "round"])
     length = rng.uniform(1.2, 2.0) if shape != "round" else rng.uniform(0.9, 1.2)
-    return {
+    params = {
         "shape": shape,
         "length": _r(length),
         "depth": _r(length if shape == "round" else rng.uniform(0.8, 1.0)),
@@ -874,6 +1049,8 @@ def sample_diningtable(rng) -> dict:
         "leg_size": _r(rng.uniform(0.04, 0.07)),
         "wood": _r(list(_pick(rng, WOODS))),
     }
+    # the kind is the top's shape and the base together (drawn above; naming it draws nothing)
+    return {"kind": f"{params['shape']}-{params['legs']}", **params}
 
 
 def build_diningtable(p) -> Model:
@@ -911,9 +1088,17 @@ def build_diningtable(p) -> Model:
 # --------------------------------------------------------------------------- #
 # sofa
 # --------------------------------------------------------------------------- #
+#: sofa kinds: a one-seat (club armchair sized) sofa, a two-seater, a three-seater and an
+#: L-shaped sectional (a chaise longue at one end reaching forward); Pascal3D+'s sofa
+#: subtypes run from one to three seats and an L shape (issue 23)
+SOFA_KINDS = ["one", "two", "three", "three", "lshape"]
+
+
 def sample_sofa(rng) -> dict:
-    seats = int(rng.integers(1, 4)) + 1
+    kind = _pick(rng, SOFA_KINDS)
+    seats = {"one": 1, "two": 2, "three": 3, "lshape": 3}[kind]
     return {
+        "kind": kind,
         "seats": seats,
         "seat_width": _r(rng.uniform(0.55, 0.7)),
         "depth": _r(rng.uniform(0.85, 1.0)),
@@ -924,6 +1109,8 @@ def sample_sofa(rng) -> dict:
         "rolled_arms": bool(rng.uniform() < 0.35),
         "fabric": _r(list(_pick(rng, FABRICS))),
         "wood": _r(list(_pick(rng, WOODS))),
+        "chaise_side": 1 if rng.uniform() < 0.5 else -1,
+        "chaise_length": _r(rng.uniform(0.6, 0.9)),
     }
 
 
@@ -952,22 +1139,45 @@ def build_sofa(p) -> Model:
         m.add_pair(box([xa, 0.0, (0.1 + ah) / 2], [aw, D, ah - 0.1], fabric))
     for y in (-D / 2 + 0.06, D / 2 - 0.06):
         m.add_pair(cylinder([W / 2 - 0.06, y, 0.0], [W / 2 - 0.06, y, 0.1], 0.025, wood, 10, 0.03))
+    if p.get("kind") == "lshape":
+        # the chaise: the end seat (on chaise_side in x) runs forward (-y) by chaise_length,
+        # its arm extended along it; the sofa is no longer mirror-symmetric, as real sectionals
+        sx, cl = p["chaise_side"], p["chaise_length"]
+        xc = sx * (n * sw / 2 - sw / 2)
+        yc = -D / 2 - cl / 2
+        m.add(box([xc + sx * aw / 2, yc, (0.1 + base_top) / 2], [sw + aw, cl, base_top - 0.1], fabric))
+        m.add(box([xc, yc + 0.01, hs - 0.06], [sw - 0.02, cl + 0.02, 0.12], cushion))
+        m.add(box([sx * xa, yc, (0.1 + ah) / 2], [aw, cl, ah - 0.1], fabric))
+        m.add(cylinder([sx * (W / 2 - 0.06), -D / 2 - cl + 0.06, 0.0], [sx * (W / 2 - 0.06), -D / 2 - cl + 0.06, 0.1],
+                       0.025, wood, 10, 0.03))
+        m.add(cylinder([xc - sx * (sw / 2 - 0.06), -D / 2 - cl + 0.06, 0.0],
+                       [xc - sx * (sw / 2 - 0.06), -D / 2 - cl + 0.06, 0.1], 0.025, wood, 10, 0.03))
     return m
 
 
 # --------------------------------------------------------------------------- #
 # tv monitor
 # --------------------------------------------------------------------------- #
+#: tv monitor kinds: a flat-screen TV on feet or a pedestal, a flat computer monitor on a
+#: stand, a CRT television (a deep tube housing sitting on its base) and a CRT computer
+#: monitor (a shallower tube on a tilt-swivel foot); Pascal3D+'s tvmonitor subtypes hold CRTs,
+#: flat screens and monitors on stands (issue 23)
+TVMONITOR_KINDS = ["flat", "flat", "flat", "monitor", "crt", "crt_monitor"]
+
+
 def sample_tvmonitor(rng) -> dict:
-    kind = _pick(rng, ["flat", "flat", "flat", "monitor", "crt"])
-    aspect = _pick(rng, [16 / 9, 16 / 10]) if kind != "crt" else 4 / 3
-    width = {"flat": rng.uniform(0.8, 1.4), "monitor": rng.uniform(0.5, 0.7), "crt": rng.uniform(0.4, 0.6)}[kind]
+    kind = _pick(rng, TVMONITOR_KINDS)
+    crt = kind in ("crt", "crt_monitor")
+    aspect = _pick(rng, [16 / 9, 16 / 10]) if not crt else 4 / 3
+    width = {"flat": rng.uniform(0.8, 1.4), "monitor": rng.uniform(0.5, 0.7), "crt": rng.uniform(0.4, 0.6),
+             "crt_monitor": rng.uniform(0.3, 0.4)}[kind]
     return {
         "kind": kind,
         "width": _r(width),
         "aspect": _r(aspect),
-        "depth": _r({"flat": rng.uniform(0.03, 0.06), "monitor": rng.uniform(0.03, 0.05), "crt": width * rng.uniform(0.8, 1.0)}[kind]),
-        "bezel": _r(rng.uniform(0.01, 0.03) if kind != "crt" else rng.uniform(0.04, 0.06)),
+        "depth": _r({"flat": rng.uniform(0.03, 0.06), "monitor": rng.uniform(0.03, 0.05), "crt": width * rng.uniform(0.8, 1.0),
+                     "crt_monitor": width * rng.uniform(0.7, 0.9)}[kind]),
+        "bezel": _r(rng.uniform(0.01, 0.03) if not crt else rng.uniform(0.04, 0.06)),
         "stand": _pick(rng, ["feet", "pedestal"]) if kind == "flat" else "pedestal",
         "casing": _r(list(_pick(rng, [(0.05, 0.05, 0.06), (0.12, 0.12, 0.13), (0.6, 0.6, 0.62), (0.85, 0.85, 0.83)]))),
     }
@@ -982,14 +1192,18 @@ def build_tvmonitor(p) -> Model:
     Hs = W / p["aspect"]
     dep, bz = p["depth"], p["bezel"]
     kind = p["kind"]
-    stand_h = {"flat": 0.08, "monitor": 0.15, "crt": 0.02}[kind]
+    stand_h = {"flat": 0.08, "monitor": 0.15, "crt": 0.02, "crt_monitor": 0.07}[kind]
     zc = stand_h + Hs / 2 + bz
-    if kind == "crt":
+    if kind in ("crt", "crt_monitor"):
         m.add(box([0.0, 0.0, zc], [W + 2 * bz, 0.12, Hs + 2 * bz], casing))
         m.add(loft([rounded_rect_y(0.06, W * 0.9, zc - Hs * 0.45, zc + Hs * 0.45, 0.05),
                     rounded_rect_y(dep, W * 0.5, zc - Hs * 0.3, zc + Hs * 0.25, 0.05)], casing))
         m.add(box([0.0, -0.065, zc], [W, 0.01, Hs], "screen"))
-        m.add(box([0.0, dep * 0.4, 0.01], [W * 0.7, dep * 0.8, 0.02], casing))
+        if kind == "crt":
+            m.add(box([0.0, dep * 0.4, 0.01], [W * 0.7, dep * 0.8, 0.02], casing))
+        else:  # a round tilt-swivel foot under the tube, on a short neck
+            m.add(cylinder([0.0, dep * 0.35, 0.0], [0.0, dep * 0.35, 0.02], W * 0.33, casing, 24))
+            m.add(cylinder([0.0, dep * 0.35, 0.02], [0.0, dep * 0.35, stand_h + 0.01], W * 0.12, casing, 16))
     else:
         m.add(box([0.0, 0.0, zc], [W + 2 * bz, dep, Hs + 2 * bz], casing))
         m.add(box([0.0, -dep / 2 - 0.002, zc], [W, 0.004, Hs], "screen"))
@@ -1019,3 +1233,18 @@ GENERATORS: dict[str, tuple[Callable, Callable]] = {
     "tvmonitor": (sample_tvmonitor, build_tvmonitor),
 }
 """category -> (sample params from a numpy Generator, build a Model from params)"""
+
+#: category -> the kinds its generator draws (each once, in drawing order); a model's kind
+#: is ``kind_of(params)``
+KINDS: dict[str, list[str]] = {
+    category: list(dict.fromkeys(kinds)) for category, kinds in {
+        "aeroplane": AEROPLANE_KINDS, "bicycle": BICYCLE_KINDS, "boat": BOAT_KINDS, "bottle": BOTTLE_KINDS,
+        "bus": BUS_KINDS, "car": CAR_STYLES, "chair": CHAIR_KINDS, "diningtable": DININGTABLE_KINDS,
+        "motorbike": MOTORBIKE_KINDS, "sofa": SOFA_KINDS, "train": TRAIN_KINDS, "tvmonitor": TVMONITOR_KINDS,
+    }.items()
+}
+
+
+def kind_of(params: dict) -> str:
+    """The kind of a model from its generator parameters (a car's body style is its kind)."""
+    return str(params.get("kind", params.get("style", "")))

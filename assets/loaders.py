@@ -14,14 +14,25 @@ brought in by (x, y, z) -> (-z, -x, y), i.e. +90 degrees about x then -90 about 
 or any ``UP,FRONT`` pair of signed axes such as ``+y,+x`` (= shapenet), ``+z,-y``
 (= pascal3d) or ``+y,+z`` (y up, front +z).
 
+``shapenet-v2`` (``+y,-z``) is ShapeNetCore v2's ``model_normalized.obj`` (y up, front -z:
+the frames of the v2 models in ../shared/reference/real_cad, each checked there from its
+views; v2 re-aligned v1's models). ``UP,none`` is for objects with no front (a bottle):
+any axis square to UP stands in for the front.
+
+A frame file beside a model states its axes for users' own models: the first line
+``frame: up=+Y front=-Z`` (case free; ``front=none`` allowed) of ``<model stem>.frame``,
+``frame.txt`` or ``source.txt`` in the model's folder or the folder above it (a
+ShapeNet v2 model's ``models/``). An explicit ``frame=`` wins over the file, the file
+over the source's default.
+
 Why ``shapenet`` is front +x: the reference ShapeNetCore v1 chair (synset 03001627,
 the demo model of Render for CNN) has y up and its backrest toward -x, i.e. it faces
 +x; Render for CNN's Blender script puts azimuth 0 on +x for the same reason.
 CONVENTIONS.md's "front toward +z, +90 degrees about x" would show that chair from
 the side at azimuth 0 (checked by rendering it); ``+y,+z`` keeps that reading
-available. Without ``frame``, a file in
-a ShapeNetCore tree (a folder named by an 8-digit synset id, or a
-``model_normalized.obj``) is read as ``shapenet``, everything else as ``pascal3d``.
+available. Without ``frame`` or a frame file, a ``model_normalized.obj`` is read as ``shapenet-v2``,
+another file in a ShapeNetCore tree (a folder named by an 8-digit synset id) as
+``shapenet``, everything else as ``pascal3d``.
 """
 from __future__ import annotations
 
@@ -36,7 +47,9 @@ import numpy as np
 from bindelta.errors import BindeltaError
 
 MESH_SUFFIXES = (".obj", ".glb", ".gltf", ".ply", ".stl", ".off")
-NAMED_FRAMES = {"pascal3d": "+z,-y", "shapenet": "+y,+x"}
+NAMED_FRAMES = {"pascal3d": "+z,-y", "shapenet": "+y,+x", "shapenet-v2": "+y,-z"}
+FRAME_FILES = ("frame.txt", "source.txt")
+_FRAME_LINE = re.compile(r"^\s*frame:\s*up\s*=\s*([+-]?[xyz])\s+front\s*=\s*([+-]?[xyz]|none)\b", re.I | re.M)
 _SYNSET = re.compile(r"^\d{8}$")
 
 
@@ -85,7 +98,11 @@ def frame_rotation(frame: str) -> np.ndarray:
     parts = spec.split(",")
     if len(parts) != 2:
         raise AssetError(f"unknown frame {frame!r}: use {', '.join(NAMED_FRAMES)} or UP,FRONT such as +y,+z")
-    up, front = _axis(parts[0]), _axis(parts[1])
+    up = _axis(parts[0])
+    if parts[1].strip().lower() == "none":  # no front: any axis square to up stands in
+        front = next(a for a in np.eye(3) if abs(a @ up) < 0.5)
+    else:
+        front = _axis(parts[1])
     if abs(up @ front) > 0.5:
         raise AssetError(f"frame {frame!r}: the up and front axes must differ")
     # columns of the inverse map: file axes expressed in object coordinates
@@ -95,9 +112,34 @@ def frame_rotation(frame: str) -> np.ndarray:
     return R
 
 
+def frame_file(path: Path) -> tuple[Path, str] | None:
+    """(the frame file, 'UP,FRONT') stated beside ``path`` (module docstring), or None."""
+    path = Path(path)
+    names = (f"{path.stem}.frame",) + FRAME_FILES
+    for folder in (path.parent, path.parent.parent):
+        for name in names:
+            f = folder / name
+            if not f.is_file():
+                continue
+            try:
+                m = _FRAME_LINE.search(f.read_text(errors="replace"))
+            except OSError:
+                continue
+            if m:
+                return f, f"{m.group(1).lower()},{m.group(2).lower()}"
+    return None
+
+
 def default_frame(path: Path) -> str:
-    """``shapenet`` for files in a ShapeNetCore tree, else ``pascal3d``."""
-    if path.name == "model_normalized.obj" or any(_SYNSET.match(p) for p in path.parts):
+    """A frame file's frame when there is one; else ``shapenet-v2`` for a
+    ``model_normalized.obj``, ``shapenet`` for other files in a ShapeNetCore tree, else
+    ``pascal3d``."""
+    stated = frame_file(path)
+    if stated is not None:
+        return stated[1]
+    if path.name == "model_normalized.obj":
+        return "shapenet-v2"
+    if any(_SYNSET.match(p) for p in path.parts):
         return "shapenet"
     return "pascal3d"
 

@@ -23,7 +23,7 @@ import torch
 
 from bindelta import CATEGORIES
 from bindelta.errors import BindeltaError, BindeltaFailure
-from bindelta.evaluate.metrics import (angle_errors_deg, authors_errors_deg, combine_trials, format_table, summarize,
+from bindelta.evaluate.metrics import (angle_errors_deg, authors_errors_deg, combine_trials, flip_note, format_table, summarize,
                                        table_rows)
 from bindelta.evaluate.paper_tables import CITATION, paper_row
 
@@ -96,8 +96,8 @@ def test_set(split: str, root, size: int, models: str = "test", keep_difficult: 
         for c in {s.category for s in samples}:
             m = read_manifest(Path(root) / c)
             models_of.update({(c, k): (v.get("path"), v.get("frame")) for k, v in m["models"].items()})
-        info = [dict(zip(("id", "category", "model", "frame"),
-                         (s.id, s.category, *models_of.get((s.category, s.model_id), (None, None)))))
+        info = [dict(zip(("id", "category", "model_id", "model", "frame"),
+                         (s.id, s.category, s.model_id, *models_of.get((s.category, s.model_id), (None, None)))))
                 for s in samples]
         left = {"categories": {}, "unreadable": []}
         for c in categories_present(root, others):
@@ -225,7 +225,8 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
         R_pred, R_true, tops = run_inference(net, spec, dic, dataset, batch, top_k, device)
         errors = angle_errors_deg(R_pred, R_true)
         cats = [i["category"] for i in info]
-        summary = summarize(errors, cats)
+        # rendered test sets also per model (the real-CAD development set is read per model)
+        summary = summarize(errors, cats, [i["model_id"] for i in info] if split == "rendered" else None)
         # the same predictions, errors computed with the authors' R = Rz(theta) Rx(e) Rz(a)
         per_trial.append({"run": str(trial), **summary,
                           "authors_convention": summarize(authors_errors_deg(R_pred, R_true), cats)})
@@ -240,6 +241,8 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
         log(f"{trial}: mean MedErr {summary['mean']['mederr_deg']:.2f} deg, Acc_pi/6 {summary['mean']['acc']:.4f} "
             f"on {len(errors)} {split} objects")
     combined = combine_trials(per_trial) if len(per_trial) > 1 else {**per_trial[0], "trials": 1}
+    if len(per_trial) > 1 and "per_model" in per_trial[0]:
+        combined["per_model"] = per_trial[0]["per_model"]  # (the first trial's; per_trial holds each)
     combined.pop("run", None)
     authors = [t["authors_convention"] for t in per_trial]
     combined["authors_convention"] = combine_trials(authors) if len(authors) > 1 else authors[0]
@@ -251,7 +254,7 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
                "paper": ({"citation": CITATION, **paper} if paper else None)}
     _write(out / "metrics.json", json.dumps(metrics, indent=1) + "\n")
     header, rows = table_rows(combined, paper, combined["authors_convention"] if split == "pascal-val" else None)
-    notes = "".join(f"\n{line}.\n" for line in left_out_lines(left_out))
+    notes = "".join(f"\n{line}.\n" for line in [flip_note(combined)] + left_out_lines(left_out) if line)
     _write(out / "table.md", f"{model_name} on {split} ({len(per_trial)} trial(s))\n\n"
            + format_table(header, rows, markdown=True) + notes)
     buf = io.StringIO()

@@ -15,6 +15,7 @@ from bindelta.geometry import geodesic_distance
 
 SHORT = {"aeroplane": "aero", "bicycle": "bike", "diningtable": "dtable", "motorbike": "mbike", "tvmonitor": "tv"}
 ACC_THRESHOLD_DEG = 30.0
+FLIP_THRESHOLD_DEG = 150.0  # an error above this: the object taken for its own back view (issue 23)
 
 
 def angle_errors_deg(R_pred, R_true) -> np.ndarray:
@@ -48,19 +49,43 @@ def authors_errors_deg(R_pred, R_true) -> np.ndarray:
     return angle_errors_deg(*rebuilt)
 
 
-def summarize(errors_deg, categories) -> dict:
-    """{'per_category': {c: {n, mederr_deg, acc}}, 'mean': {mederr_deg, acc}} over the categories present."""
+def _cell_stats(e: np.ndarray) -> dict:
+    return {"n": int(len(e)), "mederr_deg": float(np.median(e)), "acc": float(np.mean(e < ACC_THRESHOLD_DEG)),
+            "flip": float(np.mean(e > FLIP_THRESHOLD_DEG))}
+
+
+def summarize(errors_deg, categories, models=None) -> dict:
+    """{'per_category': {c: {n, mederr_deg, acc, flip}}, 'mean': {mederr_deg, acc, flip}} over
+    the categories present; ``flip`` is the share of errors above FLIP_THRESHOLD_DEG (150
+    degrees: the object seen from the wrong end, issue 23), not a metric of the paper.
+    With ``models`` (a model id per error), also 'per_model': {id: {category, n, ...}}."""
     e = np.asarray(errors_deg, dtype=np.float64)
     cats = np.asarray(categories)
     per = {}
     for c in CATEGORIES:
         m = cats == c
         if m.any():
-            per[c] = {"n": int(m.sum()), "mederr_deg": float(np.median(e[m])),
-                      "acc": float(np.mean(e[m] < ACC_THRESHOLD_DEG))}
-    mean = {"mederr_deg": float(np.mean([v["mederr_deg"] for v in per.values()])) if per else float("nan"),
-            "acc": float(np.mean([v["acc"] for v in per.values()])) if per else float("nan")}
-    return {"per_category": per, "mean": mean}
+            per[c] = _cell_stats(e[m])
+    mean = {k: float(np.mean([v[k] for v in per.values()])) if per else float("nan")
+            for k in ("mederr_deg", "acc", "flip")}
+    out = {"per_category": per, "mean": mean}
+    if models is not None:
+        ids = np.asarray([str(x) for x in models])
+        out["per_model"] = {}
+        for mid in sorted(set(ids.tolist())):
+            m = ids == mid
+            out["per_model"][mid] = {"category": str(cats[m][0]), **_cell_stats(e[m])}
+    return out
+
+
+def flip_note(summary: dict) -> str:
+    """One line: the share of errors above 150 degrees per category and their mean."""
+    per = summary["per_category"]
+    cells = ", ".join(f"{SHORT.get(c, c)} {100 * v['flip']:.0f}%" for c, v in per.items() if "flip" in v)
+    if not cells:
+        return ""
+    return (f"Errors above {FLIP_THRESHOLD_DEG:g} degrees (seen from the wrong end; not a metric of the paper): "
+            f"{cells}; mean {100 * summary['mean'].get('flip', float('nan')):.1f}%")
 
 
 def combine_trials(trials: list[dict]) -> dict:
@@ -69,10 +94,14 @@ def combine_trials(trials: list[dict]) -> dict:
     out = {"per_category": {}, "mean": {}, "trials": len(trials)}
     for c in cats:
         out["per_category"][c] = {"n": trials[0]["per_category"][c]["n"]}
-        for k in ("mederr_deg", "acc"):
+        for k in ("mederr_deg", "acc", "flip"):
+            if not all(k in t["per_category"][c] for t in trials):
+                continue  # (metrics of an older bindelta have no flip share)
             v = [t["per_category"][c][k] for t in trials]
             out["per_category"][c][k], out["per_category"][c][k + "_std"] = float(np.mean(v)), float(np.std(v))
-    for k in ("mederr_deg", "acc"):
+    for k in ("mederr_deg", "acc", "flip"):
+        if not all(k in t["mean"] for t in trials):
+            continue
         v = [t["mean"][k] for t in trials]
         out["mean"][k], out["mean"][k + "_std"] = float(np.mean(v)), float(np.std(v))
     return out

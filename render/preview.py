@@ -140,7 +140,11 @@ def sheet(out: str | Path, models: str | Path | None = None, frame: str | None =
     else:
         entries = library_models(ensure_library(library), category=category, variants=per_category)
         loaded = [load_model(e.path, frame="pascal3d") for e in entries]
-        labels = [f"{e.id}{' (test)' if e.split == 'test' else ''}" for e in entries]
+        from bindelta.assets.categories import kind_of
+
+        # each model's kind under it (assets.categories.KINDS), so a sheet shows the spread
+        labels = [f"{e.id} {kind_of(e.params)}{' (test)' if e.split == 'test' else ''}".replace("  ", " ")
+                  for e in entries]
     if not loaded:
         raise PreviewError("no usable models to draw")
     return models_sheet(loaded, labels, out, views=view_list, size=size, backend=backend), len(loaded), len(view_list)

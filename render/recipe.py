@@ -17,6 +17,10 @@ where bindelta departs it says so here and offers the original as an option.
     elevation and theta folded into [-90, 90); distances outside [1, 29] resampled.
   - ``uniform``: rotations uniform on SO(3) (azimuth and theta uniform, elevation
     with density cos e), distance as the prior: for ablations.
+  - ``azimuth``: every azimuth alike, the views of a photographer otherwise: azimuth
+    U(0, 360), elevation U(-5, 35), theta N(0, 6), distance as the prior, no
+    outliers. The test protocol of issue 23 (real CAD "at every azimuth"), beside the
+    prior, so that a model is not judged only at the views the prior favours.
 
   In ``prior`` and ``kde``, 20% outliers replace the draws: azimuth U(0, 360),
   elevation N(mean over all classes, 20) clipped to +-85, theta N(mean over all
@@ -44,7 +48,10 @@ import numpy as np
 
 from bindelta import CATEGORIES
 
-VIEWPOINT_MODES = ("prior", "kde", "uniform")
+VIEWPOINT_MODES = ("prior", "kde", "uniform", "azimuth")
+#: the ``azimuth`` mode's elevation range and theta spread (degrees)
+AZIMUTH_ELEVATION = (-5.0, 35.0)
+AZIMUTH_THETA_STD = 6.0
 OUTLIER_FRACTION = 0.2
 DISTANCE_RANGE = (1.0, 29.0)  # Render for CNN resamples KDE distances outside this range
 
@@ -136,6 +143,11 @@ def sample_viewpoint(rng: np.random.Generator, category: str, mode: str = "prior
         a = rng.uniform(0.0, 360.0)
         e = np.degrees(np.arcsin(rng.uniform(-1.0, 1.0)))
         t = rng.uniform(-180.0, 180.0)
+        return float(a), float(e), float(t), float(rng.uniform(*prior.distance))
+    if mode == "azimuth":
+        a = rng.uniform(0.0, 360.0)
+        e = rng.uniform(*AZIMUTH_ELEVATION)
+        t = rng.normal(0.0, AZIMUTH_THETA_STD)
         return float(a), float(e), float(t), float(rng.uniform(*prior.distance))
     if mode == "kde":
         if kde is None:

@@ -92,6 +92,8 @@ def symmetric_under(points, transform, tol):
 @pytest.mark.parametrize("category", [c for c in CATEGORIES if c not in ("bus", "motorbike", "bicycle")])
 def test_mirror_symmetric_left_right(category):
     for k in range(10):
+        if generate(category, k).params.get("kind") == "lshape":
+            continue  # a sectional's chaise is on one side, as on real ones
         v = verts(generate(category, k))
         assert symmetric_under(v, lambda p: p * [-1, 1, 1], 1e-6 * np.ptp(v)), (category, k)
 
@@ -124,3 +126,34 @@ def test_every_chair_kind_is_built_upright_with_its_back_at_plus_y():
         top = v[v[:, 2] > v[:, 2].min() + 0.8 * np.ptp(v[:, 2])]
         assert top[:, 1].mean() > centre(generate("chair", k))[1], kind
         assert symmetric_under(v, lambda p: p * [-1, 1, 1], 1e-6 * np.ptp(v)), kind
+
+
+#: the part that marks each fronted category's front (-y), or None when the test is on the
+#: upper fifth of the model lying behind its centre (+y: a chair's or sofa's back)
+FRONT_MARK = {"car": "headlight", "bus": "headlight", "train": "headlight", "motorbike": "headlight",
+              "tvmonitor": "screen", "chair": None, "sofa": None}
+
+
+@pytest.mark.parametrize("category", CATEGORIES)
+def test_every_category_draws_at_least_four_kinds_each_in_the_object_frame(category):
+    """Issue 23: each category has >= 4 kinds (Pascal3D+'s CAD subtypes), every kind among the
+    library's 100 models, each kind's first model sane (finite, on the ground, taller than
+    nothing) and, for fronted categories, with its front at -y (aeroplanes: fin at +y)."""
+    from bindelta.assets.categories import KINDS, kind_of
+
+    assert len(KINDS[category]) >= 4
+    first = {}
+    for k in range(100):
+        first.setdefault(kind_of(generate(category, k).params), k)
+    assert set(first) == set(KINDS[category])
+    for kind, k in first.items():
+        m = generate(category, k)
+        v = verts(m)
+        assert np.isfinite(v).all() and np.ptp(v[:, 2]) > 0, kind
+        if category == "aeroplane":
+            assert verts(m, "tail")[:, 1].mean() > centre(m)[1], kind
+        elif category in FRONT_MARK and FRONT_MARK[category]:
+            assert verts(m, FRONT_MARK[category])[:, 1].mean() < centre(m)[1], kind
+        elif category in FRONT_MARK:
+            top = v[v[:, 2] > v[:, 2].min() + 0.8 * np.ptp(v[:, 2])]
+            assert top[:, 1].mean() > centre(m)[1], kind

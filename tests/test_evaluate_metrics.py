@@ -7,7 +7,7 @@ import scipy.linalg
 from scipy.spatial.transform import Rotation
 
 from bindelta import geometry as g
-from bindelta.evaluate.metrics import angle_errors_deg, combine_trials, summarize
+from bindelta.evaluate.metrics import angle_errors_deg, combine_trials, flip_note, summarize
 
 
 def test_metric_is_the_frobenius_logm_form_and_not_the_spectral_one():
@@ -21,7 +21,7 @@ def test_metric_is_the_frobenius_logm_form_and_not_the_spectral_one():
 
 
 def test_medErr_acc_strictly_below_30_and_mean_of_categories():
-    angles = {"car": [10.0, 20.0, 29.9, 30.1, 90.0], "chair": [5.0, 50.0]}
+    angles = {"car": [10.0, 20.0, 29.9, 30.1, 170.0], "chair": [5.0, 50.0]}
     R_true, R_pred, cats = [], [], []
     for c, degs in angles.items():
         for d in degs:
@@ -29,11 +29,19 @@ def test_medErr_acc_strictly_below_30_and_mean_of_categories():
             R_pred.append(g.rot_z(np.radians(d)))
             cats.append(c)
     s = summarize(angle_errors_deg(np.array(R_pred), np.array(R_true)), cats)
-    assert s["per_category"]["car"] == pytest.approx({"n": 5, "mederr_deg": 29.9, "acc": 0.6})
-    assert s["per_category"]["chair"] == pytest.approx({"n": 2, "mederr_deg": 27.5, "acc": 0.5})
-    assert s["mean"] == pytest.approx({"mederr_deg": (29.9 + 27.5) / 2, "acc": 0.55})
-    both = combine_trials([s, {**s, "mean": {"mederr_deg": 30.7, "acc": 0.45}}])
+    # flip: the share above 150 degrees (issue 23), the 170-degree car error only
+    assert s["per_category"]["car"] == pytest.approx({"n": 5, "mederr_deg": 29.9, "acc": 0.6, "flip": 0.2})
+    assert s["per_category"]["chair"] == pytest.approx({"n": 2, "mederr_deg": 27.5, "acc": 0.5, "flip": 0.0})
+    assert s["mean"] == pytest.approx({"mederr_deg": (29.9 + 27.5) / 2, "acc": 0.55, "flip": 0.1})
+    assert flip_note(s).endswith("car 20%, chair 0%; mean 10.0%")
+    both = combine_trials([s, {**s, "mean": {"mederr_deg": 30.7, "acc": 0.45, "flip": 0.3}}])
     assert both["mean"]["acc"] == pytest.approx(0.5) and both["mean"]["acc_std"] == pytest.approx(0.05)
+    assert both["mean"]["flip"] == pytest.approx(0.2)
+    # per model: each model's own median, share and flip
+    by_model = summarize(angle_errors_deg(np.array(R_pred), np.array(R_true)), cats,
+                         ["car_a", "car_a", "car_a", "car_b", "car_b", "chair_a", "chair_a"])
+    assert by_model["per_model"]["car_b"] == pytest.approx({"category": "car", "n": 2, "mederr_deg": 100.05,
+                                                             "acc": 0.0, "flip": 0.5})
 
 
 def test_authors_convention_error_of_a_known_pair():

@@ -26,6 +26,12 @@ def test_prior_viewpoints_have_the_recipes_character():
         assert abs(np.median(t)) < 1.5  # tilt near 0
     uniform = np.array([sample_viewpoint(rng, "car", "uniform") for _ in range(4000)])
     assert abs(np.mean(np.sin(np.radians(uniform[:, 1])))) < 0.05  # uniform on the sphere: sin(e) ~ U(-1, 1)
+    # 'azimuth' (issue 23's test protocol): every azimuth alike, elevation -5..35, theta N(0, 6)
+    a, e, t, d = np.array([sample_viewpoint(rng, "car", "azimuth") for _ in range(4000)]).T
+    counts = np.histogram(a, bins=12, range=(0, 360))[0]
+    assert counts.min() > 250 and counts.max() < 420  # ~333 a bin: no direction favoured
+    assert e.min() >= -5 and e.max() <= 35 and abs(e.mean() - 15) < 1
+    assert abs(t.std() - 6) < 0.4 and abs(t.mean()) < 0.5
 
 
 def test_lights_and_truncation_follow_the_recipe():
