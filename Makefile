@@ -51,58 +51,78 @@ demo: venv osmesa
 	@echo "== 6/6 report: both tables beside the best image-independent guess and a random rotation"
 	$(BIN)/bindelta report $(DEMO)/M_G+ $(DEMO)/R_G --split rendered --out $(DEMO)/report.md
 
-# `make transfer`: train on the bundled library, test on a real ShapeNet chair (issue 16).
-# The recipe of benchmarks/real_cad.py: the library's 100 models per category (70 train), part
-# colours and procedural textures redrawn per render (--materials textured), photo-like
-# augmentation in training (--augment: box jitter, colour, blur, noise, JPEG), the ImageNet
-# EfficientNet-Lite0 at 96 px (at 64 px the real chair's thin frame is 1-2 pixels wide), twice
-# the demo's steps, and for M_G+ the learning rate ramped up over the first 100 steps after
-# its warm-up (--lr-ramp: without it the seed decided whether the run held; README
-# "Synthetic to real"). Test sets: ground-truth box crops (as Pascal3D+ cuts its test objects) of the library's
-# held-out models and, when $(REFERENCE) is there, of the real ShapeNetCore chair, both over the
-# SUN photos of $(REFERENCE)/backgrounds (no training image shows a photo; without them the
-# held-out set uses procedural backgrounds and the real chair is skipped, said in one line).
+# `make transfer`: train on the bundled library, test on real CAD models made elsewhere (issue 23).
+# The recipe of benchmarks/real_cad.py on all 12 categories: the library's 100 models per category
+# (70 train; at least 4 kinds each, assets/sheets/), part colours and procedural textures redrawn per
+# render (--materials textured), photo-like augmentation in training (--augment), the ImageNet
+# EfficientNet-Lite0 at 96 px, and for M_G+ the learning rate ramped up over the first steps after
+# its warm-up (--lr-ramp). 8 renders per category a batch (96 a step over 12 categories) keeps the
+# run near 40 minutes on this project's 2-core CPU. Test sets, ground-truth box crops (as Pascal3D+
+# cuts its test objects) over the SUN photos of $(REFERENCE)/backgrounds (no training image shows a
+# photo; without them the held-out set uses procedural backgrounds and the real sets are skipped):
+# - the library's held-out models (30 a category);
+# - every model of $(REFERENCE)/real_cad (one folder a model, named CATEGORY_NAME, its axes in the
+#   frame line of its source.txt), at the library's viewpoint prior and at every azimuth alike
+#   (--viewpoints azimuth: elevation -5..35, theta N(0, 6));
+# - the ShapeNetCore chair of $(REFERENCE)/shapenet_chair at both distributions.
+# benchmarks/transfer_summary.py then writes benchmarks/results/transfer.{md,json}: per category
+# and per model at both distributions, the flip share (errors above 150 degrees), the wall time.
+# (TRANSFER_MODELS="M_G+ C" adds the classification baseline: about 15 minutes more.)
 TRANSFER := runs/transfer
-TRANSFER_CATEGORIES := aeroplane,car,chair
+TRANSFER_CATEGORIES := all
 REFERENCE ?= ../shared/reference
-TRANSFER_N := 3000
+REAL_CAD := $(REFERENCE)/real_cad
+TRANSFER_N := 2000
 TRANSFER_SIZE := 96
-TRANSFER_TEST_N := 600
-TRANSFER_STEPS := 200
-TRANSFER_INIT := 300
+TRANSFER_TEST_N := 150
+TRANSFER_REAL_N := 80
+TRANSFER_PER_CATEGORY := 8
+TRANSFER_STEPS := 150
+TRANSFER_INIT := 200
 TRANSFER_RAMP := 100
 TRANSFER_SEED := 0
-TRANSFER_TRAIN = --preset quick --size $(TRANSFER_SIZE) --rendered-per-category 16 --lr 1e-3 --lr-decay 0.3 --workers 0 --cache-images \
-  --augment --steps-per-epoch $(TRANSFER_STEPS) --epochs 3 --seed $(TRANSFER_SEED) --resume
+TRANSFER_MODELS := M_G+
+TRANSFER_RESULTS := benchmarks/results
+TRANSFER_TRAIN = --preset quick --size $(TRANSFER_SIZE) --rendered-per-category $(TRANSFER_PER_CATEGORY) --lr 1e-3 \
+  --lr-decay 0.3 --workers 0 --cache-images --augment --steps-per-epoch $(TRANSFER_STEPS) --epochs 3 --seed $(TRANSFER_SEED) --resume
 TRANSFER_BG = $(if $(wildcard $(REFERENCE)/backgrounds),--backgrounds $(REFERENCE)/backgrounds,)
+TRANSFER_TEST = --size $(TRANSFER_SIZE) --shard-size 1000 --workers 2 --seed 1 --crop box $(TRANSFER_BG)
+# the test sets: name, then the render options that make it
+TRANSFER_REAL_SETS := real-prior real-azimuth real-chair-prior real-chair-azimuth
 
 transfer: venv osmesa
-	@echo "== 1/5 render $(TRANSFER_N) training images of each of $(TRANSFER_CATEGORIES) (random colours and textures, resumable)"
+	@mkdir -p $(TRANSFER) && test -f $(TRANSFER)/.started || date +%s > $(TRANSFER)/.started
+	@echo "== 1/5 render $(TRANSFER_N) training images of each of the 12 categories (random colours and textures, resumable)"
 	$(BIN)/bindelta render --category $(TRANSFER_CATEGORIES) --n $(TRANSFER_N) --size $(TRANSFER_SIZE) --shard-size 500 \
 	  --workers 2 --materials textured --out $(TRANSFER)/data --preview $(TRANSFER)/render_preview.png --overwrite
-	@echo "== 2/5 test sets: ground-truth box crops of the held-out library models (and the real chair)"
-	$(BIN)/bindelta render --category $(TRANSFER_CATEGORIES) --n $(TRANSFER_TEST_N) --size $(TRANSFER_SIZE) --shard-size 600 --workers 2 --seed 1 \
-	  --crop box $(TRANSFER_BG) --out $(TRANSFER)/test-library
-	@if [ -f $(REFERENCE)/shapenet_chair/model.obj ]; then \
-	  $(BIN)/bindelta render --category chair --n $(TRANSFER_TEST_N) --size $(TRANSFER_SIZE) --shard-size 600 --workers 2 --seed 1 --crop box \
-	    $(TRANSFER_BG) --models $(REFERENCE)/shapenet_chair/model.obj --frame shapenet --out $(TRANSFER)/test-real-chair; \
-	else echo "note: $(REFERENCE)/shapenet_chair/model.obj is not here: the real-chair test is skipped"; fi
-	@echo "== 3/5 train M_G+ ($(TRANSFER_INIT) steps of M_S+ first, then the learning rate ramped over $(TRANSFER_RAMP) steps) and C on the train models' renders"
-	$(BIN)/bindelta train M_G+ --rendered $(TRANSFER)/data --out $(TRANSFER)/M_G+ $(TRANSFER_TRAIN) --init-steps $(TRANSFER_INIT) \
-	  --lr-ramp $(TRANSFER_RAMP)
-	$(BIN)/bindelta train C --rendered $(TRANSFER)/data --out $(TRANSFER)/C $(TRANSFER_TRAIN)
-	@echo "== 4/5 evaluate both on the held-out library models (and the real chair)"
-	for m in M_G+ C; do \
-	  $(BIN)/bindelta eval --split rendered --root $(TRANSFER)/test-library --checkpoint $(TRANSFER)/$$m \
-	    --out $(TRANSFER)/$$m/eval-held-out-library || exit 1; \
-	  if [ -d $(TRANSFER)/test-real-chair ]; then \
-	    $(BIN)/bindelta eval --split rendered --root $(TRANSFER)/test-real-chair --models all \
-	      --checkpoint $(TRANSFER)/$$m --out $(TRANSFER)/$$m/eval-real-chair || exit 1; fi; \
+	@echo "== 2/5 test sets: the held-out library models, every real CAD model at the prior and at every azimuth, the real chair"
+	$(BIN)/bindelta render --category $(TRANSFER_CATEGORIES) --n $(TRANSFER_TEST_N) $(TRANSFER_TEST) --out $(TRANSFER)/test-library
+	@if [ -d $(REAL_CAD) ] && [ -n "$(TRANSFER_BG)" ]; then \
+	  for v in prior azimuth; do \
+	    $(BIN)/bindelta render --models $(REAL_CAD) --category all --n $(TRANSFER_REAL_N) --viewpoints $$v $(TRANSFER_TEST) \
+	      --out $(TRANSFER)/test-real-$$v || exit 1; \
+	    $(BIN)/bindelta render --models $(REFERENCE)/shapenet_chair/model.obj --frame shapenet --category chair \
+	      --n $(TRANSFER_REAL_N) --viewpoints $$v $(TRANSFER_TEST) --out $(TRANSFER)/test-real-chair-$$v || exit 1; \
+	  done; \
+	else echo "note: $(REAL_CAD) or $(REFERENCE)/backgrounds is not here: the real-CAD tests are skipped"; fi
+	@echo "== 3/5 train $(TRANSFER_MODELS) on the train models' renders (M_G+: $(TRANSFER_INIT) steps of M_S+ first, the learning rate ramped over $(TRANSFER_RAMP) steps)"
+	for m in $(TRANSFER_MODELS); do \
+	  $(BIN)/bindelta train $$m --rendered $(TRANSFER)/data --out $(TRANSFER)/$$m $(TRANSFER_TRAIN) \
+	    $$(case $$m in M_G*) echo --init-steps $(TRANSFER_INIT) --lr-ramp $(TRANSFER_RAMP);; esac) || exit 1; \
 	done
-	@echo "== 5/5 reports beside the best image-independent guess and a random rotation"
-	$(BIN)/bindelta report $(TRANSFER)/M_G+ $(TRANSFER)/C --split held-out-library --out $(TRANSFER)/report-held-out-library.md
-	@if [ -d $(TRANSFER)/test-real-chair ]; then \
-	  $(BIN)/bindelta report $(TRANSFER)/M_G+ $(TRANSFER)/C --split real-chair --out $(TRANSFER)/report-real-chair.md; fi
+	@echo "== 4/5 evaluate on every test set"
+	for m in $(TRANSFER_MODELS); do \
+	  $(BIN)/bindelta eval --split rendered --root $(TRANSFER)/test-library --checkpoint $(TRANSFER)/$$m \
+	    --out $(TRANSFER)/$$m/eval-held-out-library --overwrite || exit 1; \
+	  for t in $(TRANSFER_REAL_SETS); do if [ -d $(TRANSFER)/test-$$t ]; then \
+	    $(BIN)/bindelta eval --split rendered --root $(TRANSFER)/test-$$t --models all --checkpoint $(TRANSFER)/$$m \
+	      --out $(TRANSFER)/$$m/eval-$$t --overwrite || exit 1; fi; done; \
+	done
+	@echo "== 5/5 reports beside the best image-independent guess and a random rotation, and the summary"
+	for t in held-out-library $(TRANSFER_REAL_SETS); do if [ -d $(TRANSFER)/$(firstword $(TRANSFER_MODELS))/eval-$$t ]; then \
+	  $(BIN)/bindelta report $(addprefix $(TRANSFER)/,$(TRANSFER_MODELS)) --split $$t --out $(TRANSFER)/report-$$t.md --overwrite \
+	    || exit 1; fi; done
+	$(BIN)/python benchmarks/transfer_summary.py --work $(TRANSFER) --models "$(TRANSFER_MODELS)" --results $(TRANSFER_RESULTS)
 
 test: venv osmesa
 	$(BIN)/python -m pytest

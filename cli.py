@@ -277,6 +277,19 @@ def render(
 
     _image_file("--preview", preview, overwrite)
     cats = list(CATEGORIES) if category == "all" else [c.strip() for c in category.split(",") if c.strip()]
+    if category == "all" and models is not None and Path(models).is_dir():
+        # 'all' of a folder of one's own models: the categories it holds (ROOT/{category}/,
+        # synset folders, {category}.mat, {category}_NAME/ model folders), said in one line
+        from bindelta.render.job import models_by_category
+
+        held = models_by_category(Path(models))
+        if not held:
+            raise typer.BadParameter(f"{models}: no category's models there (looked for {{category}}/, ShapeNet synset "
+                                     f"folders, {{category}}.mat and {{category}}_NAME/ folders)", param_hint="--models")
+        if len(held) < len(cats):
+            typer.echo(f"note: --category all: {models} holds models of {len(held)} categories: {', '.join(held)}",
+                       err=True)
+        cats = held
     if pascal3d is not None:
         from bindelta.data.pascal3d_fit import write_kde_files
 

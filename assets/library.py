@@ -73,6 +73,13 @@ def default_library_dir() -> Path:
     return Path(env).expanduser() if env else Path(__file__).resolve().parent / "library"
 
 
+def in_library(path: str | Path) -> bool:
+    """Whether a model file is one of a bindelta library's (its folder or the one above
+    carries the library marker): the library's models are closed and outward-facing."""
+    p = Path(str(path).split("#")[0])
+    return any((d / MARKER).is_file() for d in (p.parent, p.parent.parent))
+
+
 def generator_hash() -> str:
     """sha256 of the generator code: a library built by other code is rebuilt."""
     h = hashlib.sha256(f"v{LIBRARY_VERSION}".encode())

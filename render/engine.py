@@ -46,6 +46,7 @@ class RenderModel:
     model_id: str
     scene: object  # trimesh.Scene in the object frame
     vertices: np.ndarray
+    double_sided: bool = False  # faces drawn from both sides (scene.model_meshes): models made elsewhere
 
 
 @dataclass
@@ -128,7 +129,7 @@ class SampleRenderer:
         self.scene = deterministic_scene(pyrender.Scene(bg_color=np.zeros(4)))
         self._meshes = []
         for m in models:
-            meshes = model_meshes(m.scene, backend)
+            meshes = model_meshes(m.scene, backend, double_sided=m.double_sided)
             for mesh in meshes:
                 mesh.is_visible = False
                 self.scene.add(mesh)

@@ -161,19 +161,36 @@ def _model_id(ref: str, root: Path) -> str:
     return p.stem + suffix
 
 
+def _model_folders(root: Path, category: str) -> list[Path]:
+    """ROOT/{category}_*/ folders: one model a folder, named by its category (the layout
+    of ../shared/reference/real_cad: ``car_kenney_suv/suv.glb`` beside its source.txt)."""
+    return sorted(p for p in root.glob(f"{category}_*") if p.is_dir())
+
+
 def _has_category_entry(root: Path, category: str) -> bool:
-    return any(c.exists() for c in (root / category, root / SHAPENET_SYNSETS[category], root / f"{category}.mat"))
+    return any(c.exists() for c in (root / category, root / SHAPENET_SYNSETS[category], root / f"{category}.mat")) \
+        or bool(_model_folders(root, category))
 
 
-def category_model_files(root: Path, category: str) -> Path:
+def models_by_category(root: Path) -> list[str]:
+    """The categories (in CATEGORIES order) a folder of models holds, as
+    :func:`category_model_files` finds them."""
+    return [c for c in CATEGORIES if _has_category_entry(root, c)]
+
+
+def category_model_files(root: Path, category: str) -> list[Path]:
     """Where a user's models of ``category`` are under ``root`` for ``--category all``:
-    ROOT/{category}/, ROOT/{shapenet synset}/, ROOT/{category}.mat or ROOT/{category}/."""
+    ROOT/{category}/, ROOT/{shapenet synset}/, ROOT/{category}.mat, or one folder a model
+    named ROOT/{category}_NAME/ (each such folder's name is its model's id)."""
     for cand in (root / category, root / SHAPENET_SYNSETS[category], root / f"{category}.mat"):
         if cand.exists():
-            return cand
+            return [cand]
+    folders = _model_folders(root, category)
+    if folders:
+        return folders
     raise RenderJobError(
-        f"--models {root}: no models for {category} (looked for {category}/, {SHAPENET_SYNSETS[category]}/ "
-        f"and {category}.mat)")
+        f"--models {root}: no models for {category} (looked for {category}/, {SHAPENET_SYNSETS[category]}/, "
+        f"{category}.mat and {category}_*/ folders)")
 
 
 def resolve_models(config: RenderConfig, category: str, warn) -> list[ModelRef]:
@@ -199,14 +216,15 @@ def resolve_models(config: RenderConfig, category: str, warn) -> list[ModelRef]:
         if root.is_dir() and (len(config.categories) > 1 or _has_category_entry(root, category)):
             where = category_model_files(root, category)
         else:
-            where = root
-        files = list_models(where)
+            where = [root]
+        per_folder = where != [root] and all(w.name.startswith(f"{category}_") for w in where)
+        files = [(ref, w) for w in where for ref in list_models(w)]
         from bindelta.assets.library import split_of
 
         entries = []
         seen: dict[str, int] = {}
-        for i, ref in enumerate(files):
-            mid = _model_id(ref, root)
+        for i, (ref, folder) in enumerate(files):
+            mid = folder.name if per_folder else _model_id(ref, root)
             seen[mid] = seen.get(mid, 0) + 1
             if seen[mid] > 1:
                 mid = f"{mid}_{seen[mid]}"
@@ -270,6 +288,7 @@ def _worker_init(progress_queue=None, threads: int | None = None, parent: int | 
 
 def _renderer_for(recipe: Recipe):
     """This process's SampleRenderer for the recipe's models (kept between shards)."""
+    from bindelta.assets.library import in_library
     from bindelta.assets.loaders import load_model
     from bindelta.render.backgrounds import PhotoBackgrounds
     from bindelta.render.engine import RenderModel, SampleRenderer
@@ -281,7 +300,7 @@ def _renderer_for(recipe: Recipe):
         for m in recipe.models:
             lm = load_model(m.path, frame=m.frame)
             verts = np.concatenate([g.vertices for g in lm.scene.geometry.values()])
-            models.append(RenderModel(m.model_id, lm.scene, verts))
+            models.append(RenderModel(m.model_id, lm.scene, verts, double_sided=not in_library(m.path)))
         photos = PhotoBackgrounds([Path(p) for p in recipe.photos]) if recipe.photos else None
         _WORKER["renderer"] = SampleRenderer(models, size=recipe.size, supersample=recipe.supersample,
                                              photos=photos, image_format=recipe.image_format,

@@ -47,6 +47,7 @@ def parse_views(spec: str) -> list[tuple[float, float, float]]:
 def render_models(loaded_models: Sequence, views, size: int = 112, background=(236, 236, 236),
                   backend: str | None = None) -> list[np.ndarray]:
     """Render every model (LoadedModel) at every view: a flat list, model-major, (size, size, 3) uint8."""
+    from bindelta.assets.library import in_library
     from bindelta.render.offscreen import OffscreenRenderer
     from bindelta.render.scene import display_scene
 
@@ -54,7 +55,7 @@ def render_models(loaded_models: Sequence, views, size: int = 112, background=(2
     images = []
     with OffscreenRenderer(size, size, backend=backend) as renderer:
         for lm in loaded_models:
-            scene = display_scene(lm.scene, backend=backend)
+            scene = display_scene(lm.scene, backend=backend, double_sided=not in_library(lm.path))
             for a, e, t in views:
                 v = renderer.render(scene, a, e, t, SHEET_DISTANCE, SHEET_YFOV_DEG)
                 m = v.mask[..., None]

@@ -63,22 +63,48 @@ def look_at_origin(direction) -> np.ndarray:
     return pose
 
 
-def model_meshes(trimesh_scene, backend: str | None = None) -> list:
+def two_sided(mesh):
+    """``mesh`` (trimesh.Trimesh) with every face twice, the copy wound the other way, so
+    that under back-face culling each face shows the side facing the camera with a normal
+    toward it: the look of Blender's two-sided faces (Render for CNN rendered with Blender).
+    Vertices (and so UVs) are shared; per-face colours are doubled with the faces."""
+    import trimesh
+
+    faces = np.asarray(mesh.faces)
+    kind = getattr(mesh.visual, "kind", None)
+    face_colors = np.asarray(mesh.visual.face_colors) if kind == "face" else None
+    out = trimesh.Trimesh(vertices=mesh.vertices, faces=np.vstack([faces, faces[:, ::-1]]),
+                          visual=mesh.visual.copy() if kind != "face" else None, process=False)
+    if face_colors is not None:
+        out.visual.face_colors = np.vstack([face_colors, face_colors])
+    return out
+
+
+def model_meshes(trimesh_scene, backend: str | None = None, double_sided: bool = False) -> list:
     """The model as pyrender Meshes: one Mesh holding a primitive per geometry.
 
     Textures and materials come through pyrender's own trimesh conversion; meshes
     keep their vertex normals (smooth shading, creases where the file has them). One
     Mesh (one scene node) per model keeps pyrender's per-node work per frame small.
+
+    ``double_sided``: draw every face from both sides (:func:`two_sided`, flat shading from
+    the faces' own normals). For models made elsewhere: real CAD files (ModelNet, ShapeNet)
+    have open surfaces and faces wound either way, which back-face culling would drop
+    (a ModelNet airliner rendered one-sided lost about half its faces). The bundled
+    library's closed, outward parts need not: its bytes stay as they were.
     """
     pyrender = import_pyrender(backend)
-    return [pyrender.Mesh.from_trimesh(list(trimesh_scene.geometry.values()), smooth=True)]
+    geometries = list(trimesh_scene.geometry.values())
+    if double_sided:
+        return [pyrender.Mesh.from_trimesh([two_sided(g) for g in geometries], smooth=False)]
+    return [pyrender.Mesh.from_trimesh(geometries, smooth=True)]
 
 
-def model_scene(trimesh_scene, ambient: float = 0.35, backend: str | None = None):
+def model_scene(trimesh_scene, ambient: float = 0.35, backend: str | None = None, double_sided: bool = False):
     """A pyrender Scene holding every mesh of ``trimesh_scene`` (no camera, no lights but ambient)."""
     pyrender = import_pyrender(backend)
     scene = deterministic_scene(pyrender.Scene(ambient_light=np.full(3, ambient), bg_color=np.zeros(4)))
-    for mesh in model_meshes(trimesh_scene, backend):
+    for mesh in model_meshes(trimesh_scene, backend, double_sided=double_sided):
         scene.add(mesh)
     return scene
 
@@ -90,9 +116,9 @@ def add_default_lights(scene, backend: str | None = None) -> None:
     scene.add(pyrender.DirectionalLight(intensity=1.5), pose=look_at_origin([-1.5, 1.5, 1.0]))
 
 
-def display_scene(trimesh_scene, ambient: float = 0.35, backend: str | None = None):
+def display_scene(trimesh_scene, ambient: float = 0.35, backend: str | None = None, double_sided: bool = False):
     """The scene every picture of a model uses (contact sheets, evaluation galleries, the
     prediction overlay): the model, an ambient light and :func:`add_default_lights`."""
-    scene = model_scene(trimesh_scene, ambient=ambient, backend=backend)
+    scene = model_scene(trimesh_scene, ambient=ambient, backend=backend, double_sided=double_sided)
     add_default_lights(scene, backend=backend)
     return scene

@@ -1,0 +1,199 @@
+"""The figures of ``make transfer``: synthetic to real on every category, per model, at two
+viewpoint distributions.
+
+    .venv/bin/python benchmarks/transfer_summary.py [--work runs/transfer] [--models "M_G+"]
+                                                    [--results benchmarks/results]
+
+Reads what ``make transfer`` evaluated (``WORK/{model}/eval-{set}/metrics.json``, the sets
+``held-out-library``, ``real-prior``, ``real-azimuth``, ``real-chair-prior`` and
+``real-chair-azimuth``) and writes ``RESULTS/transfer.{md,json}``:
+
+* per category: the held-out library's MedErr, and the real-CAD set's MedErr and flip share
+  (errors above 150 degrees) at the library's viewpoint prior and at every azimuth alike,
+  with the mean over the categories the real set covers (the paper's mean: every category
+  counts once, symmetric ones too);
+* per real model: the same, and whether it has a distinct front (its ``source.txt`` frame
+  line names one, and its category is one with a front: car, bus, train, aeroplane,
+  motorbike, bicycle, sofa, chair);
+* the ShapeNet chair at both distributions;
+* the references (the best image-independent guess and a random rotation) on each set;
+* issue 23's targets (mean MedErr <= 25 at both distributions, no model with a distinct
+  front above 45) as measured, met or not;
+* the command, the commit, the machine, and the wall time from ``WORK/.started`` (written
+  by ``make transfer`` when it began) to the newest evaluation.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+#: categories whose objects have a distinct front (issue 23, point 4)
+FRONTED = ("car", "bus", "train", "aeroplane", "motorbike", "bicycle", "sofa", "chair")
+TARGET_MEAN, TARGET_MODEL = 25.0, 45.0
+SETS = ("held-out-library", "real-prior", "real-azimuth", "real-chair-prior", "real-chair-azimuth")
+
+
+def commit() -> str:
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE, capture_output=True, text=True,
+                              check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=HERE,
+                               capture_output=True, text=True).stdout.strip()
+        return head + (" with uncommitted changes" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def has_front(model_path: str | None, category: str) -> bool:
+    """A distinct front: a fronted category and a frame that names a front (not ``none``)."""
+    from bindelta.assets.loaders import frame_file
+
+    if category not in FRONTED:
+        return False
+    stated = frame_file(Path(model_path)) if model_path else None
+    return stated is None or not stated[1].endswith(",none")
+
+
+def model_paths(data: Path) -> dict:
+    """{model id: its file} from the test set's manifests."""
+    out = {}
+    for manifest in sorted(data.glob("*/manifest.json")):
+        for mid, entry in json.loads(manifest.read_text()).get("models", {}).items():
+            out[mid] = entry.get("path")
+    return out
+
+
+def summarise_model(work: Path, model: str) -> dict:
+    from bindelta.evaluate.report import references
+
+    run = work / model
+    out = {}
+    for s in SETS:
+        path = run / f"eval-{s}" / "metrics.json"
+        if not path.is_file():
+            continue
+        m = json.loads(path.read_text())
+        refs = references(run, s)
+        out[s] = {"mean": m["mean"], "per_category": m["per_category"], "per_model": m.get("per_model", {}),
+                  "references": {k: v["mean"] for k, v in refs.items()}, "written": path.stat().st_mtime}
+    return out
+
+
+def fmt(v, spec=".1f", pct=False) -> str:
+    if v is None:
+        return "-"
+    return f"{100 * v:.0f}%" if pct else format(v, spec)
+
+
+def markdown(model: str, r: dict, paths: dict) -> tuple[list[str], dict]:
+    """The tables of one trained model, and the targets as measured."""
+    from bindelta import CATEGORIES
+    from bindelta.evaluate.metrics import SHORT
+
+    lines = [f"## {model}", ""]
+    lib, prior, azi = r.get("held-out-library"), r.get("real-prior"), r.get("real-azimuth")
+    targets = {}
+    if prior and azi:
+        cats = [c for c in CATEGORIES if c in prior["per_category"]]
+        lines += ["Per category (MedErr in degrees; flip: the share of errors above 150 degrees). The real set's "
+                  "means are over the categories it covers, each counted once.", "",
+                  "| | " + " | ".join(SHORT.get(c, c) for c in cats) + " | Mean |",
+                  "|---|" + "---|" * (len(cats) + 1)]
+
+        def cells(res, key, pct=False):
+            return [fmt(res["per_category"].get(c, {}).get(key), pct=pct) for c in cats]
+
+        def mean_over(res, key):
+            vals = [res["per_category"][c][key] for c in cats if c in res["per_category"]]
+            return sum(vals) / len(vals) if vals else None
+
+        if lib:
+            lines.append("| held-out library, prior | " + " | ".join(cells(lib, "mederr_deg")) + " | "
+                         + fmt(mean_over(lib, "mederr_deg"), ".2f") + " |")
+        for name, res in (("real CAD, prior", prior), ("real CAD, every azimuth", azi)):
+            lines.append(f"| {name} | " + " | ".join(cells(res, "mederr_deg")) + " | "
+                         + fmt(mean_over(res, "mederr_deg"), ".2f") + " |")
+            lines.append(f"| flip, {name} | " + " | ".join(cells(res, "flip", True)) + " | "
+                         + fmt(mean_over(res, "flip"), pct=True) + " |")
+        lines += ["", "Per real model:", "", "| model | category | distinct front | prior MedErr | flip | "
+                  "every azimuth MedErr | flip |", "|---|---|---|---|---|---|---|"]
+        worst = []
+        for mid, p in sorted(prior["per_model"].items(), key=lambda kv: (kv[1]["category"], kv[0])):
+            a = azi["per_model"].get(mid, {})
+            front = has_front(paths.get(mid), p["category"])
+            lines.append(f"| {mid} | {p['category']} | {'yes' if front else 'no'} | {fmt(p['mederr_deg'])} | "
+                         f"{fmt(p['flip'], pct=True)} | {fmt(a.get('mederr_deg'))} | {fmt(a.get('flip'), pct=True)} |")
+            if front:
+                worst.append((max(p["mederr_deg"], a.get("mederr_deg", 0.0)), mid))
+        worst.sort(reverse=True)
+        mp, ma = mean_over(prior, "mederr_deg"), mean_over(azi, "mederr_deg")
+        targets = {"mean_mederr_prior": mp, "mean_mederr_azimuth": ma,
+                   "mean_met": bool(mp <= TARGET_MEAN and ma <= TARGET_MEAN),
+                   "fronted_models_above_45": [m for e, m in worst if e > TARGET_MODEL],
+                   "worst_fronted": worst[0] if worst else None}
+        lines += ["", f"Issue 23's targets as measured: mean MedErr {mp:.1f} (prior) and {ma:.1f} (every azimuth) "
+                  f"against <= {TARGET_MEAN:g}: {'met' if targets['mean_met'] else 'not met'}; models with a "
+                  f"distinct front above {TARGET_MODEL:g} degrees at either distribution: "
+                  f"{', '.join(targets['fronted_models_above_45']) or 'none'}.", ""]
+    chair = [(s, r[s]) for s in ("real-chair-prior", "real-chair-azimuth") if s in r]
+    if chair:
+        lines += ["The ShapeNet chair (../shared/reference/shapenet_chair): "
+                  + "; ".join(f"{s.replace('real-chair-', '')}: MedErr {fmt(v['mean']['mederr_deg'])}, "
+                              f"Acc_pi/6 {fmt(v['mean']['acc'], '.3f')}, flip {fmt(v['mean']['flip'], pct=True)}"
+                              for s, v in chair) + ".", ""]
+    lines += ["References on the same test sets (mean MedErr / Acc_pi/6 over the set's categories): "
+              + "; ".join(f"{s}: best image-independent guess {v['references']['constant']['mederr_deg']:.1f} / "
+                          f"{v['references']['constant']['acc']:.3f}, random rotation "
+                          f"{v['references']['random']['mederr_deg']:.1f} / {v['references']['random']['acc']:.3f}"
+                          for s, v in r.items()) + ".", ""]
+    return lines, targets
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--work", default="runs/transfer")
+    ap.add_argument("--models", default="M_G+", help="the trained runs under --work, space-separated")
+    ap.add_argument("--results", default=str(HERE / "results"))
+    args = ap.parse_args()
+    import torch
+
+    work = Path(args.work)
+    results, md = {}, []
+    paths = model_paths(work / "test-real-prior")
+    newest = 0.0
+    for model in args.models.split():
+        r = summarise_model(work, model)
+        if not r:
+            sys.exit(f"{work / model}: no evaluations (run make transfer first)")
+        newest = max([newest] + [v.pop("written") for v in r.values()])
+        lines, targets = markdown(model, r, paths)
+        md += lines
+        results[model] = {**r, "targets": targets}
+    started = work / ".started"
+    seconds = newest - float(started.read_text().strip()) if started.is_file() else None
+    machine = (torch.cuda.get_device_name(0) if torch.cuda.is_available()
+               else f"{platform.platform()}, {os.cpu_count()} cores, no GPU")
+    wall = f"{seconds / 60:.1f} minutes" if seconds is not None else "unknown (no WORK/.started)"
+    head = ["# Synthetic to real on every category: make transfer", "",
+            "Command: `make transfer` (then `python benchmarks/transfer_summary.py`)", "",
+            f"Commit: {commit()}", "", f"Machine: {machine}, torch {torch.__version__}", "",
+            f"Wall time of make transfer, from its start to the last evaluation: {wall}", ""]
+    out = Path(args.results)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "transfer.md").write_text("\n".join(head + md))
+    (out / "transfer.json").write_text(json.dumps({"command": "make transfer", "commit": commit(), "machine": machine,
+                                                   "wall_seconds": round(seconds, 1) if seconds else None,
+                                                   "results": results}, indent=1) + "\n")
+    print("\n".join(head + md))
+    print(f"wrote {out / 'transfer.md'} and {out / 'transfer.json'}")
+
+
+if __name__ == "__main__":
+    main()
