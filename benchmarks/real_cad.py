@@ -12,7 +12,11 @@ which no training set ever shows: training backgrounds are procedural):
 
 * held-out library: the library's test models (indices 7, 8, 9 of every ten);
 * real chair: the ShapeNetCore chair of ``../shared/reference/shapenet_chair``
-  (``--frame shapenet``), a model made elsewhere.
+  (``--frame shapenet``), a model made elsewhere;
+* real CAD, at the prior and at every azimuth (``--viewpoints azimuth``): every model of
+  ``../shared/reference/real_cad`` of the run's categories (one folder a model, its axes
+  in its ``source.txt``), 80 renders a category; the mean MedErr over the categories it
+  covers, with the flip share (errors above 150 degrees) in brackets, per model in the json.
 
 It prints and writes (``benchmarks/results/real_cad.{md,json}``, the curve as
 ``real_cad_curve.png``) both errors side by side for
@@ -67,7 +71,22 @@ def test_sets(work: Path, categories, n_test: int, size: int, library: Path) -> 
                      library=str(library))
     chair = render(work / f"test-real-chair-{size}px", ["chair"], n_test, size, crop="box", backgrounds=photos, seed=1,
                    models=str(REFERENCE / "shapenet_chair" / "model.obj"), frame="shapenet")
-    return {"held-out library": (library, "test"), "real chair": (chair, "all")}
+    sets = {"held-out library": (library, "test"), "real chair": (chair, "all")}
+    # every model of the real-CAD development set of the run's categories (one folder a
+    # model, its frame line in source.txt), at the library's prior and at every azimuth
+    from bindelta.render.job import models_by_category
+
+    real = REFERENCE / "real_cad"
+    held = [c for c in (models_by_category(real) if real.is_dir() else []) if c in categories]
+    for viewpoints in ("prior", "azimuth") if held else ():
+        sets[f"real CAD {viewpoints}"] = (render(work / f"test-real-cad-{viewpoints}-{size}px", held, REAL_N, size,
+                                                 crop="box", backgrounds=photos, seed=1, models=str(real),
+                                                 viewpoints=viewpoints), "all")
+    return sets
+
+
+#: renders per category of the real-CAD development set, per viewpoint distribution (make transfer's)
+REAL_N = 80
 
 
 #: each lever changes one thing of the recipe (textured materials, augmentation, ImageNet
@@ -98,7 +117,7 @@ def run_one(work: Path, name: str, model: str, categories, variants: int, n: int
     for test, (root, models) in tests(size).items():
         m = evaluate_run(work / name, "rendered", root, out=work / name / f"eval-{test.replace(' ', '-')}",
                          models=models, pictures=False, log=lambda s: None)
-        out[test] = {"mean": m["mean"], "per_category": m["per_category"]}
+        out[test] = {"mean": m["mean"], "per_category": m["per_category"], "per_model": m.get("per_model", {})}
     out["minutes"] = round((time.perf_counter() - t0) / 60, 1)
     return out
 
@@ -116,9 +135,12 @@ def schedule(model: str, **overrides) -> str:
 
 def row(label: str, r: dict) -> str:
     lib, chair = r["held-out library"], r["real chair"]
+    real = [r.get(f"real CAD {v}", {}).get("mean", {}) for v in ("prior", "azimuth")]
     return (f"| {label} | {lib['mean']['mederr_deg']:.1f} | {lib['mean']['acc']:.3f} | "
             f"{lib['per_category'].get('chair', {}).get('mederr_deg', float('nan')):.1f} | "
-            f"{chair['mean']['mederr_deg']:.1f} | {chair['mean']['acc']:.3f} | {r['minutes']} |")
+            f"{chair['mean']['mederr_deg']:.1f} | {chair['mean']['acc']:.3f} | "
+            + " | ".join(f"{m['mederr_deg']:.1f} ({100 * m['flip']:.0f}%)" if m else "-" for m in real)
+            + f" | {r['minutes']} |")
 
 
 def main():
@@ -183,7 +205,7 @@ def main():
     refs = {test: references(work / first, test.replace(" ", "-")) for test in tests(args.size)} if first else {}
     results["references"] = {t: {k: v["mean"] for k, v in r.items()} for t, r in refs.items()}
     header = ("| run | held-out library MedErr | Acc_pi/6 | library chairs MedErr | real chair MedErr | Acc_pi/6 "
-              "| minutes |\n|---|---|---|---|---|---|---|")
+              "| real CAD, prior: MedErr (flip) | real CAD, every azimuth | minutes |\n|---|---|---|---|---|---|---|---|---|")
     md = [f"# Synthetic to real: {args.model} on {', '.join(cats)}", "",
           f"Command: `{' '.join([Path(sys.executable).name, *sys.argv])}`", "",
           f"Machine: {platform.platform()}, {os.cpu_count()} cores, torch {torch.__version__}"

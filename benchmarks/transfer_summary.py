@@ -30,7 +30,6 @@ import os
 import platform
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -86,6 +85,39 @@ def summarise_model(work: Path, model: str) -> dict:
     return out
 
 
+def flip_analysis(run: Path, test: str) -> dict:
+    """What the flipped predictions (error > 150 degrees) of a test set have in common, per
+    category: how many, the true azimuth's quarter (front 315-45, right 45-135, back
+    135-225, left 225-315; azimuth 0 = seen from the front), and how often one of the
+    top-k hypotheses (M_G+'s bins after their deltas) lies within 30 degrees of the truth."""
+    import numpy as np
+
+    from bindelta import geometry as g
+    from bindelta.evaluate.metrics import FLIP_THRESHOLD_DEG
+
+    path = run / f"eval-{test}" / "predictions.jsonl"
+    if not path.is_file():
+        return {}
+    out: dict = {}
+    for line in path.read_text().splitlines():
+        p = json.loads(line)
+        if p.get("trial", 0) != 0:
+            continue
+        c = out.setdefault(p["category"], {"n": 0, "flips": 0, "quarters": {"front": 0, "right": 0, "back": 0,
+                                                                             "left": 0}, "topk_right": 0})
+        c["n"] += 1
+        if p["error_deg"] <= FLIP_THRESHOLD_DEG:
+            continue
+        c["flips"] += 1
+        R_true = np.asarray(p["rotation_gt"])
+        azimuth = g.rotation_to_viewpoint(R_true)[0] % 360.0
+        c["quarters"][("front", "right", "back", "left")[int(((azimuth + 45.0) % 360.0) // 90.0)]] += 1
+        tops = p.get("top_k", {}).get("rotations", [])
+        if any(np.degrees(g.geodesic_distance(np.asarray(R), R_true)) < 30.0 for R in tops):
+            c["topk_right"] += 1
+    return out
+
+
 def fmt(v, spec=".1f", pct=False) -> str:
     if v is None:
         return "-"
@@ -122,6 +154,12 @@ def markdown(model: str, r: dict, paths: dict) -> tuple[list[str], dict]:
                          + fmt(mean_over(res, "mederr_deg"), ".2f") + " |")
             lines.append(f"| flip, {name} | " + " | ".join(cells(res, "flip", True)) + " | "
                          + fmt(mean_over(res, "flip"), pct=True) + " |")
+        if lib:
+            every = [c for c in CATEGORIES if c in lib["per_category"]]
+            lines += ["", f"The held-out library over all its {len(every)} categories: mean MedErr "
+                      f"{lib['mean']['mederr_deg']:.2f}, Acc_pi/6 {lib['mean']['acc']:.3f}, flip "
+                      f"{fmt(lib['mean'].get('flip'), pct=True)}; per category: "
+                      + ", ".join(f"{SHORT.get(c, c)} {lib['per_category'][c]['mederr_deg']:.1f}" for c in every) + "."]
         lines += ["", "Per real model:", "", "| model | category | distinct front | prior MedErr | flip | "
                   "every azimuth MedErr | flip |", "|---|---|---|---|---|---|---|"]
         worst = []
@@ -175,7 +213,21 @@ def main() -> None:
         newest = max([newest] + [v.pop("written") for v in r.values()])
         lines, targets = markdown(model, r, paths)
         md += lines
-        results[model] = {**r, "targets": targets}
+        flips = {t: flip_analysis(work / model, t) for t in ("held-out-library", "real-prior", "real-azimuth")}
+        md += ["### The flipped predictions (error above 150 degrees)", "",
+               "Per category with flips: flips / objects, the true azimuth's quarter of each flip "
+               "(front 315-45, right 45-135, back 135-225, left 225-315), and how many flips have a top-3 "
+               "hypothesis within 30 degrees of the truth.", "",
+               "| test set | category | flips | front | right | back | left | top-3 holds the truth |",
+               "|---|---|---|---|---|---|---|---|"]
+        for t, per in flips.items():
+            for c, v in per.items():
+                if v["flips"]:
+                    q = v["quarters"]
+                    md.append(f"| {t} | {c} | {v['flips']} / {v['n']} | {q['front']} | {q['right']} | {q['back']} | "
+                              f"{q['left']} | {v['topk_right']} |")
+        md.append("")
+        results[model] = {**r, "targets": targets, "flips": flips}
     started = work / ".started"
     seconds = newest - float(started.read_text().strip()) if started.is_file() else None
     machine = (torch.cuda.get_device_name(0) if torch.cuda.is_available()

@@ -129,3 +129,49 @@ def test_missing_file_and_folder_listing(tmp_path):
     refs = list_models(tmp_path)
     assert refs == sorted([str(synset / "model.obj"), str(tmp_path / "other.stl")])
     assert load_model(synset / "model.obj").frame == "shapenet"  # found inside a synset folder
+
+
+def test_a_frame_file_beside_the_model_states_its_axes(tmp_path):
+    """frame: up=... front=... in <stem>.frame, frame.txt or source.txt (the model's folder or
+    the one above); an explicit frame wins; front=none stands any square axis in; a
+    model_normalized.obj without one is ShapeNet v2 (+y up, front -z)."""
+    from bindelta.assets.loaders import default_frame, frame_file
+
+    box = trimesh.creation.box(extents=(1.0, 0.5, 3.0))  # long along the file's z
+    (tmp_path / "a").mkdir()
+    box.export(tmp_path / "a" / "thing.obj")
+    assert default_frame(tmp_path / "a" / "thing.obj") == "pascal3d"
+    (tmp_path / "a" / "source.txt").write_text("licence: CC0\nFrame: UP=+Y Front=+Z (checked by eye)\n")
+    assert frame_file(tmp_path / "a" / "thing.obj") == (tmp_path / "a" / "source.txt", "+y,+z")
+    lm = load_model(tmp_path / "a" / "thing.obj")
+    assert lm.frame == "+y,+z"
+    ext = np.ptp(all_vertices(lm), 0)
+    assert np.argmax(ext) == 1 and np.argmin(ext) == 2  # the file's z (front) is the object's y; y (up) is z
+    assert load_model(tmp_path / "a" / "thing.obj", frame="pascal3d").frame == "pascal3d"  # explicit wins
+    (tmp_path / "a" / "thing.frame").write_text("frame: up=+z front=none\n")  # <stem>.frame comes first
+    assert load_model(tmp_path / "a" / "thing.obj").frame == "+z,none"
+    np.testing.assert_allclose(frame_rotation("+z,none") @ [0, 0, 1], [0, 0, 1], atol=1e-15)
+    # ShapeNet v2's layout: models/model_normalized.obj, the frame file one folder up
+    (tmp_path / "sn" / "models").mkdir(parents=True)
+    box.export(tmp_path / "sn" / "models" / "model_normalized.obj")
+    assert default_frame(tmp_path / "sn" / "models" / "model_normalized.obj") == "shapenet-v2"
+    (tmp_path / "sn" / "source.txt").write_text("frame: up=+Y front=-X\n")
+    assert default_frame(tmp_path / "sn" / "models" / "model_normalized.obj") == "+y,-x"
+
+
+def test_the_real_cad_development_set_loads_in_its_stated_frames(reference_dir):
+    """Every model of ../shared/reference/real_cad loads, in the frame its source.txt states."""
+    import re
+
+    root = reference_dir / "real_cad"
+    if not root.is_dir():
+        pytest.skip(f"{root} is not here (the real-CAD development set)")
+    folders = sorted(p for p in root.iterdir() if p.is_dir())
+    assert len(folders) >= 8
+    for folder in folders:
+        stated = re.search(r"frame:\s*up=(\S+)\s+front=(\S+)", (folder / "source.txt").read_text(), re.I)
+        refs = list_models(folder)
+        assert len(refs) == 1, folder.name
+        lm = load_model(refs[0])
+        assert lm.frame == f"{stated.group(1)},{stated.group(2)}".lower(), folder.name
+        assert lm.faces > 100

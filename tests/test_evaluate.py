@@ -49,6 +49,14 @@ def test_eval_rendered_writes_everything(trained):
     err = np.degrees(g.geodesic_distance(np.array(first["rotation"]), np.array(first["rotation_gt"])))
     assert err == pytest.approx(first["error_deg"], abs=1e-3)
     assert "MedErr" in (out / "table.md").read_text() and (out / "table.csv").read_text().startswith("metric,bottle,car,chair,Mean")
+    # the flip share (issue 23): per category in metrics.json and a note under the table, and
+    # each model's own figures (the first trial's)
+    errors = np.array([l["error_deg"] for l in lines if l["trial"] == 0 and l["category"] == "car"])
+    assert m["per_trial"][0]["per_category"]["car"]["flip"] == pytest.approx(np.mean(errors > 150))
+    assert "Errors above 150 degrees" in (out / "table.md").read_text()
+    per_model = m["per_trial"][0]["per_model"]
+    assert {v["category"] for v in per_model.values()} == set(CATS) and sum(v["n"] for v in per_model.values()) == 18
+    assert m["per_model"] == per_model
     for png in ["per_category.png", "error_cdf.png"] + [f"gallery_{c}.png" for c in CATS]:
         im = Image.open(out / png)
         assert im.size[0] > 100 and np.asarray(im.convert("L")).std() > 5  # not blank

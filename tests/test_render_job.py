@@ -17,6 +17,7 @@ from PIL import Image
 
 from bindelta import CATEGORIES
 from bindelta import geometry as g
+from bindelta.assets.loaders import load_model
 from bindelta.render.job import RenderConfig, RenderJobError, run_render_job
 from bindelta.shards import read_manifest, read_member
 
@@ -348,3 +349,57 @@ def test_textured_materials(library, tmp_path):
     assert not (tmp_path / "bad" / "car").exists()
     uv = box_uv(np.array([[0.1, 0.2, 0.3], [0.1, 0.2, 0.3], [0.1, 0.2, 0.3]]), np.eye(3))
     assert np.allclose(uv, [[0.4, 0.6], [0.2, 0.6], [0.2, 0.4]])  # across x: (y, z); y: (x, z); z: (x, y); x2/unit
+
+
+def test_one_folder_a_model_with_frame_files(library, tmp_path):
+    """ROOT/{category}_NAME/ folders (the layout of ../shared/reference/real_cad): --category all
+    takes the categories the folder holds, each model's id is its folder's name, and each
+    model is read in the frame its source.txt states."""
+    root = tmp_path / "mine"
+    for name, extents, frame in (("car_long", (0.8, 0.6, 2.0), "up=+Y front=+Z"),
+                                 ("car_short", (0.9, 0.7, 1.6), "up=+Y front=+Z"),
+                                 ("bottle_round", (0.3, 1.0, 0.3), "up=+Y front=none")):
+        (root / name).mkdir(parents=True)
+        trimesh.creation.box(extents=extents).export(root / name / "mesh.obj")
+        (root / name / "source.txt").write_text(f"made for a test\nframe: {frame}\n")
+    from bindelta.render.job import models_by_category
+
+    assert models_by_category(root) == ["bottle", "car"]
+    ms = job(tmp_path / "out", library, models=str(root), categories=["bottle", "car"], n=4)
+    assert sorted(ms["car"]["models"]) == ["car_long", "car_short"]
+    assert {v["frame"] for v in ms["car"]["models"].values()} == {"+y,+z"}
+    assert ms["bottle"]["models"]["bottle_round"]["frame"] == "+y,none"
+    # the car's long axis (the file's z) became the object's y (front -y): length along y
+    lm = load_model(ms["car"]["models"]["car_long"]["path"])
+    v = np.concatenate([g.vertices for g in lm.scene.geometry.values()])
+    assert np.argmax(np.ptp(v, 0)) == 1
+    out = subprocess.run([BINDELTA, "render", "--models", str(root), "--category", "all", "--n", "2", "--size", "32",
+                          "--workers", "1", "--out", str(tmp_path / "cli")], capture_output=True, text=True,
+                         env={**os.environ, "BINDELTA_LIBRARY": str(library)}, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "holds models of 2 categories: bottle, car" in out.stderr
+    assert sorted(p.name for p in (tmp_path / "cli").iterdir() if p.is_dir()) == ["bottle", "car"]
+
+
+def test_models_made_elsewhere_are_drawn_two_sided(tmp_path):
+    """An open surface whose faces are wound away from the camera: culled when drawn one-sided
+    (the library's closed parts), seen when drawn two-sided (models made elsewhere), and lit
+    from the camera's side."""
+    from bindelta.render.offscreen import OffscreenRenderer
+    from bindelta.render.scene import add_default_lights, model_scene, two_sided
+
+    # a square in the x-z plane whose face normal points to +y: away from a camera at azimuth 0 (at -y)
+    sheet = trimesh.Trimesh(vertices=[[-0.5, 0, -0.5], [0.5, 0, -0.5], [0.5, 0, 0.5], [-0.5, 0, 0.5]],
+                            faces=[[0, 2, 1], [0, 3, 2]], process=False)
+    assert np.allclose(sheet.face_normals, [0, 1, 0])
+    doubled = two_sided(sheet)
+    assert len(doubled.faces) == 4 and np.allclose(doubled.face_normals[2:], [0, -1, 0])
+    coverage = {}
+    for double_sided in (False, True):
+        scene = model_scene(trimesh.Scene(sheet), double_sided=double_sided)
+        add_default_lights(scene)
+        with OffscreenRenderer(48, 48) as r:
+            view = r.render(scene, 0.0, 0.0, 0.0, 2.0, 40.0)
+        coverage[double_sided] = (view.mask.mean(), view.color[view.mask].mean() if view.mask.any() else 0.0)
+    assert coverage[False][0] == 0.0
+    assert coverage[True][0] > 0.2 and coverage[True][1] > 60  # drawn, and lit (not black)
