@@ -81,9 +81,14 @@ TRANSFER_STEPS := 250
 TRANSFER_INIT := 300
 TRANSFER_RAMP := 100
 TRANSFER_SEED := 0
+# 5e-4, not the quick preset's 1e-3: at 1e-3 the main phase of the 12-category run unlearnt (its
+# training geodesic loss rose from 0.82 to 1.12 rad and the cross-entropy from 1.41 to 2.07 over
+# main steps 100-250, and came back to 0.72 only as the rate decayed: runs/transfer's
+# metrics.jsonl, docs/synthetic-to-real.md)
+TRANSFER_LR := 5e-4
 TRANSFER_MODELS := M_G+
 TRANSFER_RESULTS := benchmarks/results
-TRANSFER_TRAIN = --preset quick --size $(TRANSFER_SIZE) --rendered-per-category $(TRANSFER_PER_CATEGORY) --lr 1e-3 \
+TRANSFER_TRAIN = --preset quick --size $(TRANSFER_SIZE) --rendered-per-category $(TRANSFER_PER_CATEGORY) --lr $(TRANSFER_LR) \
   --lr-decay 0.3 --workers 0 --cache-images --augment --steps-per-epoch $(TRANSFER_STEPS) --epochs 3 --seed $(TRANSFER_SEED) --resume
 TRANSFER_BG = $(if $(wildcard $(REFERENCE)/backgrounds),--backgrounds $(REFERENCE)/backgrounds,)
 TRANSFER_TEST = --size $(TRANSFER_SIZE) --shard-size 1000 --workers 2 --seed 1 --crop box $(TRANSFER_BG)

@@ -30,7 +30,7 @@ from bindelta import CATEGORIES
 from bindelta.geometry import camera_centre, camera_pose, extrinsics, so3_log, viewpoint_to_rotation
 from bindelta.render.backend import import_pyrender
 from bindelta.render.backgrounds import ProceduralBackgrounds, grey_background
-from bindelta.render.recipe import SampleSpec, random_colours
+from bindelta.render.recipe import MARKER_FINISHES, SampleSpec, random_colours
 from bindelta.render.textures import box_uv, make_texture, random_textures
 
 #: MAX point lights pyrender compiles into its shader (its default 4 < Render for CNN's 6)
@@ -140,6 +140,13 @@ class SampleRenderer:
         #: each model's primitives and their own base colours (for --materials random)
         self._own_colours = [[np.array(p.material.baseColorFactor, float) for mesh in ms for p in mesh.primitives]
                              for ms in self._meshes]
+        #: ... whether each keeps its own colour under random materials (recipe.MARKER_FINISHES:
+        #: the part's material name, as the OBJ's usemtl / the glTF material names it)
+        self._kept = [[getattr(getattr(g.visual, "material", None), "name", None) in MARKER_FINISHES
+                       for g in m.scene.geometry.values()] for m in models]
+        for k, ms in enumerate(self._meshes):  # (one primitive a geometry; else keep nothing)
+            if len(self._kept[k]) != sum(len(mesh.primitives) for mesh in ms):
+                self._kept[k] = [False] * sum(len(mesh.primitives) for mesh in ms)
         #: ... and their own textures (None for most; restored where --materials textured draws none)
         self._own_textures = [[p.material.baseColorTexture for mesh in ms for p in mesh.primitives]
                               for ms in self._meshes]
@@ -197,9 +204,10 @@ class SampleRenderer:
         if self.materials not in ("random", "textured"):
             return None, None
         own = self._own_colours[spec.model]
-        colours = random_colours(spec.material_seed, own)
+        kept = self._kept[spec.model]
+        colours = random_colours(spec.material_seed, own, kept)
         prims = [p for mesh in self._meshes[spec.model] for p in mesh.primitives]
-        plan = random_textures(spec.material_seed, len(prims), self.photos is not None) \
+        plan = random_textures(spec.material_seed, len(prims), self.photos is not None, kept) \
             if self.materials == "textured" else [None] * len(prims)
         for prim, rgb, base, own_texture, part in zip(prims, colours, own, self._own_textures[spec.model], plan):
             if part is None:

@@ -261,21 +261,35 @@ CROPS = ("truncated", "box")
 #: colours of "random", then half the parts a procedural texture (noise, stripes, checker,
 #: or a photo window when --backgrounds are given; render/textures.py)
 MATERIALS = ("as-is", "random", "textured")
+#: finishes that tell an object's ends and faces apart on real objects too (a car's white
+#: headlights and red tail lights, glass, tyres, a screen's dark face): under "random" and
+#: "textured" a part of one of these materials keeps its own colour, shifted, and no texture.
+#: Why (issue 23): with every part redrawn, half the renders showed red "headlights" and
+#: white "tail lights", so the one cue that separates a car's front from its back in a side
+#: or three-quarter view was noise in training (see docs/synthetic-to-real.md for the runs).
+MARKER_FINISHES = ("headlight", "taillight", "glass", "rubber", "screen")
 
 
-def random_colours(seed: int, originals: list) -> list[tuple[float, float, float]]:
+def random_colours(seed: int, originals: list, keep=None) -> list[tuple[float, float, float]]:
     """The ``--materials random`` colours (RGB in [0, 1]) of parts whose own colours are
     ``originals``: each part with probability 1/2 a colour drawn uniformly in HSV (value
-    0.15-1), else its own colour times a factor U(0.6, 1.4) per channel."""
+    0.15-1), else its own colour times a factor U(0.6, 1.4) per channel. A part whose
+    ``keep`` is true (a :data:`MARKER_FINISHES` material) always takes the second; every part
+    uses the same draws either way, so the other parts' colours do not move."""
     import colorsys
 
     rng = np.random.default_rng(seed)
+    keep = list(keep) if keep is not None else [False] * len(originals)
     out = []
-    for rgb in originals:
-        if rng.uniform() < 0.5:
-            out.append(colorsys.hsv_to_rgb(rng.uniform(), rng.uniform(0.0, 0.9), rng.uniform(0.15, 1.0)))
+    for rgb, kept in zip(originals, keep):
+        redraw = rng.uniform() < 0.5
+        hsv = (rng.uniform(), rng.uniform(0.0, 0.9), rng.uniform(0.15, 1.0)) if redraw else None
+        factor = rng.uniform(0.6, 1.4, 3) if not redraw else np.asarray(hsv)  # (the same three draws)
+        if redraw and not kept:
+            out.append(colorsys.hsv_to_rgb(*hsv))
         else:
-            out.append(tuple(np.clip(np.asarray(rgb[:3], float) * rng.uniform(0.6, 1.4, 3), 0.0, 1.0)))
+            out.append(tuple(np.clip(np.asarray(rgb[:3], float) * (factor if not redraw else 0.6 + 0.8 * factor),
+                                     0.0, 1.0)))
     return [tuple(round(float(c), 4) for c in rgb) for rgb in out]
 
 

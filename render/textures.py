@@ -95,13 +95,15 @@ def make_texture(rng: np.random.Generator, kind: str, base, photos=None) -> np.n
     return np.clip(np.round(rgb * 255), 0, 255).astype(np.uint8)
 
 
-def random_textures(seed: int, n_parts: int, have_photos: bool) -> list[dict | None]:
+def random_textures(seed: int, n_parts: int, have_photos: bool, keep=None) -> list[dict | None]:
     """The plan for ``n_parts`` parts: per part None (its flat colour) or {"kind", "seed"}
-    (make the texture with ``make_texture(np.random.default_rng(seed), kind, colour, photos)``)."""
+    (make the texture with ``make_texture(np.random.default_rng(seed), kind, colour, photos)``).
+    Parts whose ``keep`` is true (recipe.MARKER_FINISHES) get none; the draws are the same."""
     rng = np.random.default_rng([int(seed), 1])  # a stream of its own: random_colours' draws do not move
     kinds = KINDS if have_photos else KINDS[:-1]
+    keep = list(keep) if keep is not None else [False] * n_parts
     out = []
-    for _ in range(n_parts):
+    for kept in keep:
         textured, kind, part_seed = rng.uniform(), int(rng.integers(len(kinds))), int(rng.integers(2 ** 31))
-        out.append({"kind": kinds[kind], "seed": part_seed} if textured < TEXTURE_PROBABILITY else None)
+        out.append({"kind": kinds[kind], "seed": part_seed} if textured < TEXTURE_PROBABILITY and not kept else None)
     return out

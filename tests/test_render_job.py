@@ -321,11 +321,17 @@ def test_textured_materials(library, tmp_path):
     job(tmp_path / "x2", library, n=12, shard_size=12, materials="textured")
     assert tree_bytes(tmp_path / "x" / "car") == tree_bytes(tmp_path / "x2" / "car")
     flat, textured = samples(tmp_path / "r" / "car"), samples(tmp_path / "x" / "car")
+    from bindelta.render.recipe import MARKER_FINISHES
+
+    models = read_manifest(tmp_path / "x" / "car")["models"]
+    names = {mid: [g.visual.material.name for g in load_model(e["path"]).scene.geometry.values()]
+             for mid, e in models.items()}
     kinds = []
     for (kr, fr), (kx, fx) in zip(flat.items(), textured.items()):
         lr, lx = json.loads(fr["json"]), json.loads(fx["json"])
         assert lr["materials"] == lx["materials"] and len(lx["textures"]) == len(lx["materials"])
-        kinds += lx["textures"]
+        # (marker finishes take no texture: test_random_materials_keep_the_marker_finishes)
+        kinds += [t for t, n in zip(lx["textures"], names[lx["model_id"]]) if n not in MARKER_FINISHES]
     used = [k for k in kinds if k is not None]
     assert 0.25 < len(used) / len(kinds) < 0.75 and set(used) <= set(KINDS[:-1])  # no photos given: no photo kind
     assert tree_bytes(tmp_path / "x" / "car") != tree_bytes(tmp_path / "r" / "car")
@@ -403,3 +409,34 @@ def test_models_made_elsewhere_are_drawn_two_sided(tmp_path):
         coverage[double_sided] = (view.mask.mean(), view.color[view.mask].mean() if view.mask.any() else 0.0)
     assert coverage[False][0] == 0.0
     assert coverage[True][0] > 0.2 and coverage[True][1] > 60  # drawn, and lit (not black)
+
+
+def test_random_materials_keep_the_marker_finishes(library, tmp_path):
+    """--materials random / textured redraw part colours, but a car's headlights, tail lights,
+    glass and tyres (recipe.MARKER_FINISHES) keep their own colour, shifted by at most 0.6-1.4
+    per channel, and no texture: the cues that tell a car's front from its back stay true."""
+    from bindelta.render.recipe import MARKER_FINISHES, random_colours
+
+    # the pure function: kept parts take the 'own colour' branch, the others' draws do not move
+    own = [(0.9, 0.9, 0.8), (0.7, 0.05, 0.05), (0.2, 0.4, 0.6)]
+    free, kept = random_colours(3, own), random_colours(3, own, [True, True, False])
+    assert kept[2] == free[2]
+    for rgb, base in zip(kept[:2], own[:2]):
+        ratio = np.asarray(rgb) / np.asarray(base)
+        assert np.all(ratio > 0.6 - 1e-6) and np.all(ratio < 1.4 + 1e-6)
+    job(tmp_path / "x", library, n=12, shard_size=12, materials="textured")
+    manifest = read_manifest(tmp_path / "x" / "car")
+    lm = {mid: load_model(entry["path"]) for mid, entry in manifest["models"].items()}
+    names = {mid: [g.visual.material.name for g in m.scene.geometry.values()] for mid, m in lm.items()}
+    owns = {mid: [g.visual.material.main_color[:3] / 255.0 for g in m.scene.geometry.values()] for mid, m in lm.items()}
+    seen = 0
+    for files in samples(tmp_path / "x" / "car").values():
+        label = json.loads(files["json"])
+        for name, rgb, own_rgb, texture in zip(names[label["model_id"]], label["materials"], owns[label["model_id"]],
+                                               label["textures"]):
+            if name in MARKER_FINISHES:
+                seen += 1
+                assert texture is None, name
+                assert np.all(np.asarray(rgb) <= np.clip(np.asarray(own_rgb) * 1.4, 0, 1) + 0.02), (name, rgb, own_rgb)
+                assert np.all(np.asarray(rgb) >= np.asarray(own_rgb) * 0.6 - 0.02), (name, rgb, own_rgb)
+    assert seen >= 12 * 4  # every car has headlights, tail lights, glass and tyres
