@@ -32,6 +32,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 HERE = Path(__file__).resolve().parent
 #: categories whose objects have a distinct front (issue 23, point 4)
 FRONTED = ("car", "bus", "train", "aeroplane", "motorbike", "bicycle", "sofa", "chair")
@@ -85,24 +87,24 @@ def summarise_model(work: Path, model: str) -> dict:
     return out
 
 
+def first_trial(run: Path, test: str) -> list[dict]:
+    """The first trial's lines of RUN/eval-TEST/predictions.jsonl (none when it is missing)."""
+    path = run / f"eval-{test}" / "predictions.jsonl"
+    if not path.is_file():
+        return []
+    return [p for p in map(json.loads, path.read_text().splitlines()) if p.get("trial", 0) == 0]
+
+
 def flip_analysis(run: Path, test: str) -> dict:
     """What the flipped predictions (error > 150 degrees) of a test set have in common, per
     category: how many, the true azimuth's quarter (front 315-45, right 45-135, back
     135-225, left 225-315; azimuth 0 = seen from the front), and how often one of the
     top-k hypotheses (M_G+'s bins after their deltas) lies within 30 degrees of the truth."""
-    import numpy as np
-
     from bindelta import geometry as g
     from bindelta.evaluate.metrics import FLIP_THRESHOLD_DEG
 
-    path = run / f"eval-{test}" / "predictions.jsonl"
-    if not path.is_file():
-        return {}
     out: dict = {}
-    for line in path.read_text().splitlines():
-        p = json.loads(line)
-        if p.get("trial", 0) != 0:
-            continue
+    for p in first_trial(run, test):
         c = out.setdefault(p["category"], {"n": 0, "flips": 0, "quarters": {"front": 0, "right": 0, "back": 0,
                                                                              "left": 0}, "topk_right": 0})
         c["n"] += 1
@@ -118,13 +120,53 @@ def flip_analysis(run: Path, test: str) -> dict:
     return out
 
 
+#: the turns about the object's up axis (degrees) that leave a category's shape as it is:
+#: a bottle (a solid of revolution) every turn, a dining table (front-back symmetric) a half turn
+SYMMETRIES = {"bottle": np.arange(0.0, 360.0, 1.0), "diningtable": np.array([0.0, 180.0])}
+
+
+def symmetric_mederr(run: Path, test: str) -> dict:
+    """{category: MedErr} of the symmetric categories with each error taken to the nearest
+    rotation the shape cannot tell apart (min over R_true Rz(phi), phi in SYMMETRIES): how much
+    of their MedErr is the symmetry. A diagnostic, not the paper's metric (which counts it)."""
+    from bindelta import geometry as g
+
+    errors: dict = {}
+    for p in first_trial(run, test):
+        turns = SYMMETRIES.get(p["category"])
+        if turns is None:
+            continue
+        R_pred, R_true = np.asarray(p["rotation"]), np.asarray(p["rotation_gt"])
+        Rz = np.stack([g.rot_z(np.radians(t)) for t in turns])
+        errors.setdefault(p["category"], []).append(
+            float(np.degrees(g.geodesic_distance(np.broadcast_to(R_pred, Rz.shape), R_true @ Rz)).min()))
+    return {c: float(np.median(v)) for c, v in errors.items()}
+
+
+def training_curve(run: Path, every: int = 50) -> list[dict]:
+    """The main phase's training losses from RUN/metrics.jsonl, as means over ``every`` steps:
+    [{from_step, final_geodesic (radians), cross_entropy, lr (at the block's first step)}]."""
+    path = run / "metrics.jsonl"
+    if not path.is_file():
+        return []
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    main = [r for r in rows if r.get("phase") == "main" and "final_geodesic" in r]
+    out = []
+    for i in range(0, len(main), every):
+        block = main[i:i + every]
+        out.append({"from_step": i, "final_geodesic": round(float(np.mean([r["final_geodesic"] for r in block])), 3),
+                    "cross_entropy": round(float(np.mean([r["cross_entropy"] for r in block])), 3),
+                    "lr": block[0]["lr"]})
+    return out
+
+
 def fmt(v, spec=".1f", pct=False) -> str:
     if v is None:
         return "-"
     return f"{100 * v:.0f}%" if pct else format(v, spec)
 
 
-def markdown(model: str, r: dict, paths: dict) -> tuple[list[str], dict]:
+def markdown(model: str, r: dict, paths: dict, work: Path) -> tuple[list[str], dict]:
     """The tables of one trained model, and the targets as measured."""
     from bindelta import CATEGORIES
     from bindelta.evaluate.metrics import SHORT
@@ -176,6 +218,15 @@ def markdown(model: str, r: dict, paths: dict) -> tuple[list[str], dict]:
                    "mean_met": bool(mp <= TARGET_MEAN and ma <= TARGET_MEAN),
                    "fronted_models_above_45": [m for e, m in worst if e > TARGET_MODEL],
                    "worst_fronted": worst[0] if worst else None}
+        sym = {name: symmetric_mederr(work / model, t) for name, t in (("prior", "real-prior"), ("every azimuth", "real-azimuth"))}
+        if any(sym.values()):
+            lines += ["", "The symmetric categories with each error taken to the nearest rotation their shape cannot tell "
+                      "apart (a bottle: any turn about its axis; a dining table: a half turn): "
+                      + "; ".join(f"{name}: " + ", ".join(f"{c} {v:.1f}" for c, v in per.items())
+                                  for name, per in sym.items() if per)
+                      + ". A diagnostic of how much of their MedErr is the symmetry; the paper's metric, in the "
+                        "table and the means, counts it."]
+            targets["symmetric_mederr"] = sym
         lines += ["", f"Issue 23's targets as measured: mean MedErr {mp:.1f} (prior) and {ma:.1f} (every azimuth) "
                   f"against <= {TARGET_MEAN:g}: {'met' if targets['mean_met'] else 'not met'}; models with a "
                   f"distinct front above {TARGET_MODEL:g} degrees at either distribution: "
@@ -199,6 +250,8 @@ def main() -> None:
     ap.add_argument("--work", default="runs/transfer")
     ap.add_argument("--models", default="M_G+", help="the trained runs under --work, space-separated")
     ap.add_argument("--results", default=str(HERE / "results"))
+    ap.add_argument("--note", default="", help="a line for the header (e.g. the commit and wall time of a run "
+                                               "summarised again later)")
     args = ap.parse_args()
     import torch
 
@@ -211,8 +264,14 @@ def main() -> None:
         if not r:
             sys.exit(f"{work / model}: no evaluations (run make transfer first)")
         newest = max([newest] + [v.pop("written") for v in r.values()])
-        lines, targets = markdown(model, r, paths)
+        lines, targets = markdown(model, r, paths, work)
         md += lines
+        curve = training_curve(work / model)
+        if curve:
+            md += ["### Training (the main phase, RUN/metrics.jsonl: means over 50 steps)", "",
+                   "| main steps from | final geodesic loss (rad) | cross-entropy | lr at the first step |",
+                   "|---|---|---|---|"] + [f"| {c['from_step']} | {c['final_geodesic']:.3f} | {c['cross_entropy']:.3f} | "
+                                           f"{c['lr']:.2g} |" for c in curve] + [""]
         flips = {t: flip_analysis(work / model, t) for t in ("held-out-library", "real-prior", "real-azimuth")}
         md += ["### The flipped predictions (error above 150 degrees)", "",
                "Per category with flips: flips / objects, the true azimuth's quarter of each flip "
@@ -227,7 +286,7 @@ def main() -> None:
                     md.append(f"| {t} | {c} | {v['flips']} / {v['n']} | {q['front']} | {q['right']} | {q['back']} | "
                               f"{q['left']} | {v['topk_right']} |")
         md.append("")
-        results[model] = {**r, "targets": targets, "flips": flips}
+        results[model] = {**r, "targets": targets, "flips": flips, "training_curve": curve}
     started = work / ".started"
     seconds = newest - float(started.read_text().strip()) if started.is_file() else None
     machine = (torch.cuda.get_device_name(0) if torch.cuda.is_available()
@@ -236,11 +295,13 @@ def main() -> None:
     head = ["# Synthetic to real on every category: make transfer", "",
             "Command: `make transfer` (then `python benchmarks/transfer_summary.py`)", "",
             f"Commit: {commit()}", "", f"Machine: {machine}, torch {torch.__version__}", "",
-            f"Wall time of make transfer, from its start to the last evaluation: {wall}", ""]
+            f"Wall time of make transfer, from its start to the last evaluation: {wall}", ""] \
+        + ([args.note, ""] if args.note else [])
     out = Path(args.results)
     out.mkdir(parents=True, exist_ok=True)
     (out / "transfer.md").write_text("\n".join(head + md))
     (out / "transfer.json").write_text(json.dumps({"command": "make transfer", "commit": commit(), "machine": machine,
+                                                   "note": args.note,
                                                    "wall_seconds": round(seconds, 1) if seconds else None,
                                                    "results": results}, indent=1) + "\n")
     print("\n".join(head + md))
