@@ -20,9 +20,9 @@ DEMO := runs/demo
 #   the authors' whole-batch BatchNorm, so 12 categories cost 1.3x the step of 4, and each
 #   category needs its own images;
 # - 1500 renders per category over the library's 100 models (1050 of the 70 train models), 64 px:
-#   about 35 s; measured on a fresh clone with the authors' loss reductions (2026-12-16):
-#   M_G+ 15.1 degrees, Acc 0.707, R_G 81.3, against 77.0 for the best image-independent guess,
-#   8 min 13 s on an idle machine (benchmarks/results/demo/);
+#   about 35 s; measured on a fresh clone with issue 23's library kinds (2026-12-16):
+#   M_G+ 17.15 degrees, Acc 0.673, R_G 78.61, against 77.0 for the best image-independent guess,
+#   7 min 7 s on an idle machine (benchmarks/results/demo/);
 # - M_G+: 16 per category per batch, 150 warm-up steps of M_S+, 3 epochs of 100 steps, Adam 1e-3
 #   x 0.3 per epoch (3e-4 reached 21.7 degrees where 1e-3 reached 10.3 at 650 steps);
 # - R_G: the same batches, 3 epochs of 80 steps;
@@ -57,9 +57,10 @@ demo: venv osmesa
 # render (--materials textured), photo-like augmentation in training (--augment), the ImageNet
 # EfficientNet-Lite0 at 96 px, and for M_G+ the learning rate ramped up over the first steps after
 # its warm-up (--lr-ramp). 8 renders per category a batch (96 a step over 12 categories) keeps the
-# run near 40 minutes on this project's 2-core CPU. Test sets, ground-truth box crops (as Pascal3D+
-# cuts its test objects) over the SUN photos of $(REFERENCE)/backgrounds (no training image shows a
-# photo; without them the held-out set uses procedural backgrounds and the real sets are skipped):
+# run near 32 minutes on this project's 2-core CPU (benchmarks/results/transfer.md). Test sets,
+# ground-truth box crops (as Pascal3D+ cuts its test objects) over the SUN photos of
+# $(REFERENCE)/backgrounds (no training image shows a photo; without them the held-out set uses
+# procedural backgrounds and the real sets are skipped):
 # - the library's held-out models (30 a category);
 # - every model of $(REFERENCE)/real_cad (one folder a model, named CATEGORY_NAME, its axes in the
 #   frame line of its source.txt), at the library's viewpoint prior and at every azimuth alike
@@ -67,7 +68,7 @@ demo: venv osmesa
 # - the ShapeNetCore chair of $(REFERENCE)/shapenet_chair at both distributions.
 # benchmarks/transfer_summary.py then writes benchmarks/results/transfer.{md,json}: per category
 # and per model at both distributions, the flip share (errors above 150 degrees), the wall time.
-# (TRANSFER_MODELS="M_G+ C" adds the classification baseline: about 15 minutes more.)
+# (TRANSFER_MODELS="M_G+ C" adds the classification baseline: 750 more steps, about 20 minutes here.)
 TRANSFER := runs/transfer
 TRANSFER_CATEGORIES := all
 REFERENCE ?= ../shared/reference

@@ -277,6 +277,7 @@ def _pictures(out: Path, model_name: str, split: str, summary: dict, rows) -> No
     category_bars(summary, out / "per_category.png", f"{model_name} on {split}")
     error_cdf(errors, cats, out / "error_cdf.png", f"{model_name} on {split}: error CDF")
     cad_cache: dict = {}
+    from bindelta.assets.library import in_library
 
     def cad(meta):
         key = meta["model"] or meta["category"]
@@ -292,7 +293,8 @@ def _pictures(out: Path, model_name: str, split: str, summary: dict, rows) -> No
         gallery_rows = []
         for i in pick:
             img = dataset[i]["image"].numpy().transpose(1, 2, 0)  # uint8 RGB
-            gallery_rows.append({"image": img, "model": cad(info[i]),
+            gallery_rows.append({"image": img, "model": cad(info[i]), "double_sided": bool(info[i].get("model")) and
+                                 not in_library(info[i]["model"]),  # models made elsewhere: both sides (render.scene)
                                  "R_pred": R_pred[i], "R_true": R_true[i], "error": float(errors[i]),
                                  "label": "best" if i in order[:4] else "worst"})
         gallery(gallery_rows, out / f"gallery_{c}.png")

@@ -80,7 +80,8 @@ def gallery(rows: list[dict], path: Path, size: int = 96, backend: str | None = 
     """Best and worst test images of a category: image | model at the predicted pose | at the truth.
 
     rows: dicts with 'image' (H, W, 3) uint8, 'model' (object-frame trimesh scene),
-    'R_pred', 'R_true', 'error', 'label'.
+    'R_pred', 'R_true', 'error', 'label', and optionally 'double_sided' (draw the model's
+    faces from both sides: a model made elsewhere, render.scene.model_meshes).
     """
     from PIL import Image
 
@@ -94,7 +95,8 @@ def gallery(rows: list[dict], path: Path, size: int = 96, backend: str | None = 
         for row in rows:
             key = id(row["model"])
             if key not in scenes:
-                scenes[key] = display_scene(row["model"], ambient=0.5, backend=backend)
+                scenes[key] = display_scene(row["model"], ambient=0.5, backend=backend,
+                                            double_sided=row.get("double_sided", False))
             img = np.asarray(Image.fromarray(row["image"]).resize((size, size)))
             tiles += [img, model_figure(r, scenes[key], row["R_pred"]), model_figure(r, scenes[key], row["R_true"])]
             labels += [f"{row['label']} {row['error']:.0f} deg", "predicted", "ground truth"]
