@@ -243,7 +243,8 @@ def render(
     out: Path = typer.Option(..., help="Data folder: writes OUT/{category}/shard-*.tar and manifest.json."),
     models: Optional[Path] = typer.Option(None, help="Mesh file, folder, ShapeNetCore synset folder or Pascal3D+ CAD/ "
                                                      "(default: the bundled library). With --category all: a folder "
-                                                     "holding {category}/, {synset}/ or {category}.mat."),
+                                                     "holding {category}/, {synset}/, {category}.mat or one folder a "
+                                                     "model named {category}_NAME/ (the categories it holds)."),
     frame: Optional[str] = typer.Option(None, help="Axes of --models files: pascal3d, shapenet, shapenet-v2 or UP,FRONT (e.g. +y,-z; FRONT may be none). Default: a frame file beside the model (frame: up=+Y front=-Z), else by source."),
     variants: Optional[int] = typer.Option(None, help="The bundled library: only its first N models per category "
                                                       "(default all; a larger N builds them)."),
