@@ -29,7 +29,6 @@ import argparse
 import json
 import os
 import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -43,6 +42,8 @@ from bindelta.train.models import get_spec
 from bindelta.train.trainer import TrainConfig, train_trials
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from provenance import commit  # noqa: E402
 RESULTS = HERE / "results"
 
 
@@ -64,17 +65,6 @@ def finished(run: Path, trials: int) -> bool:
         return all(read_checkpoint(p).get("finished") for p in paths)
     except CheckpointError:
         return False
-
-
-def commit() -> str:
-    try:
-        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE, capture_output=True, text=True,
-                              check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=HERE,
-                               capture_output=True, text=True).stdout.strip()
-        return head + (" with uncommitted changes" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def plot(results: dict, refs: dict, budgets: list, path: Path) -> None:

@@ -28,28 +28,18 @@ import argparse
 import json
 import os
 import platform
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from provenance import commit  # noqa: E402
 #: categories whose objects have a distinct front (issue 23, point 4)
 FRONTED = ("car", "bus", "train", "aeroplane", "motorbike", "bicycle", "sofa", "chair")
 TARGET_MEAN, TARGET_MODEL = 25.0, 45.0
 SETS = ("held-out-library", "real-prior", "real-azimuth", "real-chair-prior", "real-chair-azimuth")
-
-
-def commit() -> str:
-    try:
-        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE, capture_output=True, text=True,
-                              check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=HERE,
-                               capture_output=True, text=True).stdout.strip()
-        return head + (" with uncommitted changes" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def has_front(model_path: str | None, category: str) -> bool:
@@ -72,16 +62,17 @@ def model_paths(data: Path) -> dict:
 
 
 def summarise_model(work: Path, model: str) -> dict:
-    from bindelta.evaluate.report import references
+    from bindelta.evaluate.report import references, run_training_rotations
 
     run = work / model
     out = {}
+    training = run_training_rotations(run)  # read once: every test set's references use it
     for s in SETS:
         path = run / f"eval-{s}" / "metrics.json"
         if not path.is_file():
             continue
         m = json.loads(path.read_text())
-        refs = references(run, s)
+        refs = references(run, s, training)
         out[s] = {"mean": m["mean"], "per_category": m["per_category"], "per_model": m.get("per_model", {}),
                   "references": {k: v["mean"] for k, v in refs.items()}, "written": path.stat().st_mtime}
     return out

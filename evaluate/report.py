@@ -22,11 +22,18 @@ def _run_config(run: Path) -> dict:
     raise ReportError(f"{run}: no config.json (is it a bindelta train run folder?)")
 
 
-def references(run: Path, split: str) -> dict:
-    """{'random': summary, 'constant': summary} on the test set of ``run``'s evaluation."""
+def references(run: Path, split: str, training: dict | None = None) -> dict:
+    """{'random': summary, 'constant': summary} on the test set of ``run``'s evaluation;
+    ``training``: the run's training rotations when already read (:func:`run_training_rotations`)."""
     predictions = run / f"eval-{split}" / "predictions.jsonl"
-    return {"random": random_pose_reference(predictions),
-            "constant": constant_guess_reference(predictions, training_rotations(_run_config(run)))}
+    if training is None:
+        training = run_training_rotations(run)
+    return {"random": random_pose_reference(predictions), "constant": constant_guess_reference(predictions, training)}
+
+
+def run_training_rotations(run: Path) -> dict:
+    """{category: (N, 3, 3)} the rotations ``run`` trained on (read from its data on disk)."""
+    return training_rotations(_run_config(Path(run)))
 
 
 def margin_line(name: str, mean: dict, refs: dict) -> str:

@@ -282,14 +282,15 @@ def random_colours(seed: int, originals: list, keep=None) -> list[tuple[float, f
     keep = list(keep) if keep is not None else [False] * len(originals)
     out = []
     for rgb, kept in zip(originals, keep):
-        redraw = rng.uniform() < 0.5
-        hsv = (rng.uniform(), rng.uniform(0.0, 0.9), rng.uniform(0.15, 1.0)) if redraw else None
-        factor = rng.uniform(0.6, 1.4, 3) if not redraw else np.asarray(hsv)  # (the same three draws)
-        if redraw and not kept:
-            out.append(colorsys.hsv_to_rgb(*hsv))
+        if rng.uniform() < 0.5:
+            hsv = (rng.uniform(), rng.uniform(0.0, 0.9), rng.uniform(0.15, 1.0))
+            if not kept:
+                out.append(colorsys.hsv_to_rgb(*hsv))
+                continue
+            shift = 0.6 + 0.8 * np.asarray(hsv)  # a kept part: its own colour, shifted by the same three draws
         else:
-            out.append(tuple(np.clip(np.asarray(rgb[:3], float) * (factor if not redraw else 0.6 + 0.8 * factor),
-                                     0.0, 1.0)))
+            shift = rng.uniform(0.6, 1.4, 3)
+        out.append(tuple(np.clip(np.asarray(rgb[:3], float) * shift, 0.0, 1.0)))
     return [tuple(round(float(c), 4) for c in rgb) for rgb in out]
 
 
