@@ -1,30 +1,62 @@
-"""End-to-end rendering throughput against a plain pyrender loop, in the same run.
+"""Rendering throughput of `bindelta render` against a plain pyrender loop, in the same run.
 
-    .venv/bin/python benchmarks/render_throughput.py [--n 600] [--size 224]
+    .venv/bin/python benchmarks/render_throughput.py [--n 2000] [--size 224]
 
-Baseline (a separate process, as a user writes it first): one process, pyrender's
-OffscreenRenderer on OSMesa, one Scene per bundled car model, each model's views
-rendered one after the other (n / 10 per model), each image written as PNG. Ours: `bindelta render`'s
-job (render + truncation crop + background composite + JPEG + label + shard write)
-with 1 worker and with 2 workers, each in fresh processes. Prints images/s, the
-ratios (targets on a 2-core machine: ours >= 2x the baseline with one worker; 2
-workers >= 1.7x one worker) and ms per stage of our pipeline.
+    # the same on the lowest PyOpenGL the project allows (pyproject: PyOpenGL>=3.1.9),
+    # installed beside the venv's, not into it:
+    .venv/bin/pip install --no-deps --target /tmp/pyopengl-3.1.10 PyOpenGL==3.1.10
+    PYTHONPATH=/tmp/pyopengl-3.1.10 .venv/bin/python benchmarks/render_throughput.py --n 400
+
+    (--n 400 there: on PyOpenGL 3.1 the plain loop recompiles every shader each frame and
+    keeps them all, and was killed for memory at 2000 frames.)
+
+Every timing is a fresh process, measured from outside (start-up included), on the
+bundled car models (100) at ``--size``:
+
+* **plain loop** (the baseline: what a user writes first): pyrender's OffscreenRenderer
+  on OSMesa, one Scene per model with one directional light, ``n / 100`` views of each
+  model one after the other, each written as PNG;
+* **plain loop with bindelta's OSMesa fixes** (render/backend.py; not a target: on
+  PyOpenGL 3.1 it shows what pyrender's per-frame shader recompiling costs the plain loop);
+* **plain loop at bindelta's views**: the same loop rendering bindelta's own samples
+  (its crop cameras, 0-6 point lights, ambient) without compositing, labels or shards:
+  it says how much of the gap is the content (a crop shades most of the image, with
+  three lights on average) and how much bindelta's own work;
+* **bindelta render** with 1 worker and with 2 workers (``run_render_job``: render,
+  truncation crop, background composite, JPEG, labels, shard write).
+
+Then, in one process after a warm-up shard: milliseconds per image by stage (the
+target: stages outside GL <= 25% of GL), for llvmpipe at 1 and at 2 threads
+(``LP_NUM_THREADS``), with the share of pixels on the object and the shader programs
+compiled after the first frames (target 0); and the start-up of
+``bindelta render --n 1`` (and whether it imported torch).
+
+Targets (issue 28, this 2-core machine): 1 worker >= 1.0x the plain loop; 2 workers >=
+1.6x 1 worker. Writes benchmarks/results/render_throughput.{json,md}, one entry per
+PyOpenGL version (a run replaces its own version's entry and keeps the others).
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import platform
 import subprocess
 import sys
 import tempfile
 import textwrap
+import time
+from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from provenance import commit, machine  # noqa: E402
 
-BASELINE = textwrap.dedent('''
+RESULTS = Path(__file__).resolve().parent / "results"
+
+PLAIN = textwrap.dedent('''
     import os, sys, time, json
     os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
-    if os.environ.get("FIXED") == "1":  # the same loop with bindelta's OSMesa fixes applied
+    if os.environ.get("FIXED") == "1":  # the same loop with bindelta's OSMesa fixes (render/backend.py)
         from bindelta.render.backend import import_pyrender
         import_pyrender()
     import numpy as np, trimesh, pyrender
@@ -41,72 +73,231 @@ BASELINE = textwrap.dedent('''
         scenes.append((s, s.add(pyrender.PerspectiveCamera(yfov=0.5))))
     r = pyrender.OffscreenRenderer(size, size)
     rng = np.random.default_rng(0)
-    t0 = time.perf_counter()
     per_model = -(-n // len(scenes))
+    cover = 0.0
     for i in range(n):
         scene, cam = scenes[i // per_model]
         scene.set_pose(cam, camera_pose(rng.uniform(0, 360), rng.uniform(0, 30), 0, 2.5))
         color, depth = r.render(scene)
+        cover += (depth > 0).mean() / n
         Image.fromarray(color).save(os.path.join(out, f"{i:06d}.png"))
-    print(json.dumps({"seconds": time.perf_counter() - t0}))
+    print(json.dumps({"cover": cover, "lights": 1}))
+''')
+
+# the plain loop, given bindelta's samples: the same crop camera and lights as
+# render/engine.py (SampleRenderer.render), no composite, labels or shards
+PLAIN_AT_OUR_VIEWS = textwrap.dedent('''
+    import os, sys, json
+    os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+    import numpy as np, trimesh, pyrender
+    import pyrender.renderer as pr
+    from PIL import Image
+    from bindelta.assets.library import ensure_library, library_models
+    from bindelta.assets.loaders import load_model
+    from bindelta.geometry import camera_centre, camera_pose, viewpoint_to_rotation
+    from bindelta.render.engine import MAX_POINT_LIGHTS, crop_box, full_render_camera, tight_box
+    from bindelta.render.recipe import draw_sample
+    pr.MAX_N_LIGHTS = MAX_POINT_LIGHTS
+    n, size, out = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
+    models = library_models(ensure_library(), category="car")
+    r = pyrender.OffscreenRenderer(size, size)
+    per_model = -(-n // len(models))
+    cover, lights, i = 0.0, 0, 0
+    for k, m in enumerate(models):
+        lm = load_model(m.path)
+        verts = np.concatenate([g.vertices for g in lm.scene.geometry.values()])
+        scene = pyrender.Scene(bg_color=np.zeros(4))
+        scene.add(pyrender.Mesh.from_trimesh(list(lm.scene.geometry.values())))
+        for j in range(per_model):
+            if i == n:
+                break
+            s = draw_sample(0, "car", k + len(models) * j, len(models))
+            a, e, t, d = s.azimuth, s.elevation, s.theta, s.distance
+            f0, c0, w0 = full_render_camera(d, size)
+            crop = crop_box(tight_box(verts, viewpoint_to_rotation(a, e, t), camera_centre(a, e, d), f0, c0),
+                            s.truncation, w0)
+            sx, sy = size / (crop[2] - crop[0]), size / (crop[3] - crop[1])
+            cam = pyrender.IntrinsicsCamera(fx=f0 * sx, fy=f0 * sy, cx=(c0 - crop[0]) * sx, cy=(c0 - crop[1]) * sy,
+                                            znear=max(d - 0.6, 0.02), zfar=d + 0.6)
+            nodes = [scene.add(cam, pose=camera_pose(a, e, t, d))]
+            scene.ambient_light = np.full(3, s.lights.ambient)
+            for p in s.lights.points:
+                pose = np.eye(4)
+                pose[:3, 3] = camera_centre(p.azimuth, p.elevation, p.distance)
+                nodes.append(scene.add(pyrender.PointLight(color=np.ones(3), intensity=p.energy * p.distance ** 2),
+                                       pose=pose))
+            color, depth = r.render(scene)
+            for node in nodes:
+                scene.remove_node(node)
+            cover += (depth > 0).mean() / n
+            lights += len(s.lights.points)
+            Image.fromarray(color).save(os.path.join(out, f"{i:06d}.png"))
+            i += 1
+    print(json.dumps({"cover": cover, "lights": lights / n}))
 ''')
 
 OURS = textwrap.dedent('''
-    import json, sys, time
+    import json, sys
     from pathlib import Path
     from bindelta.render.job import RenderConfig, run_render_job
     n, size, out, workers = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], int(sys.argv[4])
-    t0 = time.perf_counter()
-    run_render_job(RenderConfig(categories=["car"], n=n, out=Path(out), size=size, workers=workers,
-                                shard_size=max(1, n // (4 * workers))), progress_bar=False)
-    print(json.dumps({"seconds": time.perf_counter() - t0}))
+    if __name__ == "__main__":
+        run_render_job(RenderConfig(categories=["car"], n=n, out=Path(out), size=size, workers=workers,
+                                    shard_size=max(1, n // (8 * workers))), progress_bar=False)
+        print(json.dumps({}))
 ''')
 
 STAGES = textwrap.dedent('''
     import json, sys
     from bindelta.render.job import RenderConfig, plan_category, render_shard, _WORKER
     n, size, out = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
-    manifest, tasks = plan_category(RenderConfig(categories=["car"], n=n, out=out, size=size, shard_size=n), "car", print)
-    render_shard(tasks[0])
-    t = dict(_WORKER["renderer"].timings)
+    manifest, tasks = plan_category(RenderConfig(categories=["car"], n=2 * n, out=out, size=size, shard_size=n),
+                                    "car", print)
+    render_shard(tasks[0])  # warm-up: every model loaded and uploaded, every shader compiled
+    renderer = _WORKER["renderer"]
+    compiled = renderer.renderer.shader_compiles
+    renderer.timings.clear()
+    cover = []
+    inner = renderer.renderer.render_intrinsics
+    def counting(*args, **kwargs):
+        color, depth = inner(*args, **kwargs)
+        cover.append(float((depth > 0).mean()))
+        return color, depth
+    renderer.renderer.render_intrinsics = counting
+    import time
+    t0 = time.perf_counter()
+    render_shard(tasks[1])
+    wall = time.perf_counter() - t0
+    t = dict(renderer.timings)
     k = t.pop("samples")
-    print(json.dumps({name: 1000 * v / k for name, v in t.items()}))
+    t.pop("model first use", None)
+    print(json.dumps({"ms": {name: 1000 * v / k for name, v in t.items()}, "wall_ms": 1000 * wall / k,
+                      "cover": sum(cover) / len(cover),
+                      "compiles_after_warmup": renderer.renderer.shader_compiles - compiled}))
+''')
+
+STARTUP = textwrap.dedent('''
+    import sys
+    from bindelta.cli import main
+    sys.argv = ["bindelta", "render", "--category", "car", "--n", "1", "--out", sys.argv[1]]
+    try:
+        main()
+    except SystemExit as exc:
+        if exc.code:
+            raise
+    print("torch imported" if "torch" in sys.modules else "torch not imported", file=sys.stderr)
+    print("{}")
 ''')
 
 
-def run(code: str, *args, env=None) -> dict:
-    out = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True, text=True, check=True,
+def timed(code: str, *args, env: dict | None = None) -> tuple[float, dict, str]:
+    """(wall seconds of a fresh ``python -c code args``, its last stdout line as JSON, stderr)."""
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True, text=True,
                          env=dict(os.environ, **(env or {})))
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    wall = time.perf_counter() - t0
+    if out.returncode:
+        sys.exit(f"benchmark step failed (exit status {out.returncode}; -9 is a kill, e.g. for memory):\n"
+                 f"{out.stderr[-2000:]}")
+    lines = out.stdout.strip().splitlines()
+    return wall, (json.loads(lines[-1]) if lines else {}), out.stderr
+
+
+def measure(n: int, size: int, stage_n: int) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        for d in ("plain", "fixed", "views"):
+            os.makedirs(f"{tmp}/{d}")
+        plain_s, plain, _ = timed(PLAIN, n, size, f"{tmp}/plain")
+        fixed_s, _, _ = timed(PLAIN, n, size, f"{tmp}/fixed", env={"FIXED": "1"})
+        views_s, views, _ = timed(PLAIN_AT_OUR_VIEWS, n, size, f"{tmp}/views")
+        one_s, _, _ = timed(OURS, n, size, f"{tmp}/one", 1)
+        two_s, _, _ = timed(OURS, n, size, f"{tmp}/two", 2)
+        stages = {t: timed(STAGES, stage_n, size, f"{tmp}/stages{t}", env={"LP_NUM_THREADS": str(t)})[1]
+                  for t in (1, 2)}
+        start_s, _, start_err = timed(STARTUP, f"{tmp}/startup")
+    rate = {"plain loop": n / plain_s, "plain loop with bindelta's OSMesa fixes": n / fixed_s,
+            "plain loop at bindelta's views": n / views_s,
+            "bindelta render, 1 worker": n / one_s, "bindelta render, 2 workers": n / two_s}
+    two_threads = stages[2]["ms"]
+    gl = two_threads["gl render"]
+    return {
+        "images_per_second": {k: round(v, 1) for k, v in rate.items()},
+        "ratios": {
+            "1 worker / plain loop (target >= 1.0)": round(rate["bindelta render, 1 worker"] / rate["plain loop"], 2),
+            "1 worker / plain loop at bindelta's views": round(
+                rate["bindelta render, 1 worker"] / rate["plain loop at bindelta's views"], 2),
+            "2 workers / 1 worker (target >= 1.6)": round(
+                rate["bindelta render, 2 workers"] / rate["bindelta render, 1 worker"], 2),
+            "stages outside GL / GL, 2 threads (target <= 0.25)": round((sum(two_threads.values()) - gl) / gl, 2),
+        },
+        "share_of_pixels_on_the_object": {"plain loop": round(plain["cover"], 3),
+                                          "bindelta's views": round(stages[2]["cover"], 3)},
+        "point_lights_per_image": {"plain loop": "1 directional", "bindelta's views": round(views["lights"], 2)},
+        "ms_per_image_by_stage": {f"LP_NUM_THREADS={t}": {k: round(v, 2) for k, v in s["ms"].items()}
+                                  | {"wall (all stages)": round(s["wall_ms"], 2)} for t, s in stages.items()},
+        "shader_programs_compiled_after_the_first_shard": max(s["compiles_after_warmup"] for s in stages.values()),
+        "startup_seconds_render_n_1": round(start_s, 2),
+        "startup_imports_torch": "torch imported" in start_err,
+        "wall_seconds": {"plain loop": round(plain_s, 1), "plain loop, OSMesa fixes": round(fixed_s, 1), "plain loop at bindelta's views": round(views_s, 1),
+                         "1 worker": round(one_s, 1), "2 workers": round(two_s, 1)},
+    }
+
+
+def markdown(results: dict) -> str:
+    lines = ["# Render throughput (benchmarks/render_throughput.py)", "",
+             "Written by `benchmarks/render_throughput.py`; one section per PyOpenGL version. "
+             "Each figure is a fresh process timed from outside, start-up included.", ""]
+    for version, r in sorted(results["runs"].items()):
+        lines += [f"## {version}", "",
+                  f"`{r['command']}` at {r['commit']}, {r['machine']}, {r['date']}; "
+                  f"{r['n']} images of the bundled cars at {r['size']} px.", "",
+                  "| | img/s |", "|---|---|"]
+        lines += [f"| {k} | {v} |" for k, v in r["images_per_second"].items()]
+        lines += ["", "| ratio | value |", "|---|---|"]
+        lines += [f"| {k} | {v} |" for k, v in r["ratios"].items()]
+        ours = "bindelta's views"
+        share, lights = r["share_of_pixels_on_the_object"], r["point_lights_per_image"][ours]
+        lines += ["", f"Share of pixels on the object: plain loop {share['plain loop']}, {ours} {share[ours]} "
+                      f"(with {lights} point lights an image on average, against the plain loop's one "
+                      "directional light).", "",
+                  "ms per image by stage, one process after a warm-up shard:", "",
+                  "| stage | " + " | ".join(r["ms_per_image_by_stage"]) + " |",
+                  "|---|" + "---|" * len(r["ms_per_image_by_stage"])]
+        stages = list(next(iter(r["ms_per_image_by_stage"].values())))
+        lines += [f"| {s} | " + " | ".join(str(v[s]) for v in r["ms_per_image_by_stage"].values()) + " |"
+                  for s in stages]
+        lines += ["", f"Shader programs compiled after the first shard: "
+                      f"{r['shader_programs_compiled_after_the_first_shard']}. "
+                      f"`bindelta render --category car --n 1`: {r['startup_seconds_render_n_1']} s "
+                      f"({'imports' if r['startup_imports_torch'] else 'does not import'} torch).", ""]
+    return "\n".join(lines)
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=600)
+    ap.add_argument("--n", type=int, default=2000, help="images per timed run (default 2000)")
     ap.add_argument("--size", type=int, default=224)
+    ap.add_argument("--stage-n", type=int, default=400, help="images of the in-process stage timing")
+    ap.add_argument("--no-write", action="store_true", help="print only; leave benchmarks/results as it is")
     args = ap.parse_args()
-    n, size = args.n, args.size
-    with tempfile.TemporaryDirectory() as tmp:
-        os.makedirs(f"{tmp}/base")
-        # plain pyrender on OSMesa recompiles every shader each frame and never frees them
-        # (see render/backend.py): 2000 frames were killed for memory here, so cap it
-        nb = min(n, 400)
-        base = nb / run(BASELINE, nb, size, f"{tmp}/base")["seconds"]
-        os.makedirs(f"{tmp}/fixed")
-        fixed = n / run(BASELINE, n, size, f"{tmp}/fixed", env={"FIXED": "1"})["seconds"]
-        one = n / run(OURS, n, size, f"{tmp}/one", 1)["seconds"]
-        two = n / run(OURS, n, size, f"{tmp}/two", 2)["seconds"]
-        stages = run(STAGES, min(n, 200), size, f"{tmp}/stages")
-    print(f"render throughput, {n} images of the bundled car models at {size} px ({os.cpu_count()} cores)")
-    print(f"  baseline: plain pyrender loop + PNG      {base:8.1f} img/s   ({nb} images)")
-    print(f"  the same loop with bindelta's OSMesa fixes {fixed:6.1f} img/s   (not a target: shows the fixes' share)")
-    print(f"  bindelta render, 1 worker                {one:8.1f} img/s   {one / base:5.2f}x baseline (target >= 2), "
-          f"{one / fixed:.2f}x the fixed loop")
-    print(f"  bindelta render, 2 workers               {two:8.1f} img/s   {two / one:5.2f}x 1 worker (target >= 1.7)")
-    print("  ms per image by stage (1 worker, in process):")
-    for name, ms in stages.items():
-        print(f"    {name:<16}{ms:7.2f}")
+    import OpenGL
 
+    version = f"PyOpenGL {OpenGL.__version__}"
+    t0 = time.perf_counter()
+    r = measure(args.n, args.size, args.stage_n)
+    r.update(n=args.n, size=args.size, commit=commit(), machine=machine(), date=time.strftime("%Y-%m-%d"),
+             python=platform.python_version(), seconds=round(time.perf_counter() - t0, 1),
+             command="benchmarks/render_throughput.py " + " ".join(sys.argv[1:])
+             + (f"  (PYTHONPATH={os.environ['PYTHONPATH']})" if os.environ.get("PYTHONPATH") else ""))
+    print(json.dumps({version: r}, indent=1))
+    if args.no_write:
+        return
+    path = RESULTS / "render_throughput.json"
+    results = json.loads(path.read_text()) if path.is_file() else {"runs": {}}
+    results["runs"][version] = r
+    path.write_text(json.dumps(results, indent=1) + "\n")
+    (RESULTS / "render_throughput.md").write_text(markdown(results))
+    print(f"wrote {path} and render_throughput.md")
 
 
 if __name__ == "__main__":

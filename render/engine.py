@@ -21,6 +21,7 @@ import json
 import math
 import time
 from collections import defaultdict
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -94,11 +95,25 @@ def crop_box(box: np.ndarray, offsets: np.ndarray, w0: int) -> np.ndarray:
     return crop
 
 
+@dataclass
+class _Parts:
+    """A model as the SampleRenderer holds it: its pyrender meshes (in the scene) and,
+    per primitive in draw order, the primitive, its own base colour (RGBA), whether it
+    keeps that colour under --materials random/textured, and its own texture (or None)."""
+
+    meshes: list
+    primitives: list
+    own_colours: list
+    kept: list
+    own_textures: list
+
+
 class SampleRenderer:
     """One GL context and the pyrender scenes of a category's models; renders samples.
 
     Args:
-        models: the models, indexed by ``SampleSpec.model``.
+        models: the models, indexed by ``SampleSpec.model``; a sequence that may load
+            each on first access (only the models a sample shows are asked for).
         size: output side in pixels. supersample: render at size * k and average k x k
             blocks (anti-aliasing; 1 = off, the fastest).
         photos: a :class:`~bindelta.render.backgrounds.PhotoBackgrounds` or None.
@@ -106,7 +121,7 @@ class SampleRenderer:
             encode ``{key}.mask.png`` (8-bit alpha).
     """
 
-    def __init__(self, models: list[RenderModel], size: int = 224, supersample: int = 1, photos=None,
+    def __init__(self, models: Sequence[RenderModel], size: int = 224, supersample: int = 1, photos=None,
                  image_format: str = "jpg", jpeg_quality: int = 90, save_masks: bool = False,
                  backend: str | None = None, materials: str = "as-is"):
         pyrender = import_pyrender(backend)
@@ -115,56 +130,63 @@ class SampleRenderer:
         _pr.MAX_N_LIGHTS = max(_pr.MAX_N_LIGHTS, MAX_POINT_LIGHTS)
         from bindelta.render.offscreen import OffscreenRenderer
 
-        from bindelta.render.scene import deterministic_scene, model_meshes
+        from bindelta.render.scene import deterministic_scene
 
-        self._pyrender = pyrender
+        self._pyrender, self._backend = pyrender, backend
         self.models = models
         self.size, self.ss = int(size), int(supersample)
         self.photos = photos
         self._procedural: dict[tuple, ProceduralBackgrounds] = {}
         self.image_format, self.jpeg_quality, self.save_masks = image_format, int(jpeg_quality), save_masks
         self.renderer = OffscreenRenderer(self.size * self.ss, self.size * self.ss, backend=backend)
-        # One scene holds every model; a sample shows only its own. (Switching pyrender
-        # scenes re-uploads meshes and recompiles shaders on every switch.)
+        # One scene holds every model met so far; a sample shows only its own. (Switching
+        # pyrender scenes re-uploads meshes on every switch.) A model joins the scene the
+        # first time a sample shows it, so a short job loads and uploads only what it draws.
         self.scene = deterministic_scene(pyrender.Scene(bg_color=np.zeros(4)))
-        self._meshes = []
-        for m in models:
-            meshes = model_meshes(m.scene, backend, double_sided=m.double_sided)
-            for mesh in meshes:
-                mesh.is_visible = False
-                self.scene.add(mesh)
-            self._meshes.append(meshes)
+        self._parts: dict[int, _Parts] = {}
         self._shown: int | None = None
         self._light_nodes: list = []
         self.materials = materials
-        #: each model's primitives and their own base colours (for --materials random)
-        self._own_colours = [[np.array(p.material.baseColorFactor, float) for mesh in ms for p in mesh.primitives]
-                             for ms in self._meshes]
-        #: ... whether each keeps its own colour under random materials (recipe.MARKER_FINISHES:
-        #: the part's material name, as the OBJ's usemtl / the glTF material names it)
-        self._kept = [[getattr(getattr(g.visual, "material", None), "name", None) in MARKER_FINISHES
-                       for g in m.scene.geometry.values()] for m in models]
-        for k, ms in enumerate(self._meshes):  # (one primitive a geometry; else keep nothing)
-            if len(self._kept[k]) != sum(len(mesh.primitives) for mesh in ms):
-                self._kept[k] = [False] * sum(len(mesh.primitives) for mesh in ms)
-        #: ... and their own textures (None for most; restored where --materials textured draws none)
-        self._own_textures = [[p.material.baseColorTexture for mesh in ms for p in mesh.primitives]
-                              for ms in self._meshes]
-        if materials == "textured":
-            # box-projected UVs on every primitive, set before the first upload (a part's
-            # own texture, e.g. a ShapeNet model's wood, keeps its own UVs)
-            for prim in (p for ms in self._meshes for mesh in ms for p in mesh.primitives):
-                if prim.texcoord_0 is None:
-                    prim.texcoord_0 = box_uv(prim.positions, prim.normals)
         #: seconds spent per stage since construction (for benchmarks)
         self.timings: dict[str, float] = defaultdict(float)
+
+    def _parts_of(self, k: int) -> "_Parts":
+        """Model ``k``'s meshes in the scene (hidden) and its parts' own colours and textures,
+        made the first time it is asked for."""
+        if k in self._parts:
+            return self._parts[k]
+        from bindelta.render.scene import model_meshes
+
+        m = self.models[k]
+        meshes = model_meshes(m.scene, self._backend, double_sided=m.double_sided)
+        prims = [p for mesh in meshes for p in mesh.primitives]
+        # whether each part keeps its own colour under random materials (recipe.MARKER_FINISHES:
+        # the part's material name, as the OBJ's usemtl / the glTF material names it); one
+        # primitive a geometry, else keep nothing
+        kept = [getattr(getattr(g.visual, "material", None), "name", None) in MARKER_FINISHES
+                for g in m.scene.geometry.values()]
+        if len(kept) != len(prims):
+            kept = [False] * len(prims)
+        if self.materials == "textured":
+            # box-projected UVs on every primitive, set before the first upload (a part's
+            # own texture, e.g. a ShapeNet model's wood, keeps its own UVs)
+            for prim in prims:
+                if prim.texcoord_0 is None:
+                    prim.texcoord_0 = box_uv(prim.positions, prim.normals)
+        for mesh in meshes:
+            mesh.is_visible = False
+            self.scene.add(mesh)
+        self._parts[k] = _Parts(meshes=meshes, primitives=prims,
+                                own_colours=[np.array(p.material.baseColorFactor, float) for p in prims],
+                                kept=kept, own_textures=[p.material.baseColorTexture for p in prims])
+        return self._parts[k]
 
     def _show(self, k: int) -> None:
         if self._shown == k:
             return
         for i in (self._shown, k):
             if i is not None:
-                for mesh in self._meshes[i]:
+                for mesh in self._parts_of(i).meshes:
                     mesh.is_visible = i == k
         self._shown = k
 
@@ -203,13 +225,12 @@ class SampleRenderer:
         samples do not depend on each other)."""
         if self.materials not in ("random", "textured"):
             return None, None
-        own = self._own_colours[spec.model]
-        kept = self._kept[spec.model]
-        colours = random_colours(spec.material_seed, own, kept)
-        prims = [p for mesh in self._meshes[spec.model] for p in mesh.primitives]
-        plan = random_textures(spec.material_seed, len(prims), self.photos is not None, kept) \
+        parts = self._parts_of(spec.model)
+        own, prims = parts.own_colours, parts.primitives
+        colours = random_colours(spec.material_seed, own, parts.kept)
+        plan = random_textures(spec.material_seed, len(prims), self.photos is not None, parts.kept) \
             if self.materials == "textured" else [None] * len(prims)
-        for prim, rgb, base, own_texture, part in zip(prims, colours, own, self._own_textures[spec.model], plan):
+        for prim, rgb, base, own_texture, part in zip(prims, colours, own, parts.own_textures, plan):
             if part is None:
                 prim.material.baseColorFactor = np.array([*rgb, base[3]], dtype=np.float32)
                 prim.material.baseColorTexture = own_texture
@@ -221,9 +242,10 @@ class SampleRenderer:
 
     def render(self, spec: SampleSpec, key: str) -> RenderedSample:
         clock = time.perf_counter
-        t_start = clock()
+        t_load = clock()
         model = self.models[spec.model]
         self._show(spec.model)
+        t_start = clock()  # (a model's first sample loads and uploads it: its own stage)
         part_colours, part_textures = self._set_materials(spec)
         scene = self.scene
         a, e, t, d = spec.azimuth, spec.elevation, spec.theta, spec.distance
@@ -242,17 +264,19 @@ class SampleRenderer:
             scene, camera_pose(a, e, t, d), fx * k, fy * k, cx * k, cy * k,
             znear=max(d - 0.6, 0.02), zfar=d + 0.6)
         t_composite = clock()
-        color = color[..., :3].astype(np.float32)
-        alpha = (depth > 0).astype(np.float32)
-        if k > 1:
+        mask = depth > 0
+        bg, bg_info = self._background(spec)
+        if k == 1:  # alpha is 0 or 1: the blend of the else branch would pick one side exactly
+            image = np.where(mask[..., None], color[..., :3], bg)
+            alpha = mask
+        else:
             n = self.size
-            color = color.reshape(n, k, n, k, 3).mean((1, 3))
-            alpha = alpha.reshape(n, k, n, k).mean((1, 3))
+            color = color[..., :3].astype(np.float32).reshape(n, k, n, k, 3).mean((1, 3))
+            alpha = mask.astype(np.float32).reshape(n, k, n, k).mean((1, 3))
             # colours were averaged with black where empty: un-premultiply
             color = color / np.maximum(alpha, 1e-6)[..., None]
-        bg, bg_info = self._background(spec)
-        image = color * alpha[..., None] + bg.astype(np.float32) * (1.0 - alpha[..., None])
-        image = np.clip(np.round(image), 0, 255).astype(np.uint8)
+            image = color * alpha[..., None] + bg.astype(np.float32) * (1.0 - alpha[..., None])
+            image = np.clip(np.round(image), 0, 255).astype(np.uint8)
         t_encode = clock()
 
         R_cv, t_cv = extrinsics(a, e, t, d)
@@ -277,6 +301,7 @@ class SampleRenderer:
         if self.save_masks:
             files["mask.png"] = _encode(np.clip(np.round(alpha * 255), 0, 255).astype(np.uint8), "png")
         t_end = clock()
+        self.timings["model first use"] += t_start - t_load
         self.timings["camera+lights"] += t_gl - t_start
         self.timings["gl render"] += t_composite - t_gl
         self.timings["composite"] += t_encode - t_composite

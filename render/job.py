@@ -25,6 +25,7 @@ import os
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -193,6 +194,13 @@ def category_model_files(root: Path, category: str) -> list[Path]:
         f"{category}.mat and {category}_*/ folders)")
 
 
+#: models resolve_models loaded to check them, kept (up to KEEP_CHECKED_FACES faces in all)
+#: when this process renders them itself (--workers 1), so that its renderer does not load
+#: them a second time; keyed by (file, frame), each taken once; emptied when the job ends
+_CHECKED: dict = {}
+KEEP_CHECKED_FACES = 2_000_000
+
+
 def resolve_models(config: RenderConfig, category: str, warn) -> list[ModelRef]:
     """The category's usable models (refs for the manifest and the render tasks).
 
@@ -230,6 +238,8 @@ def resolve_models(config: RenderConfig, category: str, warn) -> list[ModelRef]:
                 mid = f"{mid}_{seen[mid]}"
             entries.append((ref, mid, split_of(i), config.frame))
     refs: list[ModelRef] = []
+    keep = config.workers == 1 and not config.ray_address  # this process renders: keep what it loaded
+    kept_faces = sum(m.faces for m in _CHECKED.values())
     for ref, mid, split, frame in entries:
         try:
             lm = load_model(ref, frame=frame)
@@ -238,6 +248,9 @@ def resolve_models(config: RenderConfig, category: str, warn) -> list[ModelRef]:
             continue
         for w in lm.warnings:
             warn(w)
+        if keep and kept_faces + lm.faces <= KEEP_CHECKED_FACES:
+            _CHECKED[(ref, lm.frame)] = lm
+            kept_faces += lm.faces
         refs.append(ModelRef(mid, ref, lm.frame, split, tuple(map(tuple, np.round(lm.to_object, 12).tolist())),
                              lm.faces))
     if not refs:
@@ -278,12 +291,34 @@ def _die_with_parent(parent: int) -> None:
 
 def _worker_init(progress_queue=None, threads: int | None = None, parent: int | None = None):
     """Process initializer: llvmpipe threads per process, the progress channel, and the
-    rule that a worker never outlives the job that started it."""
-    if threads:
+    rule that a worker never outlives the job that started it.
+
+    ``threads``: llvmpipe's rasteriser threads in this worker (``LP_NUM_THREADS``, read when
+    Mesa makes its first context), unless the user set ``LP_NUM_THREADS`` themselves.
+    The job gives cores // workers: llvmpipe's own default is one thread per core in
+    every process, so two workers on two cores ran four threads on two cores."""
+    if threads and "LP_NUM_THREADS" not in os.environ:
         os.environ["LP_NUM_THREADS"] = str(threads)
     if parent is not None:
         _die_with_parent(parent)
     _WORKER["queue"] = progress_queue
+
+
+class LoadedOnUse(Sequence):
+    """``load(item)`` of each item of ``items``, made the first time it is indexed and kept:
+    a worker loads only the model files its samples show (``--n 1`` loads one model, not
+    the category's hundred)."""
+
+    def __init__(self, items, load):
+        self._items, self._load, self._done = list(items), load, {}
+
+    def __len__(self):
+        return len(self._items)
+
+    def __getitem__(self, k):
+        if k not in self._done:
+            self._done[k] = self._load(self._items[k])
+        return self._done[k]
 
 
 def _renderer_for(recipe: Recipe):
@@ -296,11 +331,12 @@ def _renderer_for(recipe: Recipe):
     if _WORKER.get("key") != recipe.renderer_key:
         if _WORKER.get("renderer") is not None:
             _WORKER["renderer"].close()
-        models = []
-        for m in recipe.models:
-            lm = load_model(m.path, frame=m.frame)
+        def load(m: ModelRef) -> RenderModel:
+            lm = _CHECKED.pop((m.path, m.frame), None) or load_model(m.path, frame=m.frame)
             verts = np.concatenate([g.vertices for g in lm.scene.geometry.values()])
-            models.append(RenderModel(m.model_id, lm.scene, verts, double_sided=not in_library(m.path)))
+            return RenderModel(m.model_id, lm.scene, verts, double_sided=not in_library(m.path))
+
+        models = LoadedOnUse(recipe.models, load)
         photos = PhotoBackgrounds([Path(p) for p in recipe.photos]) if recipe.photos else None
         _WORKER["renderer"] = SampleRenderer(models, size=recipe.size, supersample=recipe.supersample,
                                              photos=photos, image_format=recipe.image_format,
@@ -560,6 +596,7 @@ def run_render_job(config: RenderConfig, progress_bar: bool = True, warn=None) -
             else:
                 _run_processes(config, all_tasks, finish, bar)
         finally:
+            _CHECKED.clear()
             bar.close()
             elapsed = time.perf_counter() - t0
             for manifest, tasks in plans.values():  # the writers list every shard that reached the disk on close

@@ -50,6 +50,20 @@ def deterministic_scene(scene):
     return scene
 
 
+def sorted_visible_mesh_nodes(scene) -> list:
+    """The visible mesh nodes of a pyrender ``scene`` in the order pyrender draws them:
+    opaque before transparent, each group farthest from the camera first (a stable sort,
+    so equal distances keep the scene's order). pyrender's own ``_sorted_mesh_nodes``
+    returns the same order with the hidden nodes mixed in, which every pass then skips."""
+    cam = scene.get_pose(scene.main_camera_node)[:3, 3]
+    solid, clear = [], []
+    for n in scene.mesh_nodes:
+        if n.mesh.is_visible:
+            (clear if n.mesh.is_transparent else solid).append(n)
+    far_first = lambda n: -np.linalg.norm(scene.get_pose(n)[:3, 3] - cam)  # noqa: E731
+    return sorted(solid, key=far_first) + sorted(clear, key=far_first)
+
+
 def look_at_origin(direction) -> np.ndarray:
     """4x4 pose of a node at ``direction`` whose -z axis points at the origin (lights, cameras)."""
     z = np.asarray(direction, float)
