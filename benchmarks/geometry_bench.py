@@ -9,11 +9,16 @@ would otherwise loop over. Prints rotations per second and the ratio ours / base
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import scipy.linalg
 from scipy.spatial.transform import Rotation
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from provenance import write_results  # noqa: E402
 
 from bindelta import geometry as g
 
@@ -31,6 +36,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=200_000)
     args = ap.parse_args()
+    t_start = time.perf_counter()
     n = args.n
     rng = np.random.default_rng(0)
     R1 = Rotation.random(n, random_state=1).as_matrix()
@@ -58,6 +64,12 @@ def main():
     print(f"{'ours':<32}{'rot/s':>14}   {'baseline':<34}{'rot/s':>14}{'ratio':>12}")
     for name, ours, base_name, base in rows:
         print(f"{name:<32}{ours:>14,.0f}   {base_name:<34}{base:>14,.0f} {ours / base:>11.2f}x")
+    write_results("geometry_bench",
+                  {name: {"rotations_per_second": round(ours), "baseline": base_name,
+                          "baseline_rotations_per_second": round(base), "ratio": round(ours / base, 2)}
+                   for name, ours, base_name, base in rows} | {"n": n},
+                  [(name, round(ours), base_name, round(base), round(ours / base, 2)) for name, ours, base_name, base in rows],
+                  ("ours", "rotations/s", "baseline", "rotations/s", "ratio"), time.perf_counter() - t_start)
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -20,6 +21,9 @@ from pathlib import Path
 import numpy as np
 import torch
 from PIL import Image
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from provenance import write_results  # noqa: E402
 
 from bindelta import CATEGORIES
 from bindelta.data.datasets import CategoryBalancedBatchSampler, Pascal3DCrops, make_loader
@@ -77,6 +81,7 @@ def main():
     ap.add_argument("--batch", type=int, default=96)
     ap.add_argument("--backbone", default="resnet50")
     args = ap.parse_args()
+    t_start = time.perf_counter()
     per_cat = max(1, args.batch // 12)
     with tempfile.TemporaryDirectory() as tmp:
         samples = make_samples(Path(tmp), args.images)
@@ -96,6 +101,16 @@ def main():
     print(f"  DataLoader, 2 workers             {w2:8.1f} img/s   {w2 / w1:.2f}x 1 worker")
     print(f"  training step, {args.backbone:<12} {step:11.1f} img/s consumed (forward + backward + Adam, CPU)")
     print(f"  loader (2 workers) / step         {w2 / step:8.1f}x   (target >= 2)")
+    r = lambda v: round(v, 1)  # noqa: E731
+    write_results("loader_throughput", {
+        "in process (one worker's work), img/s": r(one), "DataLoader 1 worker, img/s": r(w1),
+        "DataLoader 2 workers, img/s": r(w2), f"training step {args.backbone}, img/s consumed": r(step),
+        "loader (2 workers) / step": r(w2 / step), "batch": sampler.batch_size, "torch_threads": torch.get_num_threads()},
+        [("in process (one worker's work)", r(one), "target >= 100"), ("DataLoader, 1 worker", r(w1), ""),
+         ("DataLoader, 2 workers", r(w2), f"{w2 / w1:.2f}x 1 worker"),
+         (f"training step, {args.backbone} (forward + backward + Adam)", r(step), "consumed"),
+         ("loader (2 workers) / step", r(w2 / step), "target >= 2")],
+        ("224 px crops, batches of " + str(sampler.batch_size), "img/s", ""), time.perf_counter() - t_start)
 
 
 if __name__ == "__main__":

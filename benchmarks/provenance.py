@@ -7,12 +7,14 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 
-def commit() -> str:
-    """The short hash of HEAD, with " with uncommitted changes" when tracked files differ."""
+def commit(where: Path | None = None) -> str:
+    """The short hash of HEAD of the checkout holding ``where`` (default: this one), with
+    " with uncommitted changes" when tracked files differ."""
+    where = where or HERE
     try:
-        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE, capture_output=True, text=True,
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=where, capture_output=True, text=True,
                               check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=HERE,
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=where,
                                capture_output=True, text=True).stdout.strip()
         return head + (" with uncommitted changes" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
@@ -46,3 +48,30 @@ def machine() -> str:
     except (OSError, subprocess.SubprocessError):
         pass
     return f"{os.cpu_count()}-core {cpu}{mem}, {gpu}"
+
+
+def write_results(name: str, figures: dict, table: list[tuple], header: tuple, seconds: float,
+                  note: str = "") -> Path:
+    """Write ``benchmarks/results/NAME.json`` (the figures, with the command, commit, machine,
+    date and wall time) and ``NAME.md`` (one Markdown table of ``header`` and ``table`` rows,
+    under the same provenance). Returns the JSON's path."""
+    import json
+    import sys
+    import time
+
+    out = HERE / "results"
+    out.mkdir(exist_ok=True)
+    record = {"figures": figures, "command": " ".join(["benchmarks/" + Path(sys.argv[0]).name, *sys.argv[1:]]),
+              "commit": commit(), "machine": machine(), "date": time.strftime("%Y-%m-%d"),
+              "wall_seconds": round(seconds, 1)}
+    (out / f"{name}.json").write_text(json.dumps(record, indent=1) + "\n")
+    lines = [f"# {name} (written by benchmarks/{Path(sys.argv[0]).name})", "",
+             f"`{record['command']}` at {record['commit']}, {record['machine']}, {record['date']}, "
+             f"{record['wall_seconds']} s.", ""]
+    if note:
+        lines += [note, ""]
+    lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in table]
+    (out / f"{name}.md").write_text("\n".join(lines) + "\n")
+    print(f"wrote {out / name}.json and .md")
+    return out / f"{name}.json"

@@ -155,7 +155,8 @@ STAGES = textwrap.dedent('''
                                     "car", print)
     render_shard(tasks[0])  # warm-up: every model loaded and uploaded, every shader compiled
     renderer = _WORKER["renderer"]
-    compiled = renderer.renderer.shader_compiles
+    compiles = lambda: getattr(renderer.renderer, "shader_compiles", None)  # (None: code before the count)
+    compiled = compiles()
     renderer.timings.clear()
     cover = []
     inner = renderer.renderer.render_intrinsics
@@ -173,7 +174,7 @@ STAGES = textwrap.dedent('''
     t.pop("model first use", None)
     print(json.dumps({"ms": {name: 1000 * v / k for name, v in t.items()}, "wall_ms": 1000 * wall / k,
                       "cover": sum(cover) / len(cover),
-                      "compiles_after_warmup": renderer.renderer.shader_compiles - compiled}))
+                      "compiles_after_warmup": None if compiled is None else compiles() - compiled}))
 ''')
 
 STARTUP = textwrap.dedent('''
@@ -235,7 +236,8 @@ def measure(n: int, size: int, stage_n: int) -> dict:
         "point_lights_per_image": {"plain loop": "1 directional", "bindelta's views": round(views["lights"], 2)},
         "ms_per_image_by_stage": {f"LP_NUM_THREADS={t}": {k: round(v, 2) for k, v in s["ms"].items()}
                                   | {"wall (all stages)": round(s["wall_ms"], 2)} for t, s in stages.items()},
-        "shader_programs_compiled_after_the_first_shard": max(s["compiles_after_warmup"] for s in stages.values()),
+        "shader_programs_compiled_after_the_first_shard": max((s["compiles_after_warmup"] for s in stages.values()
+                                                               if s["compiles_after_warmup"] is not None), default=None),
         "startup_seconds_render_n_1": round(start_s, 2),
         "startup_imports_torch": "torch imported" in start_err,
         "wall_seconds": {"plain loop": round(plain_s, 1), "plain loop, OSMesa fixes": round(fixed_s, 1), "plain loop at bindelta's views": round(views_s, 1),
@@ -266,8 +268,9 @@ def markdown(results: dict) -> str:
         stages = list(next(iter(r["ms_per_image_by_stage"].values())))
         lines += [f"| {s} | " + " | ".join(str(v[s]) for v in r["ms_per_image_by_stage"].values()) + " |"
                   for s in stages]
+        compiled = r["shader_programs_compiled_after_the_first_shard"]
         lines += ["", f"Shader programs compiled after the first shard: "
-                      f"{r['shader_programs_compiled_after_the_first_shard']}. "
+                      f"{'not counted (code before the count)' if compiled is None else compiled}. "
                       f"`bindelta render --category car --n 1`: {r['startup_seconds_render_n_1']} s "
                       f"({'imports' if r['startup_imports_torch'] else 'does not import'} torch).", ""]
     return "\n".join(lines)
@@ -279,13 +282,16 @@ def main():
     ap.add_argument("--size", type=int, default=224)
     ap.add_argument("--stage-n", type=int, default=400, help="images of the in-process stage timing")
     ap.add_argument("--no-write", action="store_true", help="print only; leave benchmarks/results as it is")
+    ap.add_argument("--label", help="the entry's name in the results file (default: the PyOpenGL version)")
     args = ap.parse_args()
     import OpenGL
 
-    version = f"PyOpenGL {OpenGL.__version__}"
+    version = args.label or f"PyOpenGL {OpenGL.__version__}"
     t0 = time.perf_counter()
     r = measure(args.n, args.size, args.stage_n)
-    r.update(n=args.n, size=args.size, commit=commit(), machine=machine(), date=time.strftime("%Y-%m-%d"),
+    import bindelta
+
+    r.update(n=args.n, size=args.size, commit=commit(Path(bindelta.__file__).resolve().parent), machine=machine(), date=time.strftime("%Y-%m-%d"),
              python=platform.python_version(), seconds=round(time.perf_counter() - t0, 1),
              command="benchmarks/render_throughput.py " + " ".join(sys.argv[1:])
              + (f"  (PYTHONPATH={os.environ['PYTHONPATH']})" if os.environ.get("PYTHONPATH") else ""))

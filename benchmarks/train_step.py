@@ -13,9 +13,14 @@ batch. Target: <= 1.10 at the paper preset.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from provenance import write_results  # noqa: E402
 
 from bindelta import CATEGORIES
 from bindelta.geometry import so3_exp
@@ -44,6 +49,7 @@ def main():
     ap.add_argument("--steps", type=int, default=2)
     ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     args = ap.parse_args()
+    t_start = time.perf_counter()
     p = PRESETS[args.preset]
     device = torch.device(args.device)
     per_cat = (p["real_per_category"] or 0) + p["rendered_per_category"]
@@ -77,6 +83,7 @@ def main():
                    args.steps, device)
 
     names = list(MODELS) if args.models == "all" else args.models.split(",")
+    rows = [("backbone + bare Linear", round(B / t_bare, 2), round(t_bare * 1000, 1), 1.0)]
     print(f"training step, preset {args.preset} ({p['backbone']}, {size} px, batch {B}) on {device}")
     print(f"  {'backbone + bare Linear':<24}{B / t_bare:9.1f} img/s   {t_bare * 1000:9.1f} ms/step")
     ratio = None
@@ -93,11 +100,19 @@ def main():
         dt = timed(make_step(lambda: net(x, cats), net.parameters(), lambda o: loss(spec, o, t, dic, spec.alpha)[0]),
                    args.steps, device)
         print(f"  {name:<24}{B / dt:9.1f} img/s   {dt * 1000:9.1f} ms/step   {dt / t_bare:5.2f}x bare")
+        rows.append((name, round(B / dt, 2), round(dt * 1000, 1), round(dt / t_bare, 2)))
         if name == "M_P+":
             ratio = dt / t_bare
 
     if ratio is not None:
         print(f"head overhead (M_P+ / bare Linear): {ratio:.3f} (target <= 1.10 at the paper preset)")
+    write_results(f"train_step_{args.preset}",
+                  {"preset": args.preset, "backbone": p["backbone"], "size": size, "batch": B, "device": str(device),
+                   "steps_timed": args.steps, "rows": {r[0]: {"img_per_s": r[1], "ms_per_step": r[2], "x_bare": r[3]}
+                                                       for r in rows}},
+                  rows, (f"{args.preset}: {p['backbone']}, {size} px, batch {B}, {device}", "img/s", "ms/step",
+                         "x bare"), time.perf_counter() - t_start,
+                  note="Target: M_P+ <= 1.10x the bare step at the paper preset.")
 
 
 if __name__ == "__main__":
