@@ -491,6 +491,13 @@ def train(
     augment: Optional[bool] = typer.Option(None, help="Photo-like augmentation of the renders: box jitter, colour, "
                                                       "blur, noise, JPEG (off by default)."),
     seed: int = typer.Option(0, help="Seed."),
+    val: Optional[str] = typer.Option(None, help="Validation after each epoch: rendered (the held-out models' renders "
+                                                 "of --rendered), pascal-val (with --pascal3d), none, or auto (the "
+                                                 "default: rendered when the data has held-out models)."),
+    val_every: Optional[int] = typer.Option(None, help="Also validate every N steps (default 0: at epoch ends only)."),
+    val_limit: Optional[int] = typer.Option(None, help="Validation objects a category, at most (default 200)."),
+    tensorboard: Optional[bool] = typer.Option(None, help="Write TensorBoard events to RUN/tb/ when tensorboard is "
+                                                          "installed (default; --no-tensorboard: not)."),
     device: Optional[str] = typer.Option(None, help="cpu, cuda, cuda:1 (default: CUDA when present)."),
 ) -> None:
     """Train one of the paper's models (on one CPU/GPU, or many under torchrun)."""
@@ -536,8 +543,10 @@ def eval_(
     split: str = typer.Option(..., help="pascal-val (a Pascal3D+ root) or rendered (a DATA folder)."),
     root: Optional[Path] = typer.Option(None, help="Pascal3D+ root (default $BINDELTA_PASCAL3D) or DATA."),
     checkpoint: Path = typer.Option(..., help="Run folder (or one holding trial-k/ runs)."),
+    which: str = typer.Option("last", help="last (checkpoint.pt: the end of training, as the paper) or best "
+                                           "(best.pt: the lowest validation MedErr during training)."),
     out: Optional[Path] = typer.Option(None, help="Where to write metrics, tables, predictions and PNGs "
-                                                  "(default RUN/eval-SPLIT)."),
+                                                  "(default RUN/eval-SPLIT, RUN/eval-SPLIT-best with --which best)."),
     models: str = typer.Option("test", help="--split rendered: test (held-out models), train or all."),
     keep_difficult: bool = typer.Option(False, help="pascal-val: keep difficult objects."),
     top_k: int = typer.Option(3, help="Bins with probabilities per prediction (bin models)."),
@@ -554,7 +563,7 @@ def eval_(
 
     m = evaluate_run(checkpoint, split, root, out, models=None if models == "all" else models,
                      keep_difficult=keep_difficult, batch=batch, top_k=top_k, device=device, pictures=pictures,
-                     log=_echo_err, overwrite=overwrite)
+                     log=_echo_err, overwrite=overwrite, which=which)
     table = m.pop("table")
     if as_json:
         typer.echo(_json.dumps(m))

@@ -43,16 +43,30 @@ def demo_table(clone: Path) -> dict:
     # the references as report.md states them (its margin lines: "... against C for the best
     # image-independent guess ... and R for a random rotation; mean Acc_pi/6 a against c and r.")
     report = (demo / "report.md").read_text()
-    m = re.search(r"against ([\d.]+) for the best image-independent guess .*? and ([\d.]+) for a random rotation; "
-                  r"mean Acc_pi/6 [\d.]+ against ([\d.]+) and ([\d.]+)", report)
+    m = re.search(r"against (\d+(?:\.\d+)?) for the best image-independent guess .*? and (\d+(?:\.\d+)?) for a random rotation; "
+                  r"mean Acc_pi/6 [\d.]+ against (\d+(?:\.\d+)?) and (\d+(?:\.\d+)?)", report)
     if not m:
         sys.exit(f"{demo / 'report.md'}: no reference line found")
     rows["the best image-independent guess"] = {"mederr_deg": float(m.group(1)), "acc": float(m.group(3))}
     rows["a uniformly random rotation"] = {"mederr_deg": float(m.group(2)), "acc": float(m.group(4))}
     for name in ("M_G+", "R_G"):
         shutil.copy(demo / name / "eval-rendered" / "metrics.json", RESULTS / "demo" / f"{name}.metrics.json")
+        if (demo / name / "eval-rendered" / "training.png").is_file():
+            shutil.copy(demo / name / "eval-rendered" / "training.png", RESULTS / "demo" / f"{name}.training.png")
     shutil.copy(demo / "report.md", RESULTS / "demo" / "report.md")
     return rows
+
+
+def validation_share(run: Path) -> dict:
+    """What validating during training cost a run of the demo: its validations' seconds
+    against its epochs' (both from RUN/metrics.jsonl), and the validation MedErr in order."""
+    lines = [json.loads(li) for li in (run / "metrics.jsonl").read_text().splitlines() if li.strip()]
+    vals = [li for li in lines if "val" in li]
+    train_s = sum(li["seconds"] for li in lines if li.get("epoch_end"))
+    val_s = sum(v["seconds"] for v in vals)
+    return {"validations": len(vals), "validation_seconds": round(val_s, 1), "training_seconds": round(train_s, 1),
+            "validation_share": round(val_s / max(train_s + val_s, 1e-9), 3),
+            "validation_mederr_deg": [round(v["mederr_deg"], 2) for v in vals]}
 
 
 def main():
@@ -84,6 +98,7 @@ def main():
     elif run.returncode == 0:
         (RESULTS / "demo").mkdir(parents=True, exist_ok=True)
         record["table"] = demo_table(clone)
+        record["validation"] = {name: validation_share(clone / "runs" / "demo" / name) for name in ("M_G+", "R_G")}
     name = "demo" if args.target == "demo" else "suite"
     (RESULTS / f"{name}.json").write_text(json.dumps(record, indent=1) + "\n")
     print(json.dumps(record, indent=1))

@@ -36,14 +36,23 @@ class EvaluationFailure(EvaluationError, BindeltaFailure):
     """The evaluation ran and could not write its results (a full disk, a read-only folder): exit 1."""
 
 
-def find_trials(run: str | Path) -> list[Path]:
-    """The run folders to evaluate: RUN itself, or its trial-k folders."""
-    run = Path(run)
-    if (run / "checkpoint.pt").is_file():
-        return [run]
-    trials = sorted(p for p in run.glob("trial-*") if (p / "checkpoint.pt").is_file())
+#: ``eval --which``: the checkpoint file of a run folder
+WHICH = {"last": "checkpoint.pt", "best": "best.pt"}
+
+
+def find_trials(run: str | Path, which: str = "last") -> list[Path]:
+    """The checkpoints to evaluate: RUN's own, or its trial-k folders' (``which``: last is
+    checkpoint.pt, the end of training; best is best.pt, the lowest validation MedErr)."""
+    if which not in WHICH:
+        raise EvaluationError(f"--which {which!r}: use last or best")
+    run, name = Path(run), WHICH[which]
+    if (run / name).is_file():
+        return [run / name]
+    trials = sorted(p / name for p in run.glob("trial-*") if (p / name).is_file())
     if not trials:
-        raise EvaluationError(f"{run}: no checkpoint.pt and no trial-*/checkpoint.pt (train with: bindelta train)")
+        hint = ("best.pt is written by runs that validate during training (train --val)" if which == "best"
+                else "train with: bindelta train")
+        raise EvaluationError(f"{run}: no {name} and no trial-*/{name} ({hint})")
     return trials
 
 
@@ -110,25 +119,13 @@ def test_set(split: str, root, size: int, models: str = "test", keep_difficult: 
     raise EvaluationError(f"unknown --split {split!r}; use pascal-val or rendered")
 
 
-@torch.no_grad()
 def run_inference(net, spec, dic, dataset, batch: int = 64, top_k: int = 3, device: str = "cpu"):
-    """(R_pred (N, 3, 3), R_true (N, 3, 3), top-k list or None) over the dataset."""
-    from torch.utils.data import DataLoader
+    """(R_pred (N, 3, 3), R_true (N, 3, 3), top-k list or None) over the dataset (the same
+    inference as validation during training: :func:`bindelta.train.validation.predict_all`)."""
+    from bindelta.train.validation import predict_all
 
-    from bindelta.train.predict import predict, top_k_poses
-
-    preds, truths, tops = [], [], []
-    for b in DataLoader(dataset, batch_size=batch, shuffle=False, num_workers=0):
-        out = net(b["image"].to(device).contiguous(memory_format=torch.channels_last), b["category"].to(device))
-        out = {k: v.float() for k, v in out.items()}
-        R, _ = predict(spec, out, dic)
-        preds.append(R.cpu().double().numpy())
-        truths.append(b["rotation"].double().numpy())
-        if spec.head != "regression":
-            bins, p, Rk = top_k_poses(spec, out, dic, top_k)
-            tops += [{"bins": bins[i].tolist(), "probabilities": np.round(p[i].cpu().numpy(), 6).tolist(),
-                      "rotations": np.round(Rk[i].cpu().numpy(), 6).tolist()} for i in range(len(bins))]
-    return np.concatenate(preds), np.concatenate(truths), (tops or None)
+    R_pred, R_true, _, tops = predict_all(net, spec, dic, dataset, batch, device, top_k)
+    return R_pred, R_true, tops
 
 
 #: the files ``eval`` writes into its folder (besides the PNGs)
@@ -179,10 +176,11 @@ def _write(path: Path, text: str) -> None:
 
 def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_difficult: bool = False,
                  batch: int = 64, top_k: int = 3, device: str | None = None, pictures: bool = True,
-                 log=print, overwrite: bool = False) -> dict:
+                 log=print, overwrite: bool = False, which: str = "last") -> dict:
     """Evaluate every trial of ``run``; returns the metrics dict (also written to ``out``).
 
-    overwrite: replace files in ``out`` that bindelta did not write (refused otherwise)."""
+    overwrite: replace files in ``out`` that bindelta did not write (refused otherwise).
+    which: last (checkpoint.pt) or best (best.pt), :func:`find_trials`."""
     from bindelta.train.checkpoint import CheckpointCorrupt, CheckpointError, load_model
 
     device = device or ("cuda" if torch.cuda.is_available() else "cpu")
@@ -193,9 +191,9 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
         raise EvaluationError(f"unknown --split {split!r}; use pascal-val or rendered")
     if split == "rendered" and root is None:
         raise EvaluationError("--split rendered needs --root DATA (the folder bindelta render wrote)")
-    trials = find_trials(run)
-    out = Path(out) if out else Path(run) / f"eval-{split}"
-    check_output_folder(out, EVAL_FILES + ("per_category.png", "error_cdf.png"), overwrite)
+    trials = find_trials(run, which)
+    out = Path(out) if out else Path(run) / (f"eval-{split}" + ("-best" if which == "best" else ""))
+    check_output_folder(out, EVAL_FILES + ("per_category.png", "error_cdf.png", "training.png"), overwrite)
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / ".bindelta-write-test"
@@ -228,7 +226,7 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
         # rendered test sets also per model (the real-CAD development set is read per model)
         summary = summarize(errors, cats, [i["model_id"] for i in info] if split == "rendered" else None)
         # the same predictions, errors computed with the authors' R = Rz(theta) Rx(e) Rz(a)
-        per_trial.append({"run": str(trial), **summary,
+        per_trial.append({"run": str(trial.parent), **summary,
                           "authors_convention": summarize(authors_errors_deg(R_pred, R_true), cats)})
         for i, meta in enumerate(info):
             line = {"trial": k, "id": meta["id"], "category": meta["category"], "rotation": np.round(R_pred[i], 6).tolist(),
@@ -238,7 +236,8 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
             pred_lines.append(json.dumps(line))
         if k == 0:
             gallery_rows = (dataset, info, R_pred, R_true, errors)
-        log(f"{trial}: mean MedErr {summary['mean']['mederr_deg']:.2f} deg, Acc_pi/6 {summary['mean']['acc']:.4f} "
+        log(f"{trial.parent if which == 'last' else trial}: mean MedErr {summary['mean']['mederr_deg']:.2f} deg, "
+            f"Acc_pi/6 {summary['mean']['acc']:.4f} "
             f"on {len(errors)} {split} objects")
     combined = combine_trials(per_trial) if len(per_trial) > 1 else {**per_trial[0], "trials": 1}
     if len(per_trial) > 1 and "per_model" in per_trial[0]:
@@ -263,14 +262,16 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
     _write(out / "predictions.jsonl", "\n".join(pred_lines) + "\n")
     metrics["table"] = format_table(header, rows)
     if pictures:
-        _pictures(out, model_name, split, combined, gallery_rows)
+        _pictures(out, model_name, split, combined, gallery_rows, trials[0].parent)
     return metrics
 
 
-def _pictures(out: Path, model_name: str, split: str, summary: dict, rows) -> None:
+def _pictures(out: Path, model_name: str, split: str, summary: dict, rows, run: Path) -> None:
+    """per_category.png, error_cdf.png, a gallery per category and (from the run's
+    metrics.jsonl) training.png: the loss terms and the validation MedErr against the step."""
     from bindelta.assets.library import default_model_path
     from bindelta.assets.loaders import load_model as load_cad
-    from bindelta.evaluate.plots import category_bars, error_cdf, gallery
+    from bindelta.evaluate.plots import category_bars, error_cdf, gallery, training_figure
 
     dataset, info, R_pred, R_true, errors = rows
     cats = [i["category"] for i in info]
@@ -300,15 +301,19 @@ def _pictures(out: Path, model_name: str, split: str, summary: dict, rows) -> No
         gallery(gallery_rows, out / f"gallery_{c}.png")
     from bindelta.errors import record_output
 
-    for name in ["per_category.png", "error_cdf.png"] + [f"gallery_{c}.png" for c in sorted(set(cats))]:
+    written = ["per_category.png", "error_cdf.png"] + [f"gallery_{c}.png" for c in sorted(set(cats))]
+    if training_figure({model_name: run}, out / "training.png"):
+        written.append("training.png")
+    for name in written:
         record_output(out / name)
 
 
 def compare_runs(runs: list, split: str, out=None, overwrite: bool = False) -> str:
     """One table across models from each RUN/eval-{split}/metrics.json (mean +- std over trials).
 
-    out: also write compare_mederr_deg.md, compare_acc.md and models.png there (files of the
-    user's are refused, unless ``overwrite``)."""
+    out: also write compare_mederr_deg.md, compare_acc.md, models.png and training.png (every
+    run's training loss and validation MedErr overlaid) there (files of the user's are
+    refused, unless ``overwrite``)."""
     from bindelta.errors import check_output, record_output
     from bindelta.evaluate.metrics import SHORT, _cell
 
@@ -316,13 +321,13 @@ def compare_runs(runs: list, split: str, out=None, overwrite: bool = False) -> s
         out = Path(out)
         if out.exists() and not out.is_dir():
             raise EvaluationError(f"--out {out}: exists and is not a folder; give a folder for the comparison")
-        for name in ("compare_mederr_deg.md", "compare_acc.md", "models.png"):
+        for name in ("compare_mederr_deg.md", "compare_acc.md", "models.png", "training.png"):
             try:
                 check_output(out / name, "--out", overwrite=overwrite)
             except BindeltaError as exc:
                 raise EvaluationError(str(exc)) from None
 
-    summaries = {}
+    summaries, folders = {}, {}
     for run in runs:
         path = Path(run) / f"eval-{split}" / "metrics.json"
         if not path.is_file():
@@ -330,6 +335,7 @@ def compare_runs(runs: list, split: str, out=None, overwrite: bool = False) -> s
         m = json.loads(path.read_text())
         name = m["model"] if m["model"] not in summaries else f"{m['model']} ({run})"
         summaries[name] = m
+        folders[name] = find_trials(run)[0].parent  # (the first trial's curves)
     cats = [c for c in CATEGORIES if all(c in m["per_category"] for m in summaries.values())]
     header = ["model"] + [SHORT.get(c, c) for c in cats] + ["Mean"]
     text = []
@@ -344,8 +350,10 @@ def compare_runs(runs: list, split: str, out=None, overwrite: bool = False) -> s
                 raise EvaluationFailure(f"--out {out}: cannot write there ({exc.strerror})") from None
             _write(out / f"compare_{key}.md", format_table(header, rows, markdown=True))
     if out:
-        from bindelta.evaluate.plots import models_figure
+        from bindelta.evaluate.plots import models_figure, training_figure
 
         models_figure(summaries, out / "models.png")
         record_output(out / "models.png")
+        if training_figure(folders, out / "training.png"):
+            record_output(out / "training.png")
     return "\n".join(text)

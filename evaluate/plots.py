@@ -119,3 +119,85 @@ def models_figure(summaries: dict, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def read_training_log(run: Path) -> tuple[list[dict], list[dict]]:
+    """(step records, validation records) of ``RUN/metrics.jsonl`` in training order, each
+    with ``global_step``. A resumed run wrote the steps after its last checkpoint twice: the
+    later line of a step wins. Runs made before the global step was logged get it counted."""
+    import json
+
+    path = Path(run) / "metrics.jsonl"
+    if not path.is_file():
+        return [], []
+    steps, vals, order = {}, [], {}
+    for line in path.read_text().splitlines():
+        try:
+            r = json.loads(line)
+        except ValueError:
+            continue  # a line cut short by a kill
+        if "val" in r:
+            vals.append(r)
+        elif "step" in r and "loss" in r:
+            key = (r.get("phase"), r.get("epoch"), r["step"])
+            order.setdefault(r.get("phase"), len(order))
+            steps[key] = r
+    rows = sorted(steps.values(), key=lambda r: (order[r.get("phase")], r.get("epoch", 0), r["step"]))
+    for i, r in enumerate(rows):
+        r.setdefault("global_step", i)
+    seen = {}
+    for v in vals:  # a validation repeated after a resume: the later one
+        seen[v.get("global_step", len(seen))] = v
+    return rows, [seen[k] for k in sorted(seen)]
+
+
+#: step-record keys that are not loss terms
+_NOT_TERMS = ("phase", "model", "epoch", "step", "global_step", "lr", "img_per_s", "alpha", "regression")
+
+
+def training_figure(runs: dict, path: Path) -> Path | None:
+    """Training curves of one run or several (``runs``: {name: run folder}): above, each
+    loss term (one run) or the total loss (several) against the step, the warm-up phase
+    shaded, the learning rate on a second axis (one run); below, the validation MedErr.
+    None when no run has a metrics.jsonl."""
+    plt = _plt()
+    logs = {name: read_training_log(run) for name, run in runs.items()}
+    logs = {k: v for k, v in logs.items() if v[0]}
+    if not logs:
+        return None
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6.4), sharex=True, gridspec_kw={"height_ratios": [3, 2]})
+    one = len(logs) == 1
+    for name, (steps, vals) in logs.items():
+        x = np.array([r["global_step"] for r in steps])
+        terms = [k for k in steps[-1] if k not in _NOT_TERMS and isinstance(steps[-1][k], (int, float))] if one else ["loss"]
+        for term in terms:
+            y = np.array([r.get(term, np.nan) for r in steps], dtype=float)
+            k = max(1, len(y) // 100)  # a running mean over about 1% of the run
+            smooth = np.convolve(np.nan_to_num(y), np.ones(k) / k, mode="same") if k > 1 else y
+            top.plot(x, smooth, lw=1.2, label=term if one else name)
+        if vals:
+            bottom.plot([v["global_step"] for v in vals], [v["mederr_deg"] for v in vals], "o-", ms=4,
+                        label=f"{name} ({vals[-1]['val']})")
+        warm = [r["global_step"] for r in steps if r.get("phase") == "init"]
+        if warm:
+            for ax in (top, bottom):
+                ax.axvspan(min(warm), max(warm) + 1, color="#e8e0c8", alpha=0.6, lw=0,
+                           label="warm-up" if ax is top and name == next(iter(logs)) else None)
+        if one:
+            lr_ax = top.twinx()
+            lr_ax.plot(x, [r.get("lr", np.nan) for r in steps], color="#999999", lw=1, ls="--")
+            lr_ax.set_ylabel("learning rate (dashed)")
+    top.set_ylabel("loss")
+    top.set_yscale("log")
+    top.legend(loc="upper right", fontsize=8)
+    bottom.set_ylabel("validation MedErr (degrees)")
+    bottom.set_xlabel("optimiser step")
+    if bottom.lines:
+        bottom.legend(loc="upper right", fontsize=8)
+    else:
+        bottom.text(0.5, 0.5, "no validation during training", ha="center", va="center", transform=bottom.transAxes)
+    fig.suptitle(next(iter(logs)) if one else "training")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -72,6 +72,14 @@ def write_report(runs: list, split: str, out: str | Path, commands: list[str] | 
                   format_table(header, rows, markdown=True)]
         rel = lambda p: os.path.relpath(p, out.parent)  # noqa: E731
         lines += [f"![per category]({rel(ev / 'per_category.png')})", "", f"![error CDF]({rel(ev / 'error_cdf.png')})", ""]
+        curves = ev / "training.png"
+        if not curves.is_file():  # an evaluation made before eval drew it
+            from bindelta.evaluate.plots import training_figure
+
+            curves = training_figure({m["model"]: run}, out.parent / f"training_{m['model']}.png")
+        if curves:
+            lines += ["Training (each loss term and the validation MedErr against the step; warm-up shaded):", "",
+                      f"![training]({rel(curves)})", ""]
         galleries = sorted(ev.glob("gallery_*.png"))
         if galleries:
             lines += ["Best and worst test images (image, model at the predicted pose, at the true pose):", ""]

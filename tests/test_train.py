@@ -332,3 +332,122 @@ def test_adaptive_alpha_weighs_the_warm_up_too(tiny_data, tmp_path):
     assert main[0]["alpha"] == pytest.approx(1.0)  # s reset at the main phase
     for prev, cur in zip(main, main[1:]):
         assert cur["alpha"] == pytest.approx(1.0 / prev["final_geodesic"], rel=1e-6)
+
+
+# --------------------------------------------------------------------------- #
+# watching a run: validation during training, best.pt, TensorBoard events, curves, progress
+
+
+def val_lines(run):
+    return [json.loads(li) for li in (run / "metrics.jsonl").read_text().splitlines() if '"val"' in li]
+
+
+def test_validation_writes_metrics_best_pt_and_tensorboard_events(tiny_data, tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    cfg = tiny_config(tmp_path, "M_G+", tiny_data, val_every=4)
+    lines = []
+    train(cfg, log=lines.append)
+    run = tmp_path / "M_G+"
+    vals = val_lines(run)
+    # after each of the 3 epochs (1 warm-up + 2 main) and at global steps 4, 8, 12, 16 inside them
+    assert [v["global_step"] for v in vals] == [3, 5, 7, 11, 15, 17]
+    assert all(v["val"] == "rendered" and v["n"] == 36 and 0 <= v["mederr_deg"] <= 180 for v in vals)
+    assert set(vals[0]["per_category"]) == {"car", "bottle", "chair"}
+    assert sum("validation on rendered (36 objects" in li for li in lines) == len(vals)
+    best = min(vals, key=lambda v: v["mederr_deg"])
+    state = read_checkpoint(run / "best.pt")
+    assert state["val"]["mederr_deg"] == best["mederr_deg"] and state["val"]["global_step"] == best["global_step"]
+    assert read_checkpoint(run / "checkpoint.pt")["best_val"]["mederr_deg"] == best["mederr_deg"]
+    # TensorBoard's own reader sees every step's loss terms, the validations and the pose grid
+    acc = EventAccumulator(str(run / "tb"), size_guidance={"scalars": 0, "images": 0})
+    acc.Reload()
+    tags = acc.Tags()
+    assert len(acc.Scalars("loss/total")) == 18 and len(acc.Scalars("lr")) == 18
+    assert {"loss/cross_entropy", "img_per_s", "val/acc", "val/mederr_deg/car"} <= set(tags["scalars"])
+    got = [(e.step, round(e.value, 4)) for e in acc.Scalars("val/mederr_deg")]
+    assert got == [(v["global_step"], round(v["mederr_deg"], 4)) for v in vals]
+    assert len(acc.Images(tags["images"][0])) == 3  # one grid an epoch
+
+
+def test_eval_which_best_and_the_training_figure(tiny_data, tmp_path):
+    from bindelta.evaluate.evaluator import EvaluationError, evaluate_run
+    from bindelta.evaluate.report import write_report
+
+    train(tiny_config(tmp_path, "M_P+", tiny_data, epochs=2), log=lambda m: None)
+    run = tmp_path / "M_P+"
+    best = evaluate_run(run, "rendered", tiny_data, which="best", log=lambda m: None)
+    last = evaluate_run(run, "rendered", tiny_data, log=lambda m: None)
+    assert (run / "eval-rendered-best" / "metrics.json").is_file() and (run / "eval-rendered" / "training.png").is_file()
+    assert best["mean"]["mederr_deg"] > 0 and last["mean"]["mederr_deg"] > 0
+    path, _ = write_report([run], "rendered", tmp_path / "report.md")
+    assert "![training](M_P+/eval-rendered/training.png)" in path.read_text()
+    plain = tiny_config(tmp_path / "none", "R_G", tiny_data, epochs=1, val="none")
+    train(plain, log=lambda m: None)
+    assert not (tmp_path / "none" / "R_G" / "best.pt").exists()
+    with pytest.raises(EvaluationError, match="no best.pt .*validate during training"):
+        evaluate_run(tmp_path / "none" / "R_G", "rendered", tiny_data, which="best", log=lambda m: None)
+
+
+def test_a_kill_during_validation_resumes_to_the_same_weights_and_best_pt(tiny_data, tmp_path, monkeypatch):
+    import bindelta.train.trainer as trainer
+
+    train(tiny_config(tmp_path / "a", "M_S", tiny_data), log=lambda m: None)
+    real = trainer.predict_all
+    calls = {"n": 0}
+
+    def dies_in_the_second_validation(*args, **kw):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt  # the process stops here: nothing after it is written
+        return real(*args, **kw)
+
+    monkeypatch.setattr(trainer, "predict_all", dies_in_the_second_validation)
+    b = tiny_config(tmp_path / "b", "M_S", tiny_data)
+    with pytest.raises(KeyboardInterrupt):
+        train(b, log=lambda m: None)
+    monkeypatch.setattr(trainer, "predict_all", real)
+    train(b, resume=True, log=lambda m: None)
+    for name in ("checkpoint.pt", "best.pt"):
+        sa, sb = (read_checkpoint(tmp_path / x / "M_S" / name) for x in ("a", "b"))
+        for k in sa["model"]:
+            torch.testing.assert_close(sa["model"][k], sb["model"][k], rtol=0, atol=0, msg=f"{name} {k}")
+    # the validations of the resumed run are those of the uninterrupted one (the repeated one once)
+    from bindelta.evaluate.plots import read_training_log
+
+    va = read_training_log(tmp_path / "a" / "M_S")[1]
+    vb = read_training_log(tmp_path / "b" / "M_S")[1]
+    assert [(v["global_step"], v["mederr_deg"]) for v in va] == [(v["global_step"], v["mederr_deg"]) for v in vb]
+
+
+def test_validation_does_not_change_what_is_trained(tiny_data, tmp_path):
+    train(tiny_config(tmp_path / "on", "M_P", tiny_data, val_every=2), log=lambda m: None)
+    train(tiny_config(tmp_path / "off", "M_P", tiny_data, val="none", tensorboard=False), log=lambda m: None)
+    sa, sb = (read_checkpoint(tmp_path / x / "M_P")["model"] for x in ("on", "off"))
+    for k in sa:
+        torch.testing.assert_close(sa[k], sb[k], rtol=0, atol=0, msg=k)
+    assert not (tmp_path / "off" / "M_P" / "tb").exists()
+
+
+def test_progress_lines_say_the_time_left_and_bad_options_are_one_line(tiny_data, tmp_path):
+    lines = []
+    train(tiny_config(tmp_path, "C", tiny_data, epochs=1), log=lines.append)
+    steps = [li for li in lines if "step " in li and "img/s" in li]
+    assert steps and all("left in the phase" in li and "in the run" in li for li in steps)
+    for kw, match in ((dict(val="test"), "--val 'test': use one of"), (dict(val_every=-1), "--val-every"),
+                      (dict(val_limit=0), "--val-limit")):
+        with pytest.raises(TrainingError, match=match):
+            tiny_config(tmp_path, "C", tiny_data, **kw)
+    with pytest.raises(TrainingError, match="--val pascal-val needs --pascal3d"):
+        train(tiny_config(tmp_path / "p", "C", tiny_data, val="pascal-val"), log=lambda m: None)
+
+
+def test_every_kth_keeps_each_category_evenly():
+    from types import SimpleNamespace
+
+    from bindelta.train.validation import every_kth
+
+    samples = [SimpleNamespace(category="car", i=i) for i in range(10)] + [SimpleNamespace(category="sofa", i=0)]
+    picked = every_kth(samples, 4)
+    assert [s.i for s in picked if s.category == "car"] == [0, 3, 6, 9] and sum(s.category == "sofa" for s in picked) == 1
+    assert np.isclose(len(picked), 5)

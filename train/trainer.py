@@ -52,6 +52,7 @@ from bindelta.train.checkpoint import (CheckpointCorrupt, CheckpointError, read_
                                        save_checkpoint)
 from bindelta.train.losses import DictionaryTensors, RegressionWeight, loss_over_domains, make_targets
 from bindelta.train.models import PoseNet, get_spec
+from bindelta.train.validation import VAL_CHOICES, ValidationError, draw_axes, predict_all, scores, validation_set
 
 PRESETS = {
     # the paper's appendix: ResNet-50 at 224 px, 4 real + 4 rendered per category, Adam 1e-4 x 0.1
@@ -91,7 +92,10 @@ class TrainConfig:
     augmentation of the renders (:class:`bindelta.data.augment.Augmentation`: box jitter,
     colour, blur, noise, JPEG), off in both presets (the paper's recipe has none).
     rendered_only: ``--preset paper`` without real images, said so (the paper trains on
-    both; without it such a run is refused).
+    both; without it such a run is refused). val, val_every, val_limit: validation after
+    each epoch (and every ``val_every`` steps; 0: at epoch ends only) on at most
+    ``val_limit`` objects a category (:mod:`bindelta.train.validation`). tensorboard:
+    write ``RUN/tb/`` when tensorboard is installed (:mod:`bindelta.train.monitor`).
     """
 
     model: str
@@ -121,6 +125,10 @@ class TrainConfig:
     rendered_only: bool = False
     seed: int = 0
     checkpoint_every: int = 50
+    val: str = "auto"
+    val_every: int = 0
+    val_limit: int = 200
+    tensorboard: bool = True
     device: str | None = None
     categories: list[str] = field(default_factory=lambda: list(CATEGORIES))
 
@@ -171,6 +179,11 @@ class TrainConfig:
             (self.workers >= 0, f"--workers must be 0 or more (got {self.workers})"),
             (self.seed >= 0, f"--seed must be 0 or more (got {self.seed})"),
             (self.checkpoint_every >= 1, f"checkpoint_every must be at least 1 (got {self.checkpoint_every})"),
+            (self.val in VAL_CHOICES, f"--val {self.val!r}: use one of {', '.join(VAL_CHOICES)}"),
+            (isinstance(self.val_every, int) and self.val_every >= 0,
+             f"--val-every must be 0 (epoch ends only) or more steps (got {self.val_every})"),
+            (isinstance(self.val_limit, int) and self.val_limit >= 1,
+             f"--val-limit must be at least 1 object a category (got {self.val_limit})"),
             (all(c in CATEGORIES for c in self.categories) and self.categories,
              f"unknown categories in {self.categories}; valid: {', '.join(CATEGORIES)}"),
             (self.weights is None or Path(self.weights).is_file(), f"--weights {self.weights}: no such file"),
@@ -301,9 +314,20 @@ class Run:
     phases: list
     resolved: dict
     say: object
-    metrics: object = None
+    log: object = None  # RunLog (rank 0)
     steps_done: int = 0
     domains: bool = False
+    val_set: object = None  # the validation dataset, or None
+    val_name: str | None = None
+    best: dict | None = None  # the best validation so far: {mederr_deg, acc, phase, epoch, step}
+
+    @property
+    def total_steps(self) -> int:
+        return sum(p["epochs"] * p["steps"] for p in self.phases)
+
+    def global_step(self, p_index: int, epoch: int, step: int) -> int:
+        """The step's index over the whole run (all phases and epochs), from 0."""
+        return sum(p["epochs"] * p["steps"] for p in self.phases[:p_index]) + epoch * self.phases[p_index]["steps"] + step
 
 
 def adam(params, lr: float) -> torch.optim.Optimizer:
@@ -429,8 +453,18 @@ def setup(cfg: TrainConfig, state: dict | None, log) -> Run:
         workers = os.cpu_count() or 1
         say(f"warning: --workers {cfg.workers}: this machine has {workers} CPUs; using {workers}")
     loader = make_loader(dataset, sampler, workers=workers, pin_memory=cuda)
+    val_set = val_name = None
+    if rank == 0:
+        try:
+            val_set, val_name = validation_set(cfg.val, cfg.rendered, cfg.pascal3d, present, cfg.size, cfg.val_limit)
+        except ValidationError as exc:
+            raise TrainingError(str(exc)) from exc
+        say(f"validation: {len(val_set)} {val_name} objects (at most {cfg.val_limit} a category) after each epoch"
+            + (f" and every {cfg.val_every} steps" if cfg.val_every else "") if val_set is not None
+            else "validation: none (no held-out renders; --val pascal-val with --pascal3d)")
     return Run(cfg, Path(cfg.out), net, model, optimizer, loader, sampler, dic, dictionary, device, rank, world,
-               run_phases, resolved, say, domains=bool(len(dataset.real) and len(dataset.rendered)))
+               run_phases, resolved, say, domains=bool(len(dataset.real) and len(dataset.rendered)),
+               val_set=val_set, val_name=val_name, best=(state or {}).get("best_val"))
 
 
 #: a lower bound on a training step's memory per input pixel of the batch: the backbone's
@@ -499,7 +533,7 @@ def _state(run: Run, phase: int, epoch: int, step: int, weight: RegressionWeight
     return {"model": run.net.state_dict(), "optimizer": run.optimizer.state_dict(), "phase": phase, "epoch": epoch,
             "step_in_epoch": step, "weight_s": weight.s if weight is not None else 0.0, "config": asdict(run.cfg),
             "resolved": run.resolved, "dictionary": dic, "versions": package_versions("torch", "torchvision", "timm"),
-            "finished": bool(finished),
+            "finished": bool(finished), "best_val": run.best,
             "categories": list(run.net.categories)}
 
 
@@ -522,7 +556,8 @@ def _kept(run: Run) -> str:
 def train_one_epoch(run: Run, p_index: int, epoch: int, start_step: int, weight: RegressionWeight | None,
                     stop_after_steps: int | None = None) -> bool:
     """One epoch of phase ``p_index`` from batch ``start_step``; False when stopped early
-    (``stop_after_steps``: as a killed run, without a final checkpoint)."""
+    (``stop_after_steps``: as a killed run, without a final checkpoint). What it tells goes
+    through ``run.log`` (:class:`bindelta.train.monitor.RunLog`, rank 0)."""
     cfg, phase = run.cfg, run.phases[p_index]
     pspec = get_spec(phase["model"])
     run.sampler.batches = phase["steps"]
@@ -531,7 +566,9 @@ def train_one_epoch(run: Run, p_index: int, epoch: int, start_step: int, weight:
     run.sampler.set_epoch(sum(p["epochs"] for p in run.phases[:p_index]) + epoch)
     run.net.train()
     cuda = run.device.type == "cuda"
-    t0, seen, losses = time.perf_counter(), 0, []
+    t0, losses = time.perf_counter(), []
+    if run.log:
+        run.log.start_phase(phase["name"], phase["model"], epoch, phase["epochs"], phase["steps"], start_step)
     batches = iter(run.loader)
     for step in range(phase["steps"]):
         batch = next(batches)
@@ -560,26 +597,71 @@ def train_one_epoch(run: Run, p_index: int, epoch: int, start_step: int, weight:
         run.optimizer.step()
         if weight is not None:
             weight.observe(parts.get("regression", 0.0))
-        seen += len(images) * run.world
         losses.append(value)
         run.steps_done += 1
         if stop_after_steps is not None and run.steps_done >= stop_after_steps:
             return False
-        if run.metrics:
-            run.metrics.write(json.dumps({"phase": phase["name"], "model": phase["model"], "epoch": epoch, "step": step,
-                                          "loss": value, **parts, "lr": run.optimizer.param_groups[0]["lr"]}) + "\n")
+        g_step = run.global_step(p_index, epoch, step)
+        if run.log:
+            run.log.step({"phase": phase["name"], "model": phase["model"], "epoch": epoch, "step": step,
+                          "loss": value, **parts, "lr": run.optimizer.param_groups[0]["lr"]},
+                         g_step, len(images) * run.world, step)
+        if cfg.val_every and (g_step + 1) % cfg.val_every == 0 and step + 1 < phase["steps"]:
+            validate(run, p_index, epoch, step + 1, weight, grid=False)
         if (step + 1) % cfg.checkpoint_every == 0 and step + 1 < phase["steps"]:
             _checkpoint(run, p_index, epoch, step + 1, weight=weight)
-        if run.rank == 0 and (step % 10 == 0 or step + 1 == phase["steps"]):
-            rate = seen / max(time.perf_counter() - t0, 1e-9)
-            run.say(f"  [{phase['name']} {phase['model']}] epoch {epoch + 1}/{phase['epochs']} step {step + 1}/"
-                    f"{phase['steps']} loss {value:.4f}  {rate:.1f} img/s")
-    if run.metrics:
-        run.metrics.write(json.dumps({"phase": phase["name"], "model": phase["model"], "epoch": epoch, "epoch_end": True,
-                                      "mean_loss": float(np.mean(losses)) if losses else None,
-                                      "seconds": round(time.perf_counter() - t0, 2)}) + "\n")
-        run.metrics.flush()
+    if run.log:
+        run.log.end_phase_epoch({"phase": phase["name"], "model": phase["model"], "epoch": epoch, "epoch_end": True,
+                                 "mean_loss": float(np.mean(losses)) if losses else None,
+                                 "seconds": round(time.perf_counter() - t0, 2)})
     return True
+
+
+#: validation images in TensorBoard's grid: this many a category, at most GRID_COLUMNS a row
+GRID_PER_CATEGORY, GRID_COLUMNS = 4, 8
+
+
+def validate(run: Run, p_index: int, epoch: int, step: int, weight, grid: bool = True) -> dict | None:
+    """Validate the network where training stands (before the checkpoint of that point, so
+    that a run killed during validation resumes to the same weights and validates again):
+    a metrics line, one printed line, TensorBoard scalars (and with ``grid`` its image
+    grid), and ``best.pt`` when the mean MedErr is the lowest so far. ``step``: the steps of
+    the epoch done (the position a resumed run would continue from)."""
+    if run.rank != 0 or run.val_set is None:
+        return None
+    t0 = time.perf_counter()
+    pspec = get_spec(run.phases[p_index]["model"])
+    R_pred, R_true, cats, _ = predict_all(run.net, pspec, run.dic, run.val_set, 64, run.device)
+    result = scores(R_pred, R_true, cats)
+    g_step = run.global_step(p_index, epoch, step) - 1  # the last step taken
+    better = run.best is None or result["mean"]["mederr_deg"] < run.best["mederr_deg"]
+    record = {"val": run.val_name, "phase": run.phases[p_index]["name"], "epoch": epoch, "step": step,
+              "global_step": g_step, "n": len(cats), **result["mean"], "per_category": result["per_category"],
+              "seconds": round(time.perf_counter() - t0, 2), "best": better}
+    if better:
+        run.best = {**result["mean"], "phase": p_index, "epoch": epoch, "step": step, "global_step": g_step}
+        save_checkpoint(run.out / "best.pt", {**_state(run, p_index, epoch, step, weight, False), "val": record})
+    images = _pose_grid(run.val_set, cats, R_pred, R_true) if grid and run.log and run.log.tb is not None else None
+    if run.log:
+        run.log.validation(record, g_step, images)
+    return record
+
+
+def _pose_grid(dataset, cats, R_pred, R_true) -> np.ndarray:
+    """(H, W, 3) uint8: the first GRID_PER_CATEGORY validation images of each category with
+    the predicted and the true pose drawn (:func:`draw_axes`)."""
+    picks = [i for c in CATEGORIES for i in [j for j, x in enumerate(cats) if x == c][:GRID_PER_CATEGORY]]
+    tiles = []
+    for i in picks:
+        image = dataset[i]["image"].permute(1, 2, 0).numpy().astype(np.uint8)
+        tiles.append(draw_axes(image, R_pred[i], R_true[i]))
+    h, w = tiles[0].shape[:2]
+    cols = min(GRID_COLUMNS, len(tiles))
+    rows = -(-len(tiles) // cols)
+    out = np.full((rows * h, cols * w, 3), 255, np.uint8)
+    for k, tile in enumerate(tiles):
+        out[k // cols * h:(k // cols + 1) * h, k % cols * w:(k % cols + 1) * w] = tile
+    return out
 
 
 #: the TrainConfig fields that name files or folders: compared as the places they name
@@ -655,12 +737,17 @@ def _train_locked(cfg: TrainConfig, out: Path, resume: bool, log, stop_after_ste
     if finished:
         return out / "checkpoint.pt"
     run = setup(cfg, state, log)
+    start = (state["phase"], state["epoch"], state["step_in_epoch"]) if state else (0, 0, 0)
     if run.rank == 0:
+        from bindelta.train.monitor import RunLog
+
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.json").write_text(json.dumps({**asdict(cfg), "resolved": run.resolved}, indent=1) + "\n")
-        run.metrics = open(out / "metrics.jsonl", "a")
+        run.log = RunLog(out, run.total_steps, run.global_step(*start) if start[0] < len(run.phases) else 0,
+                         cfg.tensorboard, run.say)
+        if cfg.tensorboard and run.log.tb is None:
+            run.say("note: tensorboard is not installed, so RUN/tb/ is not written (pip install 'bindelta[tensorboard]')")
     try:
-        start = (state["phase"], state["epoch"], state["step_in_epoch"]) if state else (0, 0, 0)
         for p_index in range(start[0], len(run.phases)):
             phase = run.phases[p_index]
             pspec = get_spec(phase["model"])
@@ -678,13 +765,14 @@ def _train_locked(cfg: TrainConfig, out: Path, resume: bool, log, stop_after_ste
                 first = start[2] if (p_index, epoch) == start[:2] else 0
                 if not train_one_epoch(run, p_index, epoch, first, weight, stop_after_steps):
                     return out / "checkpoint.pt"
+                validate(run, p_index, epoch, phase["steps"], weight)
                 last = p_index == len(run.phases) - 1 and epoch + 1 == phase["epochs"]
                 nxt = (p_index, epoch + 1, 0) if epoch + 1 < phase["epochs"] else (p_index + 1, 0, 0)
                 _checkpoint(run, *nxt, weight=weight, finished=last)
         return out / "checkpoint.pt"
     finally:
-        if run.metrics:
-            run.metrics.close()
+        if run.log:
+            run.log.close()
 
 
 def train_trials(cfg: TrainConfig, trials: int = 1, resume: bool = False, log=None) -> list[Path]:

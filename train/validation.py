@@ -1,0 +1,137 @@
+"""Validation during training: MedErr and Acc_pi/6 on a held-out set after each epoch.
+
+The set (``train --val``):
+
+* ``rendered``: the held-out models' renders of ``--rendered`` (models 7, 8, 9 of every
+  ten: never trained on);
+* ``pascal-val``: Pascal3D+'s pascal-val objects of ``--pascal3d`` (the paper's test set;
+  with it the curve is the test curve the authors printed after every epoch);
+* ``auto`` (the default): ``rendered`` when the rendered set has held-out models, else none;
+* ``none``.
+
+At most ``--val-limit`` objects a category are used (evenly spaced through the set, the
+same ones every time), so that a validation costs a small share of an epoch. The metric
+is the evaluation's (docs/conventions.md): the geodesic error in degrees, its median per
+category (MedErr), the share below 30 degrees (Acc_pi/6) and their plain means over the
+categories present. ``bindelta eval`` computes the same on the whole set.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from bindelta import CATEGORIES
+from bindelta.errors import BindeltaError
+from bindelta.geometry import geodesic_distance
+
+VAL_CHOICES = ("auto", "rendered", "pascal-val", "none")
+ACC_THRESHOLD_DEG = 30.0
+
+
+class ValidationError(BindeltaError):
+    """The validation set cannot be made as asked (one line)."""
+
+
+def every_kth(samples: list, limit: int) -> list:
+    """At most ``limit`` of each category's ``samples``, evenly spaced, in their order."""
+    out = []
+    for c in CATEGORIES:
+        own = [s for s in samples if s.category == c]
+        if len(own) > limit:
+            own = [own[i] for i in np.linspace(0, len(own) - 1, limit).round().astype(int)]
+        out += own
+    return out
+
+
+def validation_set(val: str, rendered, pascal3d, categories, size: int, limit: int):
+    """(the dataset, its name) for ``val`` (see the module docstring), or (None, None)."""
+    if val not in VAL_CHOICES:
+        raise ValidationError(f"--val {val!r}: use one of {', '.join(VAL_CHOICES)}")
+    if val == "none":
+        return None, None
+    if val == "pascal-val" or (val == "auto" and pascal3d and not rendered):
+        if not pascal3d:
+            raise ValidationError("--val pascal-val needs --pascal3d ROOT (a Pascal3D+ release 1.1 folder)")
+        from bindelta.data.datasets import Pascal3DCrops
+        from bindelta.data.pascal3d import Pascal3DError, load_split
+
+        try:
+            samples = load_split(pascal3d, "pascal-val", categories).samples
+        except Pascal3DError as exc:
+            raise ValidationError(str(exc)) from exc
+        return Pascal3DCrops(every_kth(samples, limit), size, train=False), "pascal-val"
+    if not rendered:
+        if val == "rendered":
+            raise ValidationError("--val rendered needs --rendered DATA (with held-out models)")
+        return None, None
+    from bindelta.data.datasets import RenderedImages
+    from bindelta.data.rendered import RenderedDataError, load_rendered
+    from bindelta.shards import categories_present
+
+    try:
+        samples = load_rendered(rendered, categories_present(rendered, categories), models="test")
+    except RenderedDataError as exc:
+        raise ValidationError(str(exc)) from exc
+    if not samples:
+        if val == "rendered":
+            raise ValidationError(f"--val rendered: {rendered} has no renders of held-out models")
+        return None, None
+    return RenderedImages(every_kth(samples, limit), size), "rendered"
+
+
+@torch.no_grad()
+def predict_all(net, spec, dic, dataset, batch: int = 64, device="cpu", top_k: int = 0):
+    """(R_pred (N, 3, 3), R_true (N, 3, 3), categories (N,), top-k list or None) of the
+    network over ``dataset`` in its order (the network in eval mode; its mode and torch's
+    random state are restored, so a validation leaves training exactly as it was)."""
+    from torch.utils.data import DataLoader
+
+    from bindelta.train.predict import predict, top_k_poses
+
+    was_training = net.training
+    net.eval()
+    rng = torch.random.get_rng_state()  # a DataLoader draws its base seed from it: training must not notice
+    preds, truths, cats, tops = [], [], [], []
+    try:
+        for b in DataLoader(dataset, batch_size=batch, shuffle=False, num_workers=0):
+            out = net(b["image"].to(device).contiguous(memory_format=torch.channels_last), b["category"].to(device))
+            out = {k: v.float() for k, v in out.items()}
+            R, _ = predict(spec, out, dic)
+            preds.append(R.cpu().double().numpy())
+            truths.append(b["rotation"].double().numpy())
+            cats += [CATEGORIES[int(c)] for c in b["category"]]
+            if top_k and spec.head != "regression":
+                bins, p, Rk = top_k_poses(spec, out, dic, top_k)
+                tops += [{"bins": bins[i].tolist(), "probabilities": np.round(p[i].cpu().numpy(), 6).tolist(),
+                          "rotations": np.round(Rk[i].cpu().numpy(), 6).tolist()} for i in range(len(bins))]
+    finally:
+        net.train(was_training)
+        torch.random.set_rng_state(rng)
+    return np.concatenate(preds), np.concatenate(truths), cats, (tops or None)
+
+
+def scores(R_pred, R_true, categories) -> dict:
+    """{'per_category': {c: {n, mederr_deg, acc}}, 'mean': {mederr_deg, acc}} (the module docstring)."""
+    errors = np.degrees(np.asarray(geodesic_distance(np.asarray(R_pred), np.asarray(R_true))))
+    cats = np.asarray(categories)
+    per = {c: {"n": int((cats == c).sum()), "mederr_deg": float(np.median(errors[cats == c])),
+               "acc": float(np.mean(errors[cats == c] < ACC_THRESHOLD_DEG))} for c in CATEGORIES if (cats == c).any()}
+    return {"per_category": per, "mean": {k: float(np.mean([v[k] for v in per.values()])) for k in ("mederr_deg", "acc")}}
+
+
+def draw_axes(image: np.ndarray, R_pred: np.ndarray, R_true: np.ndarray) -> np.ndarray:
+    """``image`` (H, W, 3) uint8 with the object's axes drawn from its centre at the true pose
+    (thin) and the predicted one (thick): x red, y green, z (up) blue, each axis as the camera
+    sees it (the first two entries of each column of R: camera x right, y up; orthographic)."""
+    from PIL import Image, ImageDraw
+
+    im = Image.fromarray(image).convert("RGB")
+    h, w = image.shape[:2]
+    draw = ImageDraw.Draw(im)
+    c = np.array([w / 2, h / 2])
+    length = 0.35 * min(w, h)
+    for R, width in ((R_true, 1), (R_pred, 3)):
+        for axis, colour in enumerate(((230, 40, 40), (40, 200, 40), (50, 90, 240))):
+            d = np.asarray(R)[:2, axis] * np.array([1.0, -1.0]) * length  # image y points down
+            draw.line([tuple(c), tuple(c + d)], fill=colour, width=width)
+    return np.asarray(im)
