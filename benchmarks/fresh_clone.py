@@ -53,6 +53,9 @@ def demo_table(clone: Path) -> dict:
         shutil.copy(demo / name / "eval-rendered" / "metrics.json", RESULTS / "demo" / f"{name}.metrics.json")
         if (demo / name / "eval-rendered" / "training.png").is_file():
             shutil.copy(demo / name / "eval-rendered" / "training.png", RESULTS / "demo" / f"{name}.training.png")
+        shutil.copy(demo / name / "metrics.jsonl", RESULTS / "demo" / f"{name}.metrics.jsonl")  # the curves' data
+    if (RESULTS / "demo" / "M_G+.training.png").is_file():  # the picture of docs/training.md
+        shutil.copy(RESULTS / "demo" / "M_G+.training.png", ROOT / "docs" / "img" / "training.png")
     shutil.copy(demo / "report.md", RESULTS / "demo" / "report.md")
     return rows
 

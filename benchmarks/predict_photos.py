@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PHOTOS = [
     ("sun_aruegippndskcujm.jpg", "car", "283,169,350,216", "a white pickup from its front left"),
     ("sun_amyvdsxkokkyxnft.jpg", "chair", "267,180,357,300", "an upholstered armchair from its front left, from above"),
-    ("sun_amyxaanrovbdsxnk.jpg", "chair", "20,98,117,245", "an office chair from behind (azimuth about 180-200)"),
+    ("sun_amyxaanrovbdsxnk.jpg", "chair", "20,98,117,245", "an office chair seen from behind"),
     ("sun_amyxaanrovbdsxnk.jpg", "chair", "117,102,211,250", "the same, the other chair"),
 ]
 

@@ -151,6 +151,20 @@ def read_training_log(run: Path) -> tuple[list[dict], list[dict]]:
     return rows, [seen[k] for k in sorted(seen)]
 
 
+def _trailing_mean(y: np.ndarray, segment: np.ndarray, k: int) -> np.ndarray:
+    """The mean of each value and up to k - 1 before it within its segment (a phase),
+    NaN where the term is absent: a loss curve smoothed without mixing phases."""
+    out = np.full(len(y), np.nan)
+    for i in range(len(y)):
+        j = i
+        while j > 0 and i - j + 1 < k and segment[j - 1] == segment[i]:
+            j -= 1
+        window = y[j:i + 1]
+        if np.isfinite(window).any():
+            out[i] = np.nanmean(window)
+    return out
+
+
 #: step-record keys that are not loss terms
 _NOT_TERMS = ("phase", "model", "epoch", "step", "global_step", "lr", "img_per_s", "alpha", "regression")
 
@@ -169,12 +183,13 @@ def training_figure(runs: dict, path: Path) -> Path | None:
     one = len(logs) == 1
     for name, (steps, vals) in logs.items():
         x = np.array([r["global_step"] for r in steps])
-        terms = [k for k in steps[-1] if k not in _NOT_TERMS and isinstance(steps[-1][k], (int, float))] if one else ["loss"]
+        terms = ([k for k in dict.fromkeys(k for r in steps for k in r)
+                  if k not in _NOT_TERMS and isinstance(steps[-1].get(k, steps[0].get(k)), (int, float))]
+                 if one else ["loss"])
+        phase = np.array([str(r.get("phase")) for r in steps])
         for term in terms:
             y = np.array([r.get(term, np.nan) for r in steps], dtype=float)
-            k = max(1, len(y) // 100)  # a running mean over about 1% of the run
-            smooth = np.convolve(np.nan_to_num(y), np.ones(k) / k, mode="same") if k > 1 else y
-            top.plot(x, smooth, lw=1.2, label=term if one else name)
+            top.plot(x, _trailing_mean(y, phase, max(1, len(y) // 100)), lw=1.2, label=term if one else name)
         if vals:
             bottom.plot([v["global_step"] for v in vals], [v["mederr_deg"] for v in vals], "o-", ms=4,
                         label=f"{name} ({vals[-1]['val']})")

@@ -1,8 +1,8 @@
-"""The figures of the README and docs/benchmarks.md are those of the results files they name.
+"""The figures of the README and the docs' measurement tables are those of the results files they name.
 
-Every Markdown table with numbers in README.md and docs/benchmarks.md takes them from
-the last ``benchmarks/results/NAME.json`` named in the text above it (since the previous
-table). Each number of a data cell (not the header, not the row's label) must be a
+Every Markdown table with numbers in README.md, docs/benchmarks.md, docs/evaluation.md and
+docs/synthetic-to-real.md takes them from the last ``benchmarks/results/NAME.json`` (or
+``.md``, a summary a script wrote) named in the text above it (since the previous table). Each number of a data cell (not the header, not the row's label) must be a
 number of that file at the cell's own rounding (17.15 matches 17.1532...; 19% matches
 0.19...). So a figure cannot drift from the file a command wrote.
 """
@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-DOCS = ["README.md", "docs/benchmarks.md"]
-SOURCE = re.compile(r"benchmarks/results/([\w./-]+?\.json)")
+DOCS = ["README.md", "docs/benchmarks.md", "docs/evaluation.md", "docs/synthetic-to-real.md"]
+SOURCE = re.compile(r"benchmarks/results/([\w./+-]+?\.(?:json|md))")
 NUMBER = re.compile(r"(?<![\w.])-?\d+(?:,\d{3})*(?:\.\d+)?%?")
 
 
@@ -37,7 +37,10 @@ def tables(text: str):
 
 
 def file_numbers(path: Path) -> list[float]:
-    """Every number in a JSON file: its values, and the numbers inside its strings."""
+    """Every number in a results file: a JSON file's values and the numbers inside its
+    strings; every number in a Markdown file's text."""
+    if path.suffix == ".md":
+        return [float(m.replace(",", "")) for m in re.findall(r"-?\d+(?:,\d{3})*(?:\.\d+)?", path.read_text())]
     values = []
 
     def walk(x):
@@ -73,8 +76,21 @@ def matches(token: str, values: list[float]) -> bool:
 
 def data_cells(rows):
     """The cells below the header and separator, without each row's label (its first cell)."""
-    body = [r for r in rows[1:] if not all(set(c) <= set("-: ") for c in r)]
-    return [c for r in body for c in r[1:]]
+    return [c for _, cells in data_rows(rows, None) for c in cells]
+
+
+def data_rows(rows, source):
+    """(results file, the row's data cells) per row below the header: a row that names a
+    results file in one of its cells takes its figures from that file, the others from
+    ``source`` (the file named above the table); the row's label and that cell are not figures."""
+    out = []
+    for r in rows[1:]:
+        if all(set(c) <= set("-: ") for c in r):
+            continue  # the separator
+        own = [SOURCE.findall(c) for c in r]
+        named = next((f[-1] for f in own if f), None)
+        out.append((named or source, [c for c, f in zip(r[1:], own[1:]) if not f]))
+    return out
 
 
 @pytest.mark.parametrize("doc", DOCS)
@@ -82,16 +98,16 @@ def test_every_figure_in_a_table_is_in_the_results_file_it_names(doc):
     text = (ROOT / doc).read_text()
     checked = 0
     for source, rows in tables(text):
-        tokens = [t for cell in data_cells(rows) for t in NUMBER.findall(cell.replace("`", " "))]
-        if not tokens:
-            continue  # a table of words (the docs' contents, commands)
-        assert source, f"{doc}: a table of figures names no benchmarks/results/*.json above it: {rows[0]}"
-        path = ROOT / "benchmarks" / "results" / source
-        assert path.is_file(), f"{doc}: names {path}, which does not exist"
-        values = file_numbers(path)
-        missing = [t for t in tokens if not matches(t, values)]
-        assert not missing, f"{doc}: table {rows[0]} has figures not in {source}: {missing}"
-        checked += 1
+        for row_source, cells in data_rows(rows, source):
+            tokens = [t for cell in cells for t in NUMBER.findall(cell.replace("`", " "))]
+            if not tokens:
+                continue  # a row of words (the docs' contents, commands)
+            assert row_source, f"{doc}: a table of figures names no benchmarks/results/ file above it: {rows[0]}"
+            path = ROOT / "benchmarks" / "results" / row_source
+            assert path.is_file(), f"{doc}: names {path}, which does not exist"
+            missing = [t for t in tokens if not matches(t, file_numbers(path))]
+            assert not missing, f"{doc}: table {rows[0]} has figures not in {row_source}: {missing}"
+            checked += 1
     assert checked, f"{doc}: no table of figures found"
 
 
