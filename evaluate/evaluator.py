@@ -335,7 +335,8 @@ def compare_runs(runs: list, split: str, out=None, overwrite: bool = False) -> s
         m = json.loads(path.read_text())
         name = m["model"] if m["model"] not in summaries else f"{m['model']} ({run})"
         summaries[name] = m
-        folders[name] = find_trials(run)[0].parent  # (the first trial's curves)
+        logs = [Path(run) / "metrics.jsonl"] + sorted(Path(run).glob("trial-*/metrics.jsonl"))
+        folders[name] = next((p.parent for p in logs if p.is_file()), Path(run))  # trials: the first's curves
     cats = [c for c in CATEGORIES if all(c in m["per_category"] for m in summaries.values())]
     header = ["model"] + [SHORT.get(c, c) for c in cats] + ["Mean"]
     text = []

@@ -461,7 +461,8 @@ def setup(cfg: TrainConfig, state: dict | None, log) -> Run:
             raise TrainingError(str(exc)) from exc
         say(f"validation: {len(val_set)} {val_name} objects (at most {cfg.val_limit} a category) after each epoch"
             + (f" and every {cfg.val_every} steps" if cfg.val_every else "") if val_set is not None
-            else "validation: none (no held-out renders; --val pascal-val with --pascal3d)")
+            else "validation: off (--val none)" if cfg.val == "none"
+            else "validation: none (the data has no held-out models' renders; --val pascal-val with --pascal3d)")
     return Run(cfg, Path(cfg.out), net, model, optimizer, loader, sampler, dic, dictionary, device, rank, world,
                run_phases, resolved, say, domains=bool(len(dataset.real) and len(dataset.rendered)),
                val_set=val_set, val_name=val_name, best=(state or {}).get("best_val"))
