@@ -85,11 +85,12 @@ def main():
     t0 = time.perf_counter()
     run = subprocess.run(["make", args.target], cwd=clone, capture_output=True, text=True)
     wall = time.perf_counter() - t0
-    tail = (run.stdout + run.stderr).strip().splitlines()[-15:]
+    tail = run.stdout.strip().splitlines()[-15:]  # (pytest's summary is its stdout's last line)
+    errors = run.stderr.strip().splitlines()[-15:] if run.returncode else []
     record = {"target": f"make {args.target}", "returncode": run.returncode, "wall_seconds": round(wall, 1),
               "wall": f"{int(wall // 60)} min {wall % 60:.0f} s", "commit": head.split()[0],
               "machine": machine(), "date": time.strftime("%Y-%m-%d"),
-              "command": f"benchmarks/fresh_clone.py {args.target}", "last_lines": tail}
+              "command": f"benchmarks/fresh_clone.py {args.target}", "last_lines": tail, "stderr_tail": errors}
     if args.target == "test":
         summary = next((li for li in reversed(tail) if re.search(r"\d+ passed", li)), "")
         record["summary"] = summary.strip("= ")
