@@ -56,7 +56,6 @@ __all__ = [
     "rotation_to_quaternion",
     "quaternion_to_rotation",
     "geodesic_distance",
-    "geodesic_loss",
     "flip_viewpoint",
     "flip_rotation",
     "rot_x",
@@ -508,13 +507,6 @@ def geodesic_distance(R1: Array, R2: Array) -> Array:
     zero = s2 <= 0
     sin = ops.where(zero, 0.0 * s2, lib.sqrt(ops.where(zero, lib.ones_like(s2), s2)))
     return lib.arctan2(sin, ops.clip(cos, -1.0, 1.0))
-
-
-def geodesic_loss(R1: Array, R2: Array) -> Array:
-    """Mean geodesic distance (radians) over all leading dimensions: the paper's
-    geodesic loss, differentiable with finite gradients at 0 and pi."""
-    d = geodesic_distance(R1, R2)
-    return d.mean()
 
 
 def flip_viewpoint(azimuth: Array, elevation: Array, theta: Array, degrees: bool = True):

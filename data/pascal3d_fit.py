@@ -86,7 +86,7 @@ def fit_kdes(root: str | Path, category: str) -> tuple[dict, dict | None]:
     try:
         objs = _objects(root, category)
     except Pascal3DError as exc:
-        raise Pascal3DFitError(str(exc)) from None
+        raise Pascal3DFitError(str(exc)) from exc
     if len(objs) < 2:
         raise Pascal3DFitError(f"{root}: fewer than 2 {category} VOC train objects with a fine viewpoint to fit a KDE")
     vp = np.array([[o.viewpoint[k] for k in ("azimuth", "elevation", "theta", "distance")] for o, _ in objs])

@@ -77,7 +77,7 @@ def load_rendered(root, categories=None, models: str | None = None, strict: bool
         try:
             manifest = sh.read_manifest(folder)
         except sh.ShardError as exc:
-            raise RenderedDataError(str(exc)) from None
+            raise RenderedDataError(str(exc)) from exc
         if manifest is None:
             raise RenderedDataError(f"{folder}: no manifest.json (render it first)")
         try:

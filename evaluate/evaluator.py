@@ -83,7 +83,7 @@ def test_set(split: str, root, size: int, models: str = "test", keep_difficult: 
             # the root's objects of other categories: counted, so that leaving them out is said
             rest = load_split(root, "pascal-val", others, keep_difficult=keep_difficult).samples if others else []
         except Pascal3DError as exc:
-            raise EvaluationError(str(exc)) from None
+            raise EvaluationError(str(exc)) from exc
         counts = {c: sum(1 for s in rest if s.category == c) for c in others}
         left = {"categories": {c: k for c, k in counts.items() if k}, "unreadable": list(res.skipped)}
         info = [{"id": s.id, "category": s.category, "model": None} for s in res.samples]
@@ -100,7 +100,7 @@ def test_set(split: str, root, size: int, models: str = "test", keep_difficult: 
         try:
             samples = load_rendered(root, present, models=models)
         except RenderedDataError as exc:
-            raise EvaluationError(str(exc)) from None
+            raise EvaluationError(str(exc)) from exc
         models_of = {}  # (category, model id) -> (mesh path, the frame it was rendered in)
         for c in {s.category for s in samples}:
             m = read_manifest(Path(root) / c)
@@ -157,7 +157,7 @@ def check_output_folder(out: Path, names, overwrite: bool) -> None:
         try:
             check_output(out / name, "--out", overwrite=overwrite)
         except BindeltaError as exc:
-            raise EvaluationError(str(exc)) from None
+            raise EvaluationError(str(exc)) from exc
 
 
 def _write(path: Path, text: str) -> None:
@@ -209,7 +209,7 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
         except CheckpointCorrupt:
             raise  # exit 1: the work's own file is damaged
         except CheckpointError as exc:
-            raise EvaluationError(str(exc)) from None
+            raise EvaluationError(str(exc)) from exc
         spec = net.spec
         model_name, resolved = cfg["model"], cfg.get("resolved") or {}
         key = (cfg["size"], tuple(cfg.get("categories", CATEGORIES)))
@@ -325,7 +325,7 @@ def compare_runs(runs: list, split: str, out=None, overwrite: bool = False) -> s
             try:
                 check_output(out / name, "--out", overwrite=overwrite)
             except BindeltaError as exc:
-                raise EvaluationError(str(exc)) from None
+                raise EvaluationError(str(exc)) from exc
 
     summaries, folders = {}, {}
     for run in runs:

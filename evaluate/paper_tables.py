@@ -6,6 +6,8 @@ mean over three trials. Columns are the 12 categories in CATEGORIES order, then 
 """
 from __future__ import annotations
 
+from bindelta.train.models import MODELS
+
 CITATION = ('Mahendran, Ali, Vidal, "A mixed classification-regression framework for 3D pose estimation '
             'from 2D images", BMVC 2018, Tables 1 and 2')
 
@@ -41,9 +43,10 @@ ACC = {
 #: appendix's settings except M_G, whose row is Table 3's K = 200 row (the appendix says 100;
 #: see bindelta.train.models). Tables 3-6 are the ablations on pascal-val: K for M_G
 #: (alpha 1) and M_G+ (alpha 1), alpha for M_G (K 100) and M_G+ (K 16).
-TABLE1_SETTINGS = {"R_E": (None, None), "R_G": (None, None), "C": (100, None), "M_S": (100, 1.0),
-                   "M_G": (200, 1.0), "M_R": (100, 0.1), "M_P": (100, 1.0), "M_S+": (16, 1.0),
-                   "M_G+": (16, 10.0), "M_R+": (16, 0.1), "M_P+": (16, 1.0)}
+#: Read from the model table (train/models.py holds each model's K and alpha with its source),
+#: so the two cannot disagree: (K, alpha), None where a model has no dictionary or no alpha.
+TABLE1_SETTINGS = {name: (spec.K if spec.head != "regression" else None, spec.alpha if spec.head == "bindelta" else None)
+                   for name, spec in MODELS.items()}
 
 ABLATIONS = {
     # (model, K, alpha): (table, MedErr row, Acc row)

@@ -30,3 +30,14 @@ def test_paper_rows_compare_like_with_like():
     assert paper_row("M_G+", K=8, alpha=1)["source"] == "Table 4"
     assert paper_row("M_S", K=50) is None and paper_row("M_G+", alpha="adaptive") is None
     assert paper_row("R_G", K=None)["mederr"] == MEDERR["R_G"] and paper_row("C", K=100)["alpha"] is None
+
+
+def test_table1_settings_are_the_papers_and_come_from_the_model_table():
+    """The K and alpha behind each published Table 1 row, as the paper states them (appendix:
+    K 100 for the bin models and 16 for the "+" ones, alpha 1 but 10 for M_G+ and 0.1 for
+    M_R / M_R+; M_G's row is Table 3's K = 200 row), read from train/models.py's table."""
+    from bindelta.evaluate.paper_tables import TABLE1_SETTINGS
+
+    assert TABLE1_SETTINGS == {"R_E": (None, None), "R_G": (None, None), "C": (100, None), "M_S": (100, 1.0),
+                               "M_G": (200, 1.0), "M_R": (100, 0.1), "M_P": (100, 1.0), "M_S+": (16, 1.0),
+                               "M_G+": (16, 10.0), "M_R+": (16, 0.1), "M_P+": (16, 1.0)}

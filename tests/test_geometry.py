@@ -314,7 +314,7 @@ def test_gradients_finite_at_edge_angles(tdt, angle):
     rel = torch.from_numpy(rotations_with_angle([angle] * 4)).to(tdt)
     y = g.so3_log(R1 @ rel).detach().requires_grad_(True)
     R2 = g.so3_exp(y)
-    loss = g.geodesic_loss(R1, R2) + g.so3_log(R2).pow(2).sum()
+    loss = g.geodesic_distance(R1, R2).mean() + g.so3_log(R2).pow(2).sum()
     loss.backward()
     assert torch.isfinite(y.grad).all()
     w = torch.zeros(3, dtype=tdt, requires_grad=True)  # exp at exactly 0

@@ -228,7 +228,7 @@ def build_data(cfg: TrainConfig):
         try:
             result = load_split(cfg.pascal3d, "train", cfg.categories)
         except Pascal3DError as exc:
-            raise TrainingError(str(exc)) from None
+            raise TrainingError(str(exc)) from exc
         real = result.samples
     if cfg.rendered:
         from bindelta.data.rendered import RenderedDataError, load_rendered
@@ -241,7 +241,7 @@ def build_data(cfg: TrainConfig):
         try:
             rendered = load_rendered(cfg.rendered, present, models="train")
         except RenderedDataError as exc:
-            raise TrainingError(str(exc)) from None
+            raise TrainingError(str(exc)) from exc
     if not real and not rendered:
         raise TrainingError("no training data: give --rendered DATA (bindelta render's output) and/or --pascal3d ROOT")
     real_set = Pascal3DCrops(real, cfg.size, train=True, jitter=cfg.jitter, seed=cfg.seed)
@@ -398,7 +398,7 @@ def setup(cfg: TrainConfig, state: dict | None, log) -> Run:
     try:
         features, weights_from = build(cfg.backbone, cfg.weights, pretrained=cfg.pretrained and state is None)
     except BackboneError as exc:
-        raise TrainingError(str(exc)) from None
+        raise TrainingError(str(exc)) from exc
     if weights_from == "random" and state is None and cfg.pretrained and cfg.preset == "paper":
         raise TrainingError(missing_weights_message(cfg.backbone))
     dataset, sampler, rotations, present = build_data(cfg)
@@ -693,7 +693,7 @@ def _resume_state(cfg: TrainConfig, resume: bool, say) -> tuple[dict | None, boo
     except CheckpointCorrupt:
         raise  # exit 1: the run's own checkpoint is damaged
     except CheckpointError as exc:
-        raise TrainingError(str(exc)) from None
+        raise TrainingError(str(exc)) from exc
     # a field this bindelta added since the run was made counts as its default there
     defaults = {f.name: f.default for f in fields(TrainConfig) if f.default is not MISSING}
     old, new = state["config"], asdict(cfg)
