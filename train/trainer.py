@@ -40,8 +40,10 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -51,8 +53,13 @@ from bindelta.errors import LIMIT_ERRNOS, BindeltaError, BindeltaFailure, Folder
 from bindelta.train.checkpoint import (CheckpointCorrupt, CheckpointError, read_checkpoint, regression_bounded,
                                        save_checkpoint)
 from bindelta.train.losses import DictionaryTensors, RegressionWeight, loss_over_domains, make_targets
-from bindelta.train.models import PoseNet, get_spec
+from bindelta.train.models import ModelSpec, PoseNet, get_spec
 from bindelta.train.validation import VAL_CHOICES, ValidationError, draw_axes, predict_all, scores, validation_set
+
+if TYPE_CHECKING:  # the types of Run's fields, imported where they are built
+    from bindelta.data.datasets import CategoryBalancedBatchSampler
+    from bindelta.data.dictionary import PoseDictionary
+    from bindelta.train.monitor import RunLog
 
 PRESETS = {
     # the paper's appendix: ResNet-50 at 224 px, 4 real + 4 rendered per category, Adam 1e-4 x 0.1
@@ -283,14 +290,28 @@ def _device(cfg: TrainConfig, rank: int) -> torch.device:
     return torch.device("cpu")
 
 
-def phases(cfg: TrainConfig, steps_per_epoch: int) -> list[dict]:
-    """The run's phases: [warm-up (M_G, M_G+ only), main], each {name, model, epochs, steps}."""
-    spec = get_spec(cfg.model)
+@dataclass(frozen=True)
+class Phase:
+    """One phase of a run: ``init`` (the M_S / M_S+ warm-up of M_G / M_G+) or ``main``; the
+    model it trains (its name and spec: head, loss, alpha) and its epochs of ``steps`` batches."""
+
+    name: str
+    model: str
+    spec: ModelSpec
+    epochs: int
+    steps: int
+
+    def to_json(self) -> dict:
+        """{name, model, epochs, steps}: the phase as config.json's ``resolved`` lists it."""
+        return {"name": self.name, "model": self.model, "epochs": self.epochs, "steps": self.steps}
+
+
+def phases(cfg: TrainConfig, steps_per_epoch: int, spec: ModelSpec) -> list[Phase]:
+    """The run's phases, resolved once (``spec``: ``cfg.model``'s): [warm-up (M_G, M_G+ only), main]."""
     out = []
     if spec.init_from:
-        out.append({"name": "init", "model": spec.init_from, "epochs": 1,
-                    "steps": int(cfg.init_steps or steps_per_epoch)})
-    out.append({"name": "main", "model": cfg.model, "epochs": int(cfg.epochs), "steps": int(steps_per_epoch)})
+        out.append(Phase("init", spec.init_from, get_spec(spec.init_from), 1, int(cfg.init_steps or steps_per_epoch)))
+    out.append(Phase("main", cfg.model, spec, int(cfg.epochs), int(steps_per_epoch)))
     return out
 
 
@@ -304,30 +325,31 @@ class Run:
     net: PoseNet
     model: torch.nn.Module  # net, or net wrapped in DDP
     optimizer: torch.optim.Optimizer
-    loader: object
-    sampler: object
+    loader: torch.utils.data.DataLoader
+    sampler: CategoryBalancedBatchSampler
     dic: DictionaryTensors | None
-    dictionary: object
+    dictionary: PoseDictionary | None
     device: torch.device
     rank: int
     world: int
-    phases: list
+    phases: list[Phase]
     resolved: dict
-    say: object
-    log: object = None  # RunLog (rank 0)
+    say: Callable[[str], None]
+    log: RunLog | None = None  # rank 0's
+
     steps_done: int = 0
     domains: bool = False
-    val_set: object = None  # the validation dataset, or None
+    val_set: torch.utils.data.Dataset | None = None
     val_name: str | None = None
     best: dict | None = None  # the best validation so far: {mederr_deg, acc, phase, epoch, step}
 
     @property
     def total_steps(self) -> int:
-        return sum(p["epochs"] * p["steps"] for p in self.phases)
+        return sum(p.epochs * p.steps for p in self.phases)
 
     def global_step(self, p_index: int, epoch: int, step: int) -> int:
         """The step's index over the whole run (all phases and epochs), from 0."""
-        return sum(p["epochs"] * p["steps"] for p in self.phases[:p_index]) + epoch * self.phases[p_index]["steps"] + step
+        return sum(p.epochs * p.steps for p in self.phases[:p_index]) + epoch * self.phases[p_index].steps + step
 
 
 def adam(params, lr: float) -> torch.optim.Optimizer:
@@ -364,14 +386,14 @@ def describe_weights(backbone: str, weights_from: str) -> dict:
 
 def resolved_settings(cfg: TrainConfig, sampler, dataset, K, weights, present, run_phases) -> dict:
     """What the config resolved to, for config.json, the checkpoint and ``bindelta eval``."""
-    spec = get_spec(cfg.model)
+    spec = run_phases[-1].spec  # the main phase's: the run's model
     alpha = cfg.alpha if cfg.alpha is not None else spec.alpha
     return {"K": K, "alpha": alpha if spec.head == "bindelta" else None,
             "gamma": cfg.gamma if spec.assignment == "soft" else None,
             "steps_per_epoch": len(sampler), "epoch": epoch_rule(cfg, sampler), "batch": sampler.batch_size,
             "samples": {"real": len(dataset.real), "rendered": len(dataset.rendered)},
             "real_variants": dataset.real.variants if len(dataset.real) else None,
-            "phases": run_phases, "backbone_weights": weights["file"], "backbone_weights_sha256": weights["sha256"],
+            "phases": [p.to_json() for p in run_phases], "backbone_weights": weights["file"], "backbone_weights_sha256": weights["sha256"],
             "backbone_weights_torchvision": weights["torchvision"], "categories": present,
             "reductions": REDUCTIONS, "forward": forward_rule(dataset),
             "dictionary_poses": ("rendered" if len(dataset.rendered) else "real") if K else None,
@@ -432,7 +454,7 @@ def setup(cfg: TrainConfig, state: dict | None, log) -> Run:
     optimizer = adam(net.parameters(), cfg.lr)
     if state is not None:
         optimizer.load_state_dict(state["optimizer"])
-    run_phases = phases(cfg, len(sampler))
+    run_phases = phases(cfg, len(sampler), spec)
     resolved = resolved_settings(cfg, sampler, dataset, K if dictionary is not None else None, weights, present,
                                  run_phases)
     if spec.head == "regression" and not bounded:
@@ -507,7 +529,7 @@ def missing_weights_message(backbone: str) -> str:
 # --------------------------------------------------------------------------- #
 # the loop
 # --------------------------------------------------------------------------- #
-def _lr(cfg: TrainConfig, phase: dict, epoch: int, step: int) -> float:
+def _lr(cfg: TrainConfig, phase: Phase, epoch: int, step: int) -> float:
     """The learning rate of a step: ``lr`` in the warm-up, ``lr * lr_decay ** epoch`` in the
     main phase, times (step + 1) / lr_ramp over the main phase's first ``lr_ramp`` steps.
 
@@ -521,7 +543,7 @@ def _lr(cfg: TrainConfig, phase: dict, epoch: int, step: int) -> float:
     1: its final geodesic loss rose from 0.66 to 1.0 over main steps 70-200), and a ramp of
     100 steps kept all four on course (README "Synthetic to real").
     """
-    if phase["name"] == "init":
+    if phase.name == "init":
         return cfg.lr
     ramp = min(1.0, (step + 1) / cfg.lr_ramp) if cfg.lr_ramp and epoch == 0 else 1.0
     return cfg.lr * cfg.lr_decay ** epoch * ramp
@@ -560,18 +582,18 @@ def train_one_epoch(run: Run, p_index: int, epoch: int, start_step: int, weight:
     (``stop_after_steps``: as a killed run, without a final checkpoint). What it tells goes
     through ``run.log`` (:class:`bindelta.train.monitor.RunLog`, rank 0)."""
     cfg, phase = run.cfg, run.phases[p_index]
-    pspec = get_spec(phase["model"])
-    run.sampler.batches = phase["steps"]
+    pspec = phase.spec
+    run.sampler.batches = phase.steps
     # the data epoch counts the epochs of every phase, so the warm-up and the main epochs draw
     # their own batches and augmentation; it rides in the indices to the workers
-    run.sampler.set_epoch(sum(p["epochs"] for p in run.phases[:p_index]) + epoch)
+    run.sampler.set_epoch(sum(p.epochs for p in run.phases[:p_index]) + epoch)
     run.net.train()
     cuda = run.device.type == "cuda"
     t0, losses = time.perf_counter(), []
     if run.log:
-        run.log.start_phase(phase["name"], phase["model"], epoch, phase["epochs"], phase["steps"], start_step)
+        run.log.start_phase(phase.name, phase.model, epoch, phase.epochs, phase.steps, start_step)
     batches = iter(run.loader)
-    for step in range(phase["steps"]):
+    for step in range(phase.steps):
         batch = next(batches)
         if step < start_step:
             continue  # resumed: these batches were trained on before the kill
@@ -587,13 +609,13 @@ def train_one_epoch(run: Run, p_index: int, epoch: int, start_step: int, weight:
                                          domains)
         value = float(total.detach())
         if not math.isfinite(value):
-            raise TrainingFailure(f"the {phase['name']} loss became {value} at epoch {epoch} step {step}; stopped, "
+            raise TrainingFailure(f"the {phase.name} loss became {value} at epoch {epoch} step {step}; stopped, "
                                   f"{_kept(run)}")
         run.optimizer.zero_grad(set_to_none=True)
         total.backward()
         grad_norm = float(torch.nn.utils.clip_grad_norm_(run.net.parameters(), float("inf")))
         if not math.isfinite(grad_norm):
-            raise TrainingFailure(f"the {phase['name']} gradients became {grad_norm} at epoch {epoch} step {step}; "
+            raise TrainingFailure(f"the {phase.name} gradients became {grad_norm} at epoch {epoch} step {step}; "
                                   f"stopped, {_kept(run)}")
         run.optimizer.step()
         if weight is not None:
@@ -604,15 +626,15 @@ def train_one_epoch(run: Run, p_index: int, epoch: int, start_step: int, weight:
             return False
         g_step = run.global_step(p_index, epoch, step)
         if run.log:
-            run.log.step({"phase": phase["name"], "model": phase["model"], "epoch": epoch, "step": step,
+            run.log.step({"phase": phase.name, "model": phase.model, "epoch": epoch, "step": step,
                           "loss": value, **parts, "lr": run.optimizer.param_groups[0]["lr"]},
                          g_step, len(images) * run.world, step)
-        if cfg.val_every and (g_step + 1) % cfg.val_every == 0 and step + 1 < phase["steps"]:
+        if cfg.val_every and (g_step + 1) % cfg.val_every == 0 and step + 1 < phase.steps:
             validate(run, p_index, epoch, step + 1, weight, grid=False)
-        if (step + 1) % cfg.checkpoint_every == 0 and step + 1 < phase["steps"]:
+        if (step + 1) % cfg.checkpoint_every == 0 and step + 1 < phase.steps:
             _checkpoint(run, p_index, epoch, step + 1, weight=weight)
     if run.log:
-        run.log.end_phase_epoch({"phase": phase["name"], "model": phase["model"], "epoch": epoch, "epoch_end": True,
+        run.log.end_phase_epoch({"phase": phase.name, "model": phase.model, "epoch": epoch, "epoch_end": True,
                                  "mean_loss": float(np.mean(losses)) if losses else None,
                                  "seconds": round(time.perf_counter() - t0, 2)})
     return True
@@ -631,12 +653,12 @@ def validate(run: Run, p_index: int, epoch: int, step: int, weight, grid: bool =
     if run.rank != 0 or run.val_set is None:
         return None
     t0 = time.perf_counter()
-    pspec = get_spec(run.phases[p_index]["model"])
+    pspec = run.phases[p_index].spec
     R_pred, R_true, cats, _ = predict_all(run.net, pspec, run.dic, run.val_set, 64, run.device)
     result = scores(R_pred, R_true, cats)
     g_step = run.global_step(p_index, epoch, step) - 1  # the last step taken
     better = run.best is None or result["mean"]["mederr_deg"] < run.best["mederr_deg"]
-    record = {"val": run.val_name, "phase": run.phases[p_index]["name"], "epoch": epoch, "step": step,
+    record = {"val": run.val_name, "phase": run.phases[p_index].name, "epoch": epoch, "step": step,
               "global_step": g_step, "n": len(cats), **result["mean"], "per_category": result["per_category"],
               "seconds": round(time.perf_counter() - t0, 2), "best": better}
     if better:
@@ -751,7 +773,7 @@ def _train_locked(cfg: TrainConfig, out: Path, resume: bool, log, stop_after_ste
     try:
         for p_index in range(start[0], len(run.phases)):
             phase = run.phases[p_index]
-            pspec = get_spec(phase["model"])
+            pspec = phase.spec
             weight = None
             if pspec.head == "bindelta":
                 # --alpha adaptive weighs the warm-up's regression term adaptively too, s reset to 0
@@ -760,15 +782,15 @@ def _train_locked(cfg: TrainConfig, out: Path, resume: bool, log, stop_after_ste
                 # "s = 0  # reset", 180 "loss = Lc + math.exp(-s)*Lr + s"); a number
                 # --alpha is the main phase's alone, the warm-up keeps its model's alpha
                 adaptive = cfg.alpha == "adaptive"
-                alpha = cfg.alpha if (adaptive or (cfg.alpha is not None and phase["name"] == "main")) else pspec.alpha
+                alpha = cfg.alpha if (adaptive or (cfg.alpha is not None and phase.name == "main")) else pspec.alpha
                 weight = RegressionWeight(alpha, pspec.loss, state["weight_s"] if state and p_index == start[0] else 0.0)
-            for epoch in range(start[1] if p_index == start[0] else 0, phase["epochs"]):
+            for epoch in range(start[1] if p_index == start[0] else 0, phase.epochs):
                 first = start[2] if (p_index, epoch) == start[:2] else 0
                 if not train_one_epoch(run, p_index, epoch, first, weight, stop_after_steps):
                     return out / "checkpoint.pt"
-                validate(run, p_index, epoch, phase["steps"], weight)
-                last = p_index == len(run.phases) - 1 and epoch + 1 == phase["epochs"]
-                nxt = (p_index, epoch + 1, 0) if epoch + 1 < phase["epochs"] else (p_index + 1, 0, 0)
+                validate(run, p_index, epoch, phase.steps, weight)
+                last = p_index == len(run.phases) - 1 and epoch + 1 == phase.epochs
+                nxt = (p_index, epoch + 1, 0) if epoch + 1 < phase.epochs else (p_index + 1, 0, 0)
                 _checkpoint(run, *nxt, weight=weight, finished=last)
         return out / "checkpoint.pt"
     finally:
