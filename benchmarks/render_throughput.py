@@ -84,8 +84,8 @@ PLAIN = textwrap.dedent('''
     print(json.dumps({"cover": cover, "lights": 1}))
 ''')
 
-# the plain loop, given bindelta's samples: the same crop camera and lights as
-# render/engine.py (SampleRenderer.render), no composite, labels or shards
+# the plain loop, given bindelta's samples: the same crop camera and lights as render/engine.py
+# (crop_camera, point_light_pose), rendered by pyrender's own renderer; no composite, labels or shards
 PLAIN_AT_OUR_VIEWS = textwrap.dedent('''
     import os, sys, json
     os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
@@ -94,8 +94,8 @@ PLAIN_AT_OUR_VIEWS = textwrap.dedent('''
     from PIL import Image
     from bindelta.assets.library import ensure_library, library_models
     from bindelta.assets.loaders import load_model
-    from bindelta.geometry import camera_centre, camera_pose, viewpoint_to_rotation
-    from bindelta.render.engine import MAX_POINT_LIGHTS, crop_box, full_render_camera, tight_box
+    from bindelta.geometry import camera_pose
+    from bindelta.render.engine import MAX_POINT_LIGHTS, crop_camera, point_light_pose
     from bindelta.render.recipe import draw_sample
     pr.MAX_N_LIGHTS = MAX_POINT_LIGHTS
     n, size, out = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
@@ -113,19 +113,13 @@ PLAIN_AT_OUR_VIEWS = textwrap.dedent('''
                 break
             s = draw_sample(0, "car", k + len(models) * j, len(models))
             a, e, t, d = s.azimuth, s.elevation, s.theta, s.distance
-            f0, c0, w0 = full_render_camera(d, size)
-            crop = crop_box(tight_box(verts, viewpoint_to_rotation(a, e, t), camera_centre(a, e, d), f0, c0),
-                            s.truncation, w0)
-            sx, sy = size / (crop[2] - crop[0]), size / (crop[3] - crop[1])
-            cam = pyrender.IntrinsicsCamera(fx=f0 * sx, fy=f0 * sy, cx=(c0 - crop[0]) * sx, cy=(c0 - crop[1]) * sy,
-                                            znear=max(d - 0.6, 0.02), zfar=d + 0.6)
+            c = crop_camera(verts, a, e, t, d, s.truncation, size)
+            cam = pyrender.IntrinsicsCamera(fx=c.fx, fy=c.fy, cx=c.cx, cy=c.cy, znear=max(d - 0.6, 0.02), zfar=d + 0.6)
             nodes = [scene.add(cam, pose=camera_pose(a, e, t, d))]
             scene.ambient_light = np.full(3, s.lights.ambient)
             for p in s.lights.points:
-                pose = np.eye(4)
-                pose[:3, 3] = camera_centre(p.azimuth, p.elevation, p.distance)
-                nodes.append(scene.add(pyrender.PointLight(color=np.ones(3), intensity=p.energy * p.distance ** 2),
-                                       pose=pose))
+                pose, intensity = point_light_pose(p)
+                nodes.append(scene.add(pyrender.PointLight(color=np.ones(3), intensity=intensity), pose=pose))
             color, depth = r.render(scene)
             for node in nodes:
                 scene.remove_node(node)

@@ -11,16 +11,12 @@ from __future__ import annotations
 import numpy as np
 
 from bindelta import CATEGORIES
-from bindelta.geometry import geodesic_distance
+# the errors, the thresholds and the per-category summary are validation's during training
+# too: one implementation, in the lower stage (train/validation.py)
+from bindelta.train.validation import (ACC_THRESHOLD_DEG, FLIP_THRESHOLD_DEG, angle_errors_deg,  # noqa: F401
+                                       summarize)
 
 SHORT = {"aeroplane": "aero", "bicycle": "bike", "diningtable": "dtable", "motorbike": "mbike", "tvmonitor": "tv"}
-ACC_THRESHOLD_DEG = 30.0
-FLIP_THRESHOLD_DEG = 150.0  # an error above this: the object taken for its own back view (issue 23)
-
-
-def angle_errors_deg(R_pred, R_true) -> np.ndarray:
-    """(N,) geodesic errors in degrees of (N, 3, 3) prediction and ground-truth rotations."""
-    return np.degrees(np.asarray(geodesic_distance(np.asarray(R_pred, np.float64), np.asarray(R_true, np.float64))))
 
 
 def authors_rotation(azimuth, elevation, theta, degrees: bool = True):
@@ -47,35 +43,6 @@ def authors_errors_deg(R_pred, R_true) -> np.ndarray:
 
     rebuilt = [authors_rotation(*rotation_to_viewpoint(np.asarray(R, np.float64))) for R in (R_pred, R_true)]
     return angle_errors_deg(*rebuilt)
-
-
-def _cell_stats(e: np.ndarray) -> dict:
-    return {"n": int(len(e)), "mederr_deg": float(np.median(e)), "acc": float(np.mean(e < ACC_THRESHOLD_DEG)),
-            "flip": float(np.mean(e > FLIP_THRESHOLD_DEG))}
-
-
-def summarize(errors_deg, categories, models=None) -> dict:
-    """{'per_category': {c: {n, mederr_deg, acc, flip}}, 'mean': {mederr_deg, acc, flip}} over
-    the categories present; ``flip`` is the share of errors above FLIP_THRESHOLD_DEG (150
-    degrees: the object seen from the wrong end, issue 23), not a metric of the paper.
-    With ``models`` (a model id per error), also 'per_model': {id: {category, n, ...}}."""
-    e = np.asarray(errors_deg, dtype=np.float64)
-    cats = np.asarray(categories)
-    per = {}
-    for c in CATEGORIES:
-        m = cats == c
-        if m.any():
-            per[c] = _cell_stats(e[m])
-    mean = {k: float(np.mean([v[k] for v in per.values()])) if per else float("nan")
-            for k in ("mederr_deg", "acc", "flip")}
-    out = {"per_category": per, "mean": mean}
-    if models is not None:
-        ids = np.asarray([str(x) for x in models])
-        out["per_model"] = {}
-        for mid in sorted(set(ids.tolist())):
-            m = ids == mid
-            out["per_model"][mid] = {"category": str(cats[m][0]), **_cell_stats(e[m])}
-    return out
 
 
 def flip_note(summary: dict) -> str:

@@ -153,15 +153,20 @@ def read_training_log(run: Path) -> tuple[list[dict], list[dict]]:
 
 def _trailing_mean(y: np.ndarray, segment: np.ndarray, k: int) -> np.ndarray:
     """The mean of each value and up to k - 1 before it within its segment (a phase),
-    NaN where the term is absent: a loss curve smoothed without mixing phases."""
+    NaN where the term is absent: a loss curve smoothed without mixing phases (cumulative
+    sums per segment, so a run of 100,000 steps costs no Python loop over its steps)."""
     out = np.full(len(y), np.nan)
-    for i in range(len(y)):
-        j = i
-        while j > 0 and i - j + 1 < k and segment[j - 1] == segment[i]:
-            j -= 1
-        window = y[j:i + 1]
-        if np.isfinite(window).any():
-            out[i] = np.nanmean(window)
+    starts = np.flatnonzero(np.r_[True, segment[1:] != segment[:-1]])
+    for a, b in zip(starts, np.r_[starts[1:], len(y)]):  # one pass a phase
+        v = y[a:b]
+        ok = np.isfinite(v)
+        total = np.r_[0.0, np.cumsum(np.where(ok, v, 0.0))]
+        count = np.r_[0, np.cumsum(ok)]
+        hi = np.arange(1, b - a + 1)
+        lo = np.maximum(hi - k, 0)
+        n = count[hi] - count[lo]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out[a:b] = np.where(n > 0, (total[hi] - total[lo]) / n, np.nan)
     return out
 
 

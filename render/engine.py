@@ -23,6 +23,7 @@ import time
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from PIL import Image
@@ -106,6 +107,41 @@ class _Parts:
     own_colours: list
     kept: list
     own_textures: list
+
+
+class CropCamera(NamedTuple):
+    """A sample's camera: the object's tight ``box`` and the ``crop`` window in the virtual
+    full render (focal ``f0``, principal point ``c0``, side ``w0``; edge-convention pixels), and
+    the pinhole that renders that window at the output side (``fx``, ``fy``, ``cx``, ``cy``)."""
+
+    box: np.ndarray
+    crop: np.ndarray
+    f0: float
+    c0: float
+    w0: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+
+def crop_camera(vertices: np.ndarray, a: float, e: float, t: float, d: float, truncation, size: int) -> CropCamera:
+    """The :class:`CropCamera` of a viewpoint (degrees, distance) and truncation offsets for
+    a model's (V, 3) object-frame vertices at output side ``size`` (the module docstring)."""
+    f0, c0, w0 = full_render_camera(d, size)
+    box = tight_box(vertices, viewpoint_to_rotation(a, e, t), camera_centre(a, e, d), f0, c0)
+    crop = crop_box(box, truncation, w0)
+    sx, sy = size / (crop[2] - crop[0]), size / (crop[3] - crop[1])
+    return CropCamera(box, crop, f0, c0, w0, f0 * sx, f0 * sy, (c0 - crop[0]) * sx, (c0 - crop[1]) * sy)
+
+
+def point_light_pose(point) -> tuple[np.ndarray, float]:
+    """(4x4 pose, pyrender intensity) of one of the recipe's point lights (``LightSpec.points``):
+    at its (azimuth, elevation, distance) from the object centre; Blender's point-lamp energy
+    at the object ~ pyrender's intensity / distance^2."""
+    pose = np.eye(4)
+    pose[:3, 3] = camera_centre(point.azimuth, point.elevation, point.distance)
+    return pose, point.energy * point.distance ** 2
 
 
 class SampleRenderer:
@@ -198,14 +234,11 @@ class SampleRenderer:
         scene.ambient_light = np.full(3, spec.lights.ambient)
         out = []
         for p in spec.lights.points:
-            pos = camera_centre(p.azimuth, p.elevation, p.distance)
-            pose = np.eye(4)
-            pose[:3, 3] = pos
-            # Blender's point-lamp energy at the object ~ pyrender's intensity / distance^2
-            light = pyrender.PointLight(color=np.ones(3), intensity=p.energy * p.distance ** 2)
+            pose, intensity = point_light_pose(p)
+            light = pyrender.PointLight(color=np.ones(3), intensity=intensity)
             self._light_nodes.append(scene.add(light, pose=pose))
             out.append({"azimuth": p.azimuth, "elevation": p.elevation, "distance": p.distance, "energy": p.energy,
-                        "position": _r(pos)})
+                        "position": _r(pose[:3, 3])})
         return out
 
     def _background(self, spec: SampleSpec) -> tuple[np.ndarray, dict]:
@@ -250,13 +283,7 @@ class SampleRenderer:
         scene = self.scene
         a, e, t, d = spec.azimuth, spec.elevation, spec.theta, spec.distance
         R = viewpoint_to_rotation(a, e, t)
-        C = camera_centre(a, e, d)
-        f0, c0, w0 = full_render_camera(d, self.size)
-        box = tight_box(model.vertices, R, C, f0, c0)
-        crop = crop_box(box, spec.truncation, w0)
-        sx, sy = self.size / (crop[2] - crop[0]), self.size / (crop[3] - crop[1])
-        fx, fy = f0 * sx, f0 * sy
-        cx, cy = (c0 - crop[0]) * sx, (c0 - crop[1]) * sy
+        box, crop, f0, c0, w0, fx, fy, cx, cy = crop_camera(model.vertices, a, e, t, d, spec.truncation, self.size)
         lights = self._set_lights(spec)
         k = self.ss
         t_gl = clock()

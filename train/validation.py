@@ -13,7 +13,9 @@ At most ``--val-limit`` objects a category are used (evenly spaced through the s
 same ones every time), so that a validation costs a small share of an epoch. The metric
 is the evaluation's (docs/conventions.md): the geodesic error in degrees, its median per
 category (MedErr), the share below 30 degrees (Acc_pi/6) and their plain means over the
-categories present. ``bindelta eval`` computes the same on the whole set.
+categories present, and the share of errors above 150 degrees (``flip``: seen from the
+wrong end; not a metric of the paper). ``bindelta eval`` computes the same on the whole set,
+with these same functions (:func:`summarize`, :func:`angle_errors_deg`, :func:`predict_all`).
 """
 from __future__ import annotations
 
@@ -26,6 +28,7 @@ from bindelta.geometry import geodesic_distance
 
 VAL_CHOICES = ("auto", "rendered", "pascal-val", "none")
 ACC_THRESHOLD_DEG = 30.0
+FLIP_THRESHOLD_DEG = 150.0  # an error above this: the object taken for its own back view (issue 23)
 
 
 class ValidationError(BindeltaError):
@@ -111,12 +114,42 @@ def predict_all(net, spec, dic, dataset, batch: int = 64, device="cpu", top_k: i
 
 
 def scores(R_pred, R_true, categories) -> dict:
-    """{'per_category': {c: {n, mederr_deg, acc}}, 'mean': {mederr_deg, acc}} (the module docstring)."""
-    errors = np.degrees(np.asarray(geodesic_distance(np.asarray(R_pred), np.asarray(R_true))))
+    """:func:`summarize` of the predictions' errors (the module docstring)."""
+    return summarize(angle_errors_deg(R_pred, R_true), categories)
+
+
+def angle_errors_deg(R_pred, R_true) -> np.ndarray:
+    """(N,) geodesic errors in degrees of (N, 3, 3) prediction and ground-truth rotations."""
+    return np.degrees(np.asarray(geodesic_distance(np.asarray(R_pred, np.float64), np.asarray(R_true, np.float64))))
+
+
+def _cell_stats(e: np.ndarray) -> dict:
+    return {"n": int(len(e)), "mederr_deg": float(np.median(e)), "acc": float(np.mean(e < ACC_THRESHOLD_DEG)),
+            "flip": float(np.mean(e > FLIP_THRESHOLD_DEG))}
+
+
+def summarize(errors_deg, categories, models=None) -> dict:
+    """{'per_category': {c: {n, mederr_deg, acc, flip}}, 'mean': {mederr_deg, acc, flip}} over
+    the categories present; ``flip`` is the share of errors above FLIP_THRESHOLD_DEG (150
+    degrees: the object seen from the wrong end, issue 23), not a metric of the paper.
+    With ``models`` (a model id per error), also 'per_model': {id: {category, n, ...}}."""
+    e = np.asarray(errors_deg, dtype=np.float64)
     cats = np.asarray(categories)
-    per = {c: {"n": int((cats == c).sum()), "mederr_deg": float(np.median(errors[cats == c])),
-               "acc": float(np.mean(errors[cats == c] < ACC_THRESHOLD_DEG))} for c in CATEGORIES if (cats == c).any()}
-    return {"per_category": per, "mean": {k: float(np.mean([v[k] for v in per.values()])) for k in ("mederr_deg", "acc")}}
+    per = {}
+    for c in CATEGORIES:
+        m = cats == c
+        if m.any():
+            per[c] = _cell_stats(e[m])
+    mean = {k: float(np.mean([v[k] for v in per.values()])) if per else float("nan")
+            for k in ("mederr_deg", "acc", "flip")}
+    out = {"per_category": per, "mean": mean}
+    if models is not None:
+        ids = np.asarray([str(x) for x in models])
+        out["per_model"] = {}
+        for mid in sorted(set(ids.tolist())):
+            m = ids == mid
+            out["per_model"][mid] = {"category": str(cats[m][0]), **_cell_stats(e[m])}
+    return out
 
 
 def draw_axes(image: np.ndarray, R_pred: np.ndarray, R_true: np.ndarray) -> np.ndarray:
