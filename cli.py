@@ -8,6 +8,7 @@ the same. Every expected bad input or failure is a :class:`bindelta.errors.Binde
 """
 from __future__ import annotations
 
+import logging
 import sys
 from pathlib import Path
 
@@ -43,17 +44,46 @@ app = typer.Typer(
 )
 
 
+class _LineFormatter(logging.Formatter):
+    """The library's log records as the CLI's lines: a warning as ``warning: ...``, the rest as
+    they are (the library's messages are written as whole lines)."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        msg = record.getMessage()
+        return f"warning: {msg}" if record.levelno >= logging.WARNING else msg
+
+
+#: set by -v: an error's line is followed by the chain of causes behind it
+_VERBOSE = {"on": False}
+
+
+def setup_logging(level: int = logging.INFO) -> None:
+    """One stderr handler on the ``bindelta`` logger (the library logs through
+    ``logging.getLogger(__name__)`` and never configures logging itself)."""
+    logger = logging.getLogger("bindelta")
+    for h in list(logger.handlers):
+        if getattr(h, "_bindelta_cli", False):
+            logger.removeHandler(h)
+    handler = logging.StreamHandler(sys.stderr)
+    handler._bindelta_cli = True
+    handler.setFormatter(_LineFormatter())
+    logger.addHandler(handler)
+    logger.setLevel(level)
+    logger.propagate = False
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    verbose: bool = typer.Option(False, "--verbose", "-v", help="Debug lines too, and an error's causes."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="Only warnings and errors."),
+) -> None:
     """bindelta: render CAD models offscreen, train and evaluate bin & delta pose models."""
+    _VERBOSE["on"] = verbose
+    setup_logging(logging.DEBUG if verbose else logging.WARNING if quiet else logging.INFO)
 
 
 def _echo_err(msg: str) -> None:
     typer.echo(msg, err=True)
-
-
-def _warn(msg: str) -> None:
-    typer.echo(f"warning: {msg}", err=True)
 
 
 def _image_file(option: str, path: Optional[Path], overwrite: bool = False, inputs=()) -> None:
@@ -198,15 +228,7 @@ def assets_build(
         typer.echo(f"{len(read_manifest(target)['models'])} models in {target}: bit-for-bit identical to a "
                    f"rebuild from code")
         return
-    last = {"cat": None}
-
-    def progress(done, total, mid):
-        cat = mid.rsplit("_", 1)[0]
-        if cat != last["cat"]:
-            last["cat"] = cat
-            typer.echo(f"  [{done:>4}/{total}] {cat}")
-
-    manifest = build_library(target, variants=variants, progress=progress)
+    manifest = build_library(target, variants=variants)
     typer.echo(f"wrote {len(read_manifest(manifest.parent)['models'])} models ({variants} per category) and {manifest}")
 
 
@@ -228,7 +250,7 @@ def assets_sheet(
 
     _image_file("--out", out, overwrite)
     path, n_models, n_views = sheet(out, models=models, frame=frame, library=library, category=category,
-                                    per_category=per_category, views=views, size=size, backend=backend, warn=_warn)
+                                    per_category=per_category, views=views, size=size, backend=backend)
     _written(path)
     typer.echo(f"wrote {path} ({n_models} models x {n_views} views)")
 
@@ -281,7 +303,7 @@ def render(
     if category == "all" and models is not None and Path(models).is_dir():
         # 'all' of a folder of one's own models: the categories it holds (ROOT/{category}/,
         # synset folders, {category}.mat, {category}_NAME/ model folders), said in one line
-        from bindelta.render.job import models_by_category
+        from bindelta.assets.lookup import models_by_category
 
         held = models_by_category(Path(models))
         if not held:
@@ -303,9 +325,9 @@ def render(
         image_format=image_format, supersample=supersample,
         backend=backend,
     )
-    manifests = run_render_job(config, warn=_warn)
+    manifests = run_render_job(config)
     for c, m in manifests.items():
-        typer.echo(f"{c}: {m['n']} samples in {len(m['shards'])} shards, {len(m['models'])} models -> {out / c}")
+        typer.echo(f"{c}: {m.n} samples in {len(m.shards)} shards, {len(m.models)} models -> {out / c}")
     if preview is not None:
         from bindelta.render.preview import dataset_preview
 
@@ -349,7 +371,7 @@ def _split_selection(command):
         sel = {name: kw.pop(name) for name in options}
         cats = [sel["category"]] if sel["category"] else None
         rows, skipped = load_samples(sel["split"], sel["root"], cats, sel["keep_difficult"], sel["strict"],
-                                     sel["models"], warn=_echo_err)
+                                     sel["models"])
         return command(selection={**sel, "categories": cats, "rows": rows, "skipped": skipped}, **kw)
 
     wrapper.__signature__ = inspect.Signature(extra + own)
@@ -428,8 +450,6 @@ def data_jitter(
     seed: int = typer.Option(0, help="Seed of the continuous draws."),
 ) -> None:
     """Offline 3D pose jitter: write each object's variants like the authors' released code."""
-    from tqdm import tqdm
-
     from bindelta.data.offline import write_jitter_variants
     from bindelta.data.pascal3d import load_split
 
@@ -440,9 +460,8 @@ def data_jitter(
     result = load_split(root, split, [category] if category else None)
     for line in result.skipped:
         _echo_err(f"skipped: {line}")
-    with tqdm(total=len(result.samples), unit="obj", file=sys.stderr) as bar:
-        written = write_jitter_variants(result.samples, out, variants if variants == "paper" else int(variants),
-                                        size=size, seed=seed, progress=bar.update)
+    written = write_jitter_variants(result.samples, out, variants if variants == "paper" else int(variants),
+                                    size=size, seed=seed)
     for c, k in written.items():
         typer.echo(f"{c}: {k} variants -> {out / c}")
 
@@ -563,7 +582,7 @@ def eval_(
 
     m = evaluate_run(checkpoint, split, root, out, models=None if models == "all" else models,
                      keep_difficult=keep_difficult, batch=batch, top_k=top_k, device=device, pictures=pictures,
-                     log=_echo_err, overwrite=overwrite, which=which)
+                     overwrite=overwrite, which=which)
     table = m.pop("table")
     if as_json:
         typer.echo(_json.dumps(m))
@@ -630,7 +649,7 @@ def predict_(
     from bindelta.evaluate.predict import predict_image
 
     _image_file("--overlay", overlay, overwrite, inputs=(image,))
-    result = predict_image(image, category, checkpoint, bbox, top_k, note=_echo_err)
+    result = predict_image(image, category, checkpoint, bbox, top_k)
     if overlay is not None:
         draw_overlay(image, result, overlay)
         _written(overlay)
@@ -669,6 +688,10 @@ def main() -> None:
         outcome = write_failure(outcome.filename or "a file", outcome)
     if isinstance(outcome, BindeltaError):
         typer.echo(f"error: {' '.join(str(outcome).split())}", err=True)
+        if _VERBOSE["on"] and outcome.__cause__ is not None:  # -v: what was behind it (`raise ... from exc`)
+            import traceback
+
+            traceback.print_exception(outcome.__cause__, file=sys.stderr)
         sys.exit(outcome.exit_code)
     for w in caught:
         warnings.showwarning(w.message, w.category, w.filename, w.lineno, w.file, w.line)

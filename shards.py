@@ -14,6 +14,15 @@ access without unpacking. A manifest shard entry is
 (``sha256_16``: the first 16 hex digits of the member's sha256). :func:`verify_folder`
 checks both against the bytes on disk.
 
+The manifest and every sample's label are typed here, and nowhere else:
+:class:`Manifest` (with its :class:`ShardEntry` and :class:`ModelEntry` values) and
+:class:`Label`, each with ``from_json`` (which refuses unknown and missing fields in one
+line) and ``to_json``. :func:`read_manifest` returns a Manifest, :func:`iter_samples`
+walks a category's samples as (member names, Label). The format's version is
+``generation["format_version"]`` (:data:`FORMAT_VERSION`; ``Manifest.version``): it is part
+of the generation that a resumed job compares, so a change of format is never mixed into
+old data. A label has no version of its own: its manifest's is its version.
+
 Writes are atomic: a shard is written to ``shard-NNNNNN.tar.tmp`` and renamed; the
 manifest likewise. A writer holds the folder's lock (:class:`bindelta.errors.FolderLock`),
 so a killed job leaves only complete shards, perhaps a ``.tmp`` that the next writer
@@ -29,7 +38,10 @@ import json
 import os
 import tarfile
 import time
+from collections.abc import Iterator
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
+from typing import Any, ClassVar
 
 from bindelta import CATEGORIES
 from bindelta.errors import BindeltaError, FolderLock, remove_quietly, write_failure
@@ -41,6 +53,202 @@ MANIFEST_EVERY_S = 10.0  # a killed writer loses at most this much of its manife
 
 class ShardError(BindeltaError):
     """A shard or manifest is unreadable or does not match its checksums (one line naming it)."""
+
+
+class _Absent:
+    """The value of an optional field that a record does not have (omitted from its JSON;
+    distinct from None, which is written as null)."""
+
+    def __repr__(self) -> str:
+        return "ABSENT"
+
+    def __bool__(self) -> bool:
+        return False
+
+
+ABSENT: Any = _Absent()
+
+
+class _Record:
+    """A JSON object as a dataclass: ``from_json`` takes exactly the fields the class names
+    (fields with no default are required; ABSENT-default ones may be missing and are then
+    left out of ``to_json``) and converts nested records (``_NESTED``)."""
+
+    _NESTED: ClassVar[dict] = {}  # field -> (record class, "list" | "dict")
+
+    @classmethod
+    def from_json(cls, d, where: str = "record"):
+        if not isinstance(d, dict):
+            raise ShardError(f"{where}: not a JSON object")
+        names = {f.name for f in fields(cls)}
+        required = {f.name for f in fields(cls) if f.default is MISSING and f.default_factory is MISSING}
+        unknown, missing = sorted(set(d) - names), sorted(required - set(d))
+        if unknown or missing:
+            what = [f"unknown field(s) {', '.join(unknown)}"] * bool(unknown) + \
+                   [f"missing field(s) {', '.join(missing)}"] * bool(missing)
+            raise ShardError(f"{where}: not a bindelta {cls.__name__.lower()} of format {FORMAT_VERSION} "
+                             f"({'; '.join(what)}); re-render it with this bindelta")
+        values = dict(d)
+        for name, (kind, shape) in cls._NESTED.items():
+            if name in values:
+                v = values[name]
+                if shape == "list" and isinstance(v, list):
+                    values[name] = [kind.from_json(x, f"{where}: {name}[{i}]") for i, x in enumerate(v)]
+                elif shape == "dict" and isinstance(v, dict):
+                    values[name] = {k: kind.from_json(x, f"{where}: {name}[{k}]") for k, x in v.items()}
+                else:
+                    raise ShardError(f"{where}: {name} is not a JSON {'array' if shape == 'list' else 'object'}")
+        return cls(**values)
+
+    def to_json(self) -> dict:
+        out = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if v is ABSENT:
+                continue
+            shape = self._NESTED.get(f.name, (None, None))[1]
+            out[f.name] = [x.to_json() for x in v] if shape == "list" else \
+                {k: x.to_json() for k, x in v.items()} if shape == "dict" else v
+        return out
+
+
+@dataclass
+class ShardEntry(_Record):
+    """The manifest's record of one shard file: samples [first, first + count), its size and
+    sha256, and its members [[name, data offset, size, sha256_16], ...] in tar order."""
+
+    shard: int
+    file: str
+    count: int
+    bytes: int
+    first: int
+    members: list
+    sha256: str = ABSENT  # absent in manifests of format 1
+
+    @classmethod
+    def from_json(cls, d, where: str = "shard entry"):
+        problem = entry_problem(d)
+        if problem:
+            raise ShardError(f"{where}: {problem}; the manifest was edited or damaged: move the folder away and "
+                             f"render this category again")
+        return super().from_json(d, where)
+
+
+@dataclass
+class ModelEntry(_Record):
+    """The manifest's record of a model the samples show: its file (absolute; ``file.mat#k``
+    for an entry of a .mat; None for photos' objects), its split, the 4x4 ``to_object``
+    (file -> object frame), and, for bindelta render, the frame it was read in and its faces."""
+
+    split: str
+    path: str | None
+    to_object: list | None
+    frame: str | None = ABSENT
+    faces: int = ABSENT
+
+
+@dataclass
+class Manifest(_Record):
+    """DATA/{category}/manifest.json.
+
+    ``generation``: everything that decides the samples' bytes (compared on resume; holds
+    ``format_version``, ``shard_size`` and ``image_format``); ``shards``: the shards on disk
+    (sorted by number); ``n``: their samples; ``models``: model id -> :class:`ModelEntry`.
+    The rest records the run: ``config`` (the job's options), ``versions`` (packages),
+    ``model_order`` (the recipe's model indices), ``labels`` (a sentence on the label
+    fields), ``last_run`` (samples planned and seconds of the latest run).
+    """
+
+    _NESTED: ClassVar[dict] = {"shards": (ShardEntry, "list"), "models": (ModelEntry, "dict")}
+
+    generation: dict
+    shards: list[ShardEntry] = field(default_factory=list)
+    models: dict[str, ModelEntry] = field(default_factory=dict)
+    category: str = ABSENT
+    n: int = ABSENT
+    seed: int = ABSENT
+    config: dict = ABSENT
+    versions: dict = ABSENT
+    model_order: list = ABSENT
+    labels: str = ABSENT
+    last_run: dict = ABSENT
+
+    @property
+    def version(self) -> int:
+        """The format version the samples were written in (``generation["format_version"]``)."""
+        return int(self.generation.get("format_version", 1))
+
+    @property
+    def image_format(self) -> str:
+        return self.generation["image_format"]
+
+    @property
+    def count(self) -> int:
+        """Samples in the listed shards."""
+        return sum(e.count for e in self.shards)
+
+    def splits(self) -> dict[str, str]:
+        """model id -> its split (train / test)."""
+        return {mid: m.split for mid, m in self.models.items()}
+
+
+@dataclass
+class Label(_Record):
+    """One sample's ``{key}.json``: where the object is and how the sample was made.
+
+    Every sample: ``key``, ``category``, ``model_id``; the Pascal3D+ viewpoint ``azimuth``,
+    ``elevation``, ``theta`` (degrees) and ``distance``; ``rotation`` R (3x3 rows, object to
+    camera, CONVENTIONS.md) and its ``axis_angle`` (3); ``size`` [w, h] of the saved image and
+    ``crop`` [x1, y1, x2, y2] (the crop's box in the full image's pixels).
+
+    bindelta render adds its ``index``, the OpenCV camera of the saved image (``K``,
+    ``R_cv``, ``t_cv``), ``tight_box``, ``truncation``, ``full_render`` (the virtual full
+    image's size and K), ``lights``, ``background``, ``seed``, ``supersample``,
+    ``pixel_convention``, and under --materials random / textured ``materials`` and
+    ``textures``. The offline jitter of data/ adds ``source`` (the Pascal3D+ object),
+    ``variant`` and ``jitter`` (the variant's offsets).
+    """
+
+    key: str
+    category: str
+    model_id: str
+    azimuth: float
+    elevation: float
+    theta: float
+    distance: float
+    rotation: list
+    axis_angle: list
+    size: list
+    crop: list
+    index: int = ABSENT
+    K: list = ABSENT
+    R_cv: list = ABSENT
+    t_cv: list = ABSENT
+    tight_box: list = ABSENT
+    truncation: list = ABSENT
+    full_render: dict = ABSENT
+    lights: dict = ABSENT
+    background: dict | None = ABSENT
+    seed: int = ABSENT
+    supersample: int = ABSENT
+    pixel_convention: str = ABSENT
+    materials: list = ABSENT
+    textures: list = ABSENT
+    source: str = ABSENT
+    variant: int = ABSENT
+    jitter: dict = ABSENT
+
+    def encode(self) -> bytes:
+        """The label's bytes in the shard (sorted keys, one line)."""
+        return (json.dumps(self.to_json(), sort_keys=True) + "\n").encode()
+
+    @classmethod
+    def decode(cls, data: bytes, where: str = "label") -> "Label":
+        try:
+            d = json.loads(data.decode("utf-8"))
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise ShardError(f"{where} is not a readable label ({type(exc).__name__})") from exc
+        return cls.from_json(d, where)
 
 
 def shard_name(k: int) -> str:
@@ -75,10 +283,10 @@ def pack_shard(samples: list[tuple[str, dict[str, bytes]]]) -> tuple[bytes, list
     return buf.getvalue(), members
 
 
-def shard_entry(k: int, first: int, data: bytes, members: list, count: int) -> dict:
+def shard_entry(k: int, first: int, data: bytes, members: list, count: int) -> ShardEntry:
     """The manifest's entry for shard ``k`` holding ``data`` (its samples from index ``first``)."""
-    return {"shard": k, "file": shard_name(k), "count": count, "bytes": len(data), "first": first,
-            "sha256": hashlib.sha256(data).hexdigest(), "members": members}
+    return ShardEntry(shard=k, file=shard_name(k), count=count, bytes=len(data), first=first,
+                      sha256=hashlib.sha256(data).hexdigest(), members=members)
 
 
 def write_atomic(path: Path, data: bytes) -> None:
@@ -98,8 +306,10 @@ def write_atomic(path: Path, data: bytes) -> None:
         raise write_failure(path, exc, "what was written before stays; run the same command again to resume") from None
 
 
-def read_manifest(folder: Path) -> dict | None:
-    """The folder's manifest, None when there is none; ShardError when it is unreadable."""
+def read_manifest(folder: Path) -> Manifest | None:
+    """The folder's manifest, None when there is none; ShardError (one line) when it is
+    unreadable, not a manifest, has a shard entry that points outside the folder, or has
+    fields this format does not know or lacks."""
     path = Path(folder) / MANIFEST
     if not path.is_file():
         return None
@@ -116,7 +326,7 @@ def read_manifest(folder: Path) -> dict | None:
         if problem:
             raise ShardError(f"{path}: shard entry {i}: {problem}; the manifest was edited or damaged: move the "
                              f"folder away and render this category again")
-    return m
+    return Manifest.from_json(m, str(path))
 
 
 def _count(x) -> bool:
@@ -154,8 +364,8 @@ def entry_problem(entry) -> str | None:
     return None
 
 
-def write_manifest(folder: Path, manifest: dict) -> None:
-    write_atomic(Path(folder) / MANIFEST, (json.dumps(manifest, indent=1, sort_keys=True) + "\n").encode())
+def write_manifest(folder: Path, manifest: Manifest) -> None:
+    write_atomic(Path(folder) / MANIFEST, (json.dumps(manifest.to_json(), indent=1, sort_keys=True) + "\n").encode())
 
 
 def categories_present(root: str | Path, categories=CATEGORIES) -> list[str]:
@@ -164,37 +374,58 @@ def categories_present(root: str | Path, categories=CATEGORIES) -> list[str]:
     return [c for c in categories if (root / c / MANIFEST).is_file()]
 
 
-def read_member(folder: Path, shard: dict, name: str) -> bytes:
+def read_member(folder: Path, shard: ShardEntry, name: str) -> bytes:
     """One member's bytes by the manifest's offsets (no unpacking)."""
-    for member in shard["members"]:
+    for member in shard.members:
         if member[0] == name:
-            with open(Path(folder) / shard["file"], "rb") as f:
+            with open(Path(folder) / shard.file, "rb") as f:
                 f.seek(member[1])
                 return f.read(member[2])
-    raise KeyError(f"{name} is not in {shard['file']}")
+    raise KeyError(f"{name} is not in {shard.file}")
 
 
-def shard_is_intact(folder: Path, entry: dict) -> bool:
+def iter_samples(folder: Path, manifest: Manifest, shards: list[ShardEntry] | None = None,
+                 skip=frozenset()) -> Iterator[tuple[ShardEntry, dict[str, tuple[int, int]], Label | ShardError]]:
+    """Every sample of a category folder in order: (its shard, its members {name: (offset,
+    size)}, its Label), read by the manifest's offsets. ``shards``: only these entries;
+    ``skip``: member names not to read (known damaged). A label that cannot be read comes as
+    the ShardError saying why in place of the Label (the reader decides: skip or stop); a
+    shard file that cannot be opened raises OSError."""
+    for shard in manifest.shards if shards is None else shards:
+        members = {m[0]: (m[1], m[2]) for m in shard.members}
+        with open(Path(folder) / shard.file, "rb") as f:
+            for name, (off, size) in members.items():
+                if not name.endswith(".json") or name in skip:
+                    continue
+                f.seek(off)
+                try:
+                    label = Label.decode(f.read(size), f"{Path(folder) / shard.file}: member {name}")
+                except ShardError as exc:
+                    label = exc
+                yield shard, members, label
+
+
+def shard_is_intact(folder: Path, entry: ShardEntry) -> bool:
     """Whether the entry's shard file exists with its recorded size and sha256."""
-    path = Path(folder) / entry["file"]
+    path = Path(folder) / entry.file
     try:
-        if path.stat().st_size != entry["bytes"]:
+        if path.stat().st_size != entry.bytes:
             return False
-        return "sha256" in entry and hashlib.sha256(path.read_bytes()).hexdigest() == entry["sha256"]
+        return entry.sha256 is not ABSENT and hashlib.sha256(path.read_bytes()).hexdigest() == entry.sha256
     except OSError:
         return False
 
 
-def bad_members(folder: Path, entry: dict) -> list[str]:
+def bad_members(folder: Path, entry: ShardEntry) -> list[str]:
     """Names of the shard's members whose bytes do not match their checksum (all of them
     when the file is missing or short)."""
-    path = Path(folder) / entry["file"]
+    path = Path(folder) / entry.file
     try:
         data = path.read_bytes()
     except OSError:
-        return [m[0] for m in entry["members"]]
+        return [m[0] for m in entry.members]
     bad = []
-    for name, offset, size, *check in entry["members"]:
+    for name, offset, size, *check in entry.members:
         chunk = data[offset:offset + size]
         if len(chunk) != size or (check and digest16(chunk) != check[0]):
             bad.append(name)
@@ -212,15 +443,15 @@ def verify_folder(folder: Path) -> list[str]:
     if m is None:
         return [f"{folder}: no {MANIFEST}"]
     problems = []
-    for entry in m["shards"]:
-        if "sha256" not in entry:
-            problems.append(f"{folder / entry['file']}: no checksum in the manifest (written by an older bindelta; "
+    for entry in m.shards:
+        if entry.sha256 is ABSENT:
+            problems.append(f"{folder / entry.file}: no checksum in the manifest (written by an older bindelta; "
                             f"re-render to get checksums)")
             continue
         if shard_is_intact(folder, entry):
             continue
         bad = bad_members(folder, entry)
-        problems.append(f"{folder / entry['file']}: does not match its checksum; bad members: "
+        problems.append(f"{folder / entry.file}: does not match its checksum; bad members: "
                         f"{', '.join(bad) if bad else 'none (the tar headers are damaged)'}")
     return problems
 
@@ -240,13 +471,13 @@ class ShardWriter:
     every shard that reached the disk is listed).
     """
 
-    def __init__(self, folder: str | Path, manifest: dict, what: str = "bindelta"):
+    def __init__(self, folder: str | Path, manifest: Manifest, what: str = "bindelta"):
         self.folder = Path(folder)
         self.manifest = manifest
-        self.shard_size = int(manifest["generation"]["shard_size"])
+        self.shard_size = int(manifest.generation["shard_size"])
         self._lock = FolderLock(self.folder, what)
         self._pending: list = []
-        self._next = len(manifest["shards"])
+        self._next = len(manifest.shards)
         self._last_write = -1e9
 
     def __enter__(self) -> "ShardWriter":
@@ -272,9 +503,9 @@ class ShardWriter:
         """Write shard ``k`` (atomically) and list it in the manifest."""
         write_atomic(self.folder / shard_name(k), data)
         entry = shard_entry(k, k * self.shard_size, data, members, count)
-        shards = [s for s in self.manifest["shards"] if s["shard"] != k] + [entry]
-        self.manifest["shards"] = sorted(shards, key=lambda s: s["shard"])
-        self.manifest["n"] = sum(s["count"] for s in self.manifest["shards"])
+        shards = [s for s in self.manifest.shards if s.shard != k] + [entry]
+        self.manifest.shards = sorted(shards, key=lambda s: s.shard)
+        self.manifest.n = self.manifest.count
         self._next = max(self._next, k + 1)
         now = time.monotonic()
         if now - self._last_write >= MANIFEST_EVERY_S:
@@ -285,7 +516,7 @@ class ShardWriter:
         try:
             if exc_type is None:
                 self._flush()
-            self.manifest["n"] = sum(s["count"] for s in self.manifest["shards"])
+            self.manifest.n = self.manifest.count
             write_manifest(self.folder, self.manifest)
         finally:
             self._lock.__exit__(exc_type, *exc)

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import shutil
 import tempfile
@@ -39,6 +40,8 @@ import numpy as np
 from bindelta import CATEGORIES
 from bindelta.assets.categories import GENERATORS, Model
 from bindelta.errors import LIBRARY_MARKER, BindeltaError
+
+log = logging.getLogger(__name__)
 
 LIBRARY_VERSION = 1
 LIBRARY_SEED = 20181203  # BMVC 2018
@@ -153,12 +156,26 @@ def write_obj(model: Model, obj_path: Path) -> None:
     obj_path.write_text("".join(out))
 
 
-def build_library(out: Path | str | None = None, variants: int = DEFAULT_VARIANTS,
-                  categories=CATEGORIES, progress=None) -> Path:
-    """Generate the library into ``out`` (atomically replaced) and return its manifest path.
+def _write_model(folder: Path, cat: str, k: int, width: int) -> dict:
+    """Generate model ``k`` of ``cat``, write its OBJ + MTL under ``folder``; its manifest entry."""
+    model = generate(cat, k)
+    scale, offset = normalise(model)
+    mid = f"{cat}_{k:0{width}d}"
+    rel = f"{cat}/{mid}.obj"
+    write_obj(model, folder / rel)
+    digest = hashlib.sha256((folder / rel).read_bytes() + (folder / rel).with_suffix(".mtl").read_bytes())
+    return {
+        "id": mid, "category": cat, "index": k, "split": split_of(k), "file": rel,
+        "sha256": digest.hexdigest(), "faces": int(sum(len(p.faces) for p in model.parts)),
+        "parts": len(model.parts), "params": model.params,
+        "normalisation": {"scale": round(scale, 9), "offset": [round(float(o), 9) for o in offset]},
+    }
 
-    progress: optional callable(done, total, model_id) for a progress display.
-    """
+
+def build_library(out: Path | str | None = None, variants: int = DEFAULT_VARIANTS,
+                  categories=CATEGORIES) -> Path:
+    """Generate the library into ``out`` (atomically replaced) and return its manifest path.
+    Each category's start is logged (INFO) with the count of models done."""
     if variants < 1:
         raise LibraryError(f"--variants must be at least 1 (got {variants})")
     out = Path(out) if out is not None else default_library_dir()
@@ -175,24 +192,10 @@ def build_library(out: Path | str | None = None, variants: int = DEFAULT_VARIANT
         raise LibraryError(f"{out}: cannot write the library there ({exc.strerror}); give another folder") from None
     try:
         entries = []
-        total = len(categories) * variants
         width = max(3, len(str(variants - 1)))
         for ci, cat in enumerate(categories):
-            for k in range(variants):
-                model = generate(cat, k)
-                scale, offset = normalise(model)
-                mid = f"{cat}_{k:0{width}d}"
-                rel = f"{cat}/{mid}.obj"
-                write_obj(model, tmp / rel)
-                digest = hashlib.sha256((tmp / rel).read_bytes() + (tmp / rel).with_suffix(".mtl").read_bytes())
-                entries.append({
-                    "id": mid, "category": cat, "index": k, "split": split_of(k), "file": rel,
-                    "sha256": digest.hexdigest(), "faces": int(sum(len(p.faces) for p in model.parts)),
-                    "parts": len(model.parts), "params": model.params,
-                    "normalisation": {"scale": round(scale, 9), "offset": [round(float(o), 9) for o in offset]},
-                })
-                if progress:
-                    progress(ci * variants + k + 1, total, mid)
+            log.info("  [%4d/%d] %s", ci * variants, len(categories) * variants, cat)
+            entries += [_write_model(tmp, cat, k, width) for k in range(variants)]
         manifest = {
             "library_version": LIBRARY_VERSION, "generator_hash": generator_hash(), "seed": LIBRARY_SEED,
             "variants": variants, "categories": list(categories),
@@ -296,13 +299,13 @@ def is_current(library: Path | str | None = None, variants: int | None = None) -
             and set(m.get("categories", [])) >= set(CATEGORIES))
 
 
-def ensure_library(library: Path | str | None = None, variants: int | None = None, progress=None) -> Path:
+def ensure_library(library: Path | str | None = None, variants: int | None = None) -> Path:
     """The library folder, built first (``variants`` per category, default DEFAULT_VARIANTS)
     when missing, made by other generator code, or smaller than ``variants``. A current
     library of any size is used as it is (``bindelta assets build --variants N`` chose it)."""
     library = Path(library) if library is not None else default_library_dir()
     if not is_current(library, variants):
-        build_library(library, variants=variants or DEFAULT_VARIANTS, progress=progress)
+        build_library(library, variants=variants or DEFAULT_VARIANTS)
     return library
 
 

@@ -252,6 +252,47 @@ def _load_trimesh_scene(path: Path):
     return loaded
 
 
+def _read_file(p: Path, idx: int | None):
+    """(trimesh scene in the file's coordinates, the model's ref, warnings) of a mesh file or
+    entry ``idx`` (1-based; None: #1) of a Pascal3D+ .mat."""
+    import trimesh
+
+    notes: list[str] = []
+    if p.suffix.lower() == ".mat":
+        models = read_pascal3d_mat(p)
+        k = idx if idx is not None else 1
+        if not 1 <= k <= len(models):
+            raise AssetError(f"{p}: has {len(models)} models, no #{k}")
+        v, f = models[k - 1]
+        if len(f) and (f.min() < 0 or f.max() >= len(v)):
+            raise AssetError(f"{p}#{k}: face indices outside the {len(v)} vertices")
+        return trimesh.Scene(trimesh.Trimesh(v, f, process=False)), f"{p}#{k}", notes
+    if p.suffix.lower() not in MESH_SUFFIXES:
+        raise AssetError(f"{p}: unsupported model format {p.suffix!r}; use one of {', '.join(MESH_SUFFIXES)} or .mat")
+    if p.suffix.lower() == ".obj":
+        notes += _missing_textures(p)
+    return _load_trimesh_scene(p), str(p), notes
+
+
+def _to_object(allv: np.ndarray, R: np.ndarray, ref: str, normalise: bool) -> np.ndarray:
+    """The 4x4 file -> object-frame transform: the frame's rotation R, then (``normalise``)
+    centred on the bounding box of ``allv`` (N, 3, already rotated) and scaled to a unit
+    diagonal. A model with NaN vertices or a flat bounding box is an AssetError."""
+    if not np.all(np.isfinite(allv)):
+        raise AssetError(f"{ref}: vertices contain NaN or infinity")
+    lo, hi = allv.min(0), allv.max(0)
+    diag = float(np.linalg.norm(hi - lo))
+    if diag <= 1e-12 or np.count_nonzero(hi - lo > 1e-9 * max(diag, 1e-30)) < 2:
+        raise AssetError(f"{ref}: degenerate mesh (its bounding box is a point or a line)")
+    to_object = np.eye(4)
+    to_object[:3, :3] = R
+    if normalise:
+        s = 1.0 / diag
+        centre = (lo + hi) / 2
+        to_object = np.diag([s, s, s, 1.0]) @ np.block([[np.eye(3), -centre[:, None]], [np.zeros((1, 3)), 1.0]]) @ to_object
+    return to_object
+
+
 def load_model(path: str | Path, frame: str | None = None, normalise: bool = True) -> LoadedModel:
     """Load a model file into the Pascal3D+ object frame.
 
@@ -270,31 +311,10 @@ def load_model(path: str | Path, frame: str | None = None, normalise: bool = Tru
         raise AssetError(f"{p}: no such file")
     frame = frame or default_frame(p)
     R = frame_rotation(frame)
-    notes: list[str] = []
-    if p.suffix.lower() == ".mat":
-        models = read_pascal3d_mat(p)
-        k = idx if idx is not None else 1
-        if not 1 <= k <= len(models):
-            raise AssetError(f"{p}: has {len(models)} models, no #{k}")
-        v, f = models[k - 1]
-        if len(f) and (f.min() < 0 or f.max() >= len(v)):
-            raise AssetError(f"{p}#{k}: face indices outside the {len(v)} vertices")
-        scene = trimesh.Scene(trimesh.Trimesh(v, f, process=False))
-        ref = f"{p}#{k}"
-    else:
-        if p.suffix.lower() not in MESH_SUFFIXES:
-            raise AssetError(f"{p}: unsupported model format {p.suffix!r}; use one of {', '.join(MESH_SUFFIXES)} or .mat")
-        if p.suffix.lower() == ".obj":
-            notes += _missing_textures(p)
-        scene = _load_trimesh_scene(p)
-        ref = str(p)
+    scene, ref, notes = _read_file(p, idx)
     # bake the scene graph so every geometry is in the file's coordinates, then drop
     # anything that is not a triangle mesh (points, paths)
-    meshes = {}
-    for name, g in scene.geometry.items():
-        if not isinstance(g, trimesh.Trimesh):
-            continue
-        meshes[name] = g
+    meshes = {name: g for name, g in scene.geometry.items() if isinstance(g, trimesh.Trimesh)}
     try:
         flat = scene.dump(concatenate=False) if meshes else []
     except Exception:  # noqa: BLE001
@@ -302,19 +322,7 @@ def load_model(path: str | Path, frame: str | None = None, normalise: bool = Tru
     flat = [g for g in flat if isinstance(g, trimesh.Trimesh) and len(g.faces) > 0]
     if not flat:
         raise AssetError(f"{ref}: no triangles in the file (empty mesh)")
-    allv = np.concatenate([g.vertices for g in flat]) @ R.T
-    if not np.all(np.isfinite(allv)):
-        raise AssetError(f"{ref}: vertices contain NaN or infinity")
-    lo, hi = allv.min(0), allv.max(0)
-    diag = float(np.linalg.norm(hi - lo))
-    if diag <= 1e-12 or np.count_nonzero(hi - lo > 1e-9 * max(diag, 1e-30)) < 2:
-        raise AssetError(f"{ref}: degenerate mesh (its bounding box is a point or a line)")
-    to_object = np.eye(4)
-    to_object[:3, :3] = R
-    if normalise:
-        s = 1.0 / diag
-        centre = (lo + hi) / 2
-        to_object = np.diag([s, s, s, 1.0]) @ np.block([[np.eye(3), -centre[:, None]], [np.zeros((1, 3)), 1.0]]) @ to_object
+    to_object = _to_object(np.concatenate([g.vertices for g in flat]) @ R.T, R, ref, normalise)
     out = trimesh.Scene()
     for i, g in enumerate(flat):
         g = g.copy()

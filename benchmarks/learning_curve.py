@@ -178,8 +178,8 @@ def main():
             t = time.perf_counter()
             if args.report_only and not finished(run, trials):
                 continue
-            train_trials(cfg, trials=trials, resume=True, log=lambda m: None)
-            m = evaluate_run(run, "rendered", work / "data", pictures=False, log=lambda s: None)
+            train_trials(cfg, trials=trials, resume=True)
+            m = evaluate_run(run, "rendered", work / "data", pictures=False)
             m.pop("table", None)
             results.setdefault(name, {})[str(b)] = {"mean": m["mean"], "per_category": m["per_category"],
                                                    "trials": trials, "schedule": s}

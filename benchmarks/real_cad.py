@@ -59,7 +59,7 @@ def render(out: Path, categories, n: int, size: int = 64, **kw) -> Path:
     from bindelta.render.job import RenderConfig, run_render_job
 
     run_render_job(RenderConfig(categories=list(categories), n=n, size=size, out=out, shard_size=500,
-                                workers=min(2, os.cpu_count() or 1), **kw), progress_bar=False, warn=lambda m: None)
+                                workers=min(2, os.cpu_count() or 1), **kw), progress_bar=False)
     return out
 
 
@@ -74,7 +74,7 @@ def test_sets(work: Path, categories, n_test: int, size: int, library: Path) -> 
     sets = {"held-out library": (library, "test"), "real chair": (chair, "all")}
     # every model of the real-CAD development set of the run's categories (one folder a
     # model, its frame line in source.txt), at the library's prior and at every azimuth
-    from bindelta.render.job import models_by_category
+    from bindelta.assets.lookup import models_by_category
 
     real = REFERENCE / "real_cad"
     held = [c for c in (models_by_category(real) if real.is_dir() else []) if c in categories]
@@ -111,12 +111,12 @@ def run_one(work: Path, name: str, model: str, categories, variants: int, n: int
                   materials=materials, library=str(library))
     cfg = TrainConfig.resolve(model, str(work / name), "quick", rendered=str(data), augment=augment, size=size,
                               pretrained=pretrained, categories=list(categories), lr_ramp=lr_ramp, **schedule_overrides)
-    train(cfg, resume=True, log=lambda m: None)
+    train(cfg, resume=True)
     out = {"variants": variants, "augment": augment, "materials": materials, "pretrained": pretrained, "size": size,
            "lr_ramp": lr_ramp}
     for test, (root, models) in tests(size).items():
         m = evaluate_run(work / name, "rendered", root, out=work / name / f"eval-{test.replace(' ', '-')}",
-                         models=models, pictures=False, log=lambda s: None)
+                         models=models, pictures=False)
         out[test] = {"mean": m["mean"], "per_category": m["per_category"], "per_model": m.get("per_model", {})}
     out["minutes"] = round((time.perf_counter() - t0) / 60, 1)
     return out

@@ -143,10 +143,17 @@ OURS = textwrap.dedent('''
 
 STAGES = textwrap.dedent('''
     import json, sys
-    from bindelta.render.job import RenderConfig, plan_category, render_shard, _WORKER
+    from bindelta.render.job import RenderConfig, plan_category
+    try:  # the executors' module since issue 27; render/job.py before (--label runs of older commits)
+        from bindelta.render.workers import render_shard, _WORKER
+    except ImportError:
+        from bindelta.render.job import render_shard, _WORKER
     n, size, out = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
-    manifest, tasks = plan_category(RenderConfig(categories=["car"], n=2 * n, out=out, size=size, shard_size=n),
-                                    "car", print)
+    config = RenderConfig(categories=["car"], n=2 * n, out=out, size=size, shard_size=n)
+    try:
+        manifest, tasks = plan_category(config, "car")
+    except TypeError:  # before issue 27: a warn callback
+        manifest, tasks = plan_category(config, "car", print)
     render_shard(tasks[0])  # warm-up: every model loaded and uploaded, every shader compiled
     renderer = _WORKER["renderer"]
     compiles = lambda: getattr(renderer.renderer, "shader_compiles", None)  # (None: code before the count)

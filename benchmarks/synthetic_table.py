@@ -118,8 +118,8 @@ def main():
     results = {}
     for name in names:
         t = time.perf_counter()
-        train_trials(config(name), trials=args.trials, resume=True, log=lambda m: None)
-        m = evaluate_run(work / name, "rendered", work / "data", pictures=False, log=lambda s: None)
+        train_trials(config(name), trials=args.trials, resume=True)
+        m = evaluate_run(work / name, "rendered", work / "data", pictures=False)
         m.pop("table", None)
         results[name] = m
         print(f"{name}: mean MedErr {m['mean']['mederr_deg']:.2f}, Acc {m['mean']['acc']:.4f} "

@@ -6,35 +6,33 @@ standard pascal-val counts.
 """
 from __future__ import annotations
 
+import logging
+
 from bindelta import CATEGORIES
 from bindelta.data.pascal3d import PASCAL_VAL_COUNTS, SPLITS, Pascal3DError, load_split
+
+log = logging.getLogger(__name__)
 
 SPLIT_NAMES = (*SPLITS, "rendered")
 
 
 def load_samples(split: str, root, categories=None, keep_difficult: bool = False, strict: bool = False,
-                 models: str | None = None, warn=None) -> tuple[list[dict], list[str]]:
+                 models: str | None = None) -> tuple[list[dict], list[str]]:
     """(rows, skipped lines) of ``split``: a Pascal3D+ split of the root, or ``rendered``
-    (``root`` = bindelta render's output, ``models`` train / test / None)."""
+    (``root`` = bindelta render's output, ``models`` train / test / None). Each skip is also
+    logged (a damaged shard as a warning; a Pascal3D+ object as ``skipped: ...``)."""
     if split == "rendered":
         from bindelta.data.rendered import RenderedDataError, load_rendered
 
         if root is None:
             raise RenderedDataError("--split rendered needs --root DATA (the folder bindelta render wrote)")
         skipped: list[str] = []
-
-        def note(msg):
-            skipped.append(msg)
-            if warn:
-                warn(f"warning: {msg}")
-
-        return [s.to_json() for s in load_rendered(root, categories, models, strict=strict, warn=note)], skipped
+        return [s.to_json() for s in load_rendered(root, categories, models, strict=strict, skipped=skipped)], skipped
     if split not in SPLITS:
         raise Pascal3DError(f"unknown --split {split!r}; use one of {', '.join(SPLIT_NAMES)}")
     result = load_split(root, split, categories, keep_difficult=keep_difficult, strict=strict)
     for line in result.skipped:
-        if warn:
-            warn(f"skipped: {line}")
+        log.info("skipped: %s", line)
     return [s.to_json() for s in result.samples], result.skipped
 
 

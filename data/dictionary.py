@@ -1,8 +1,10 @@
 """The K-Means pose dictionary of the bin & delta models (paper, Section 3).
 
 Key poses z_k are K-Means centres of the training poses' axis-angle vectors y (as the
-authors' code: Euclidean K-Means in axis-angle space), pooled over all categories or
-one dictionary per category. For a pose y* with rotation R* it gives:
+authors' code: Euclidean K-Means in axis-angle space), one dictionary pooled over all
+categories. The targets it defines for a pose y* with rotation R* are computed in one place,
+on the training device (:func:`bindelta.train.losses.make_targets` and
+:func:`bindelta.train.losses.tangent_residual`):
 
 * the hard label l* = argmin_k ||y* - z_k|| and the residual y* - z_l* (M_S, M_G),
 * the Riemannian residual log(R~_l*^T R*) with R~_k = exp(z_k) (M_R),
@@ -26,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bindelta.geometry import so3_exp, so3_log
+from bindelta.geometry import so3_exp
 
 DEFAULT_GAMMA = 10.0
 
@@ -61,34 +63,6 @@ class PoseDictionary:
         km.fit(y)
         return cls(np.asarray(km.cluster_centers_, dtype=np.float64), float(gamma), int(seed))
 
-    def distances2(self, y: np.ndarray) -> np.ndarray:
-        """(N, K) squared Euclidean distances ||y - z_k||^2."""
-        y = np.asarray(y, dtype=np.float64).reshape(-1, 3)
-        return ((y[:, None, :] - self.centres[None]) ** 2).sum(-1)
-
-    def assign(self, y: np.ndarray) -> np.ndarray:
-        """(N,) hard labels l*."""
-        return self.distances2(y).argmin(1)
-
-    def residual(self, y: np.ndarray, labels: np.ndarray | None = None) -> np.ndarray:
-        """(N, 3) y* - z_l* (labels default to the hard assignment)."""
-        y = np.asarray(y, dtype=np.float64).reshape(-1, 3)
-        labels = self.assign(y) if labels is None else np.asarray(labels)
-        return y - self.centres[labels]
-
-    def riemannian_residual(self, R: np.ndarray, labels: np.ndarray) -> np.ndarray:
-        """(N, 3) log(R~_l^T R*) for rotations R (N, 3, 3)."""
-        Rk = self.key_rotations[np.asarray(labels)]
-        return so3_log(np.swapaxes(Rk, -1, -2) @ np.asarray(R, dtype=np.float64))
-
-    def soft(self, y: np.ndarray, gamma: float | None = None) -> np.ndarray:
-        """(N, K) p_k proportional to exp(-gamma ||y - z_k||^2), rows summing to 1."""
-        g = self.gamma if gamma is None else gamma
-        logits = -g * self.distances2(y)
-        logits -= logits.max(1, keepdims=True)
-        p = np.exp(logits)
-        return p / p.sum(1, keepdims=True)
-
     def state_dict(self) -> dict:
         return {"centres": self.centres.copy(), "gamma": float(self.gamma), "seed": int(self.seed)}
 
@@ -99,12 +73,3 @@ class PoseDictionary:
             raise ValueError(f"a pose dictionary has (K, 3) centres, got {centres.shape}")
         return cls(centres, float(state["gamma"]), int(state.get("seed", 0)))
 
-
-def fit_dictionaries(axis_angles: np.ndarray, categories: np.ndarray, K: int = 100, per_category: bool = False,
-                     seed: int = 0, gamma: float = DEFAULT_GAMMA) -> dict:
-    """{'all': dictionary} pooled over categories, or {category index: dictionary} per category."""
-    y = np.asarray(axis_angles, dtype=np.float64)
-    if not per_category:
-        return {"all": PoseDictionary.fit(y, K, seed, gamma)}
-    cats = np.asarray(categories)
-    return {int(c): PoseDictionary.fit(y[cats == c], K, seed, gamma) for c in np.unique(cats)}

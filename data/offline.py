@@ -11,7 +11,7 @@ object's id and the variant. Azimuth and elevation offsets use each object's CAD
 from __future__ import annotations
 
 import io
-import json
+import sys
 from dataclasses import asdict
 from pathlib import Path
 
@@ -28,48 +28,56 @@ SOURCE_MODEL = "pascal3d"
 
 
 def write_jitter_variants(samples, out, variants: str | int = "paper", size: int = 224, seed: int = 0,
-                          shard_size: int = 1000, progress=None) -> dict:
+                          shard_size: int = 1000, progress_bar: bool = True) -> dict:
     """Write every sample's variants; returns {category: number written}. A category folder
-    written before by this function is replaced (its shards rewritten from the first)."""
+    written before by this function is replaced (its shards rewritten from the first).
+    progress_bar: a tqdm bar of the objects done on stderr."""
+    from tqdm import tqdm
+
     out = Path(out)
     by_cat: dict[str, list] = {}
     for s in samples:
         by_cat.setdefault(s.category, []).append(s)
     written = {}
     cad_cache: dict = {}
-    for cat, items in by_cat.items():
-        manifest = {"category": cat, "shards": [], "versions": package_versions(),
-                    "generation": {"format_version": sh.FORMAT_VERSION, "image_format": "jpg",
-                                   "kind": "pascal3d-jitter", "variants": variants, "seed": seed, "size": size,
-                                   "shard_size": shard_size},
-                    "models": {SOURCE_MODEL: {"split": "train", "path": None, "to_object": None}}}
-        index = 0
-        with sh.ShardWriter(out / cat, manifest, "bindelta data jitter") as writer:
-            for old in (out / cat).glob("shard-*.tar"):
-                old.unlink()  # a fresh set: no shard of an earlier, larger run stays behind
-            for j, s in enumerate(items):
-                with Image.open(s.image) as im:
-                    image = im.convert("RGB")
-                specs = paper_grid() if variants == "paper" else [
-                    sample_jitter(np.random.default_rng([seed, j, v]), "continuous") for v in range(int(variants))]
-                K, box = pascal3d_intrinsics(s.camera), pascal3d_box_edges(s.bbox)
-                cad = cad_model(s, cad_cache)
-                for v, spec in enumerate(specs):
-                    crop, R_new, (a, e, t), new_box = apply_jitter(image, K, s.rotation, box,
-                                                                  (s.azimuth, s.elevation, s.theta), spec, size,
-                                                                  cad=cad, what=f"{cat} {s.id}")
-                    key = sh.sample_key(cat, index)
-                    label = {"key": key, "category": cat, "model_id": SOURCE_MODEL, "source": s.id, "variant": v,
-                             "jitter": asdict(spec), "azimuth": a, "elevation": e, "theta": t, "distance": s.distance,
-                             "rotation": np.round(R_new, 8).tolist(),
-                             "axis_angle": np.round(so3_log(R_new), 8).tolist(),
-                             "crop": np.round(new_box, 3).tolist(), "size": [size, size]}
-                    buf = io.BytesIO()
-                    crop.save(buf, format="JPEG", quality=90)
-                    writer.write(key, {"jpg": buf.getvalue(),
-                                       "json": (json.dumps(label, sort_keys=True) + "\n").encode()})
-                    index += 1
-                if progress:
-                    progress(1)
-        written[cat] = index
+    with tqdm(total=len(samples), unit="obj", file=sys.stderr, disable=not progress_bar) as bar:
+        for cat, items in by_cat.items():
+            written[cat] = _write_category(out / cat, cat, items, variants, size, seed, shard_size, cad_cache, bar)
     return written
+
+
+def _write_category(folder: Path, cat: str, items, variants, size: int, seed: int, shard_size: int, cad_cache,
+                    bar) -> int:
+    """One category's variants into ``folder`` (replaced); returns how many were written."""
+    manifest = sh.Manifest(category=cat, versions=package_versions(),
+                           generation={"format_version": sh.FORMAT_VERSION, "image_format": "jpg",
+                                       "kind": "pascal3d-jitter", "variants": variants, "seed": seed,
+                                       "size": size, "shard_size": shard_size},
+                           models={SOURCE_MODEL: sh.ModelEntry(split="train", path=None, to_object=None)})
+    index = 0
+    with sh.ShardWriter(folder, manifest, "bindelta data jitter") as writer:
+        for old in folder.glob("shard-*.tar"):
+            old.unlink()  # a fresh set: no shard of an earlier, larger run stays behind
+        for j, s in enumerate(items):
+            with Image.open(s.image) as im:
+                image = im.convert("RGB")
+            specs = paper_grid() if variants == "paper" else [
+                sample_jitter(np.random.default_rng([seed, j, v]), "continuous") for v in range(int(variants))]
+            K, box = pascal3d_intrinsics(s.camera), pascal3d_box_edges(s.bbox)
+            cad = cad_model(s, cad_cache)
+            for v, spec in enumerate(specs):
+                crop, R_new, (a, e, t), new_box = apply_jitter(image, K, s.rotation, box,
+                                                              (s.azimuth, s.elevation, s.theta), spec, size,
+                                                              cad=cad, what=f"{cat} {s.id}")
+                key = sh.sample_key(cat, index)
+                label = sh.Label(key=key, category=cat, model_id=SOURCE_MODEL, source=s.id, variant=v,
+                                 jitter=asdict(spec), azimuth=a, elevation=e, theta=t, distance=s.distance,
+                                 rotation=np.round(R_new, 8).tolist(),
+                                 axis_angle=np.round(so3_log(R_new), 8).tolist(),
+                                 crop=np.round(new_box, 3).tolist(), size=[size, size])
+                buf = io.BytesIO()
+                crop.save(buf, format="JPEG", quality=90)
+                writer.write(key, {"jpg": buf.getvalue(), "json": label.encode()})
+                index += 1
+            bar.update(1)
+    return index

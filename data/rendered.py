@@ -11,14 +11,15 @@ on its own.
 from __future__ import annotations
 
 import dataclasses
-import json
-import sys
+import logging
 from pathlib import Path
 
 import numpy as np
 
 from bindelta import shards as sh
 from bindelta.errors import BindeltaError
+
+log = logging.getLogger(__name__)
 
 
 class RenderedDataError(BindeltaError):
@@ -36,11 +37,11 @@ class RenderedSample:
     shard: Path
     image_offset: int
     image_size: int
-    label: dict
+    label: sh.Label
 
     @property
     def rotation(self) -> np.ndarray:
-        return np.asarray(self.label["rotation"], dtype=np.float64)
+        return np.asarray(self.label.rotation, dtype=np.float64)
 
     def read_image_bytes(self) -> bytes:
         with open(self.shard, "rb") as f:
@@ -50,19 +51,20 @@ class RenderedSample:
     def to_json(self) -> dict:
         lab = self.label
         return {"id": self.id, "category": self.category, "model_id": self.model_id, "split": self.split,
-                "image": f"{self.shard}@{self.image_offset}+{self.image_size}", "bbox": lab["crop"],
-                "azimuth": lab["azimuth"], "elevation": lab["elevation"], "theta": lab["theta"],
-                "distance": lab["distance"], "rotation": lab["rotation"]}
+                "image": f"{self.shard}@{self.image_offset}+{self.image_size}", "bbox": lab.crop,
+                "azimuth": lab.azimuth, "elevation": lab.elevation, "theta": lab.theta,
+                "distance": lab.distance, "rotation": lab.rotation}
 
 
 def load_rendered(root, categories=None, models: str | None = None, strict: bool = False,
-                  warn=None) -> list[RenderedSample]:
+                  skipped: list[str] | None = None) -> list[RenderedSample]:
     """Samples of every category folder under ``root`` (or of ``categories``).
 
     models: 'train' or 'test' keeps samples of that model split only; None keeps all.
     strict: a damaged shard or label is an error instead of a warning and a skip.
+    skipped: a list that also receives each skip's line (the warnings are logged).
     """
-    warn = warn or (lambda msg: print(f"warning: {msg}", file=sys.stderr))
+    skipped = [] if skipped is None else skipped
     root = Path(root)
     if not root.is_dir():
         raise RenderedDataError(f"{root}: no such folder (render one with: bindelta render --out {root})")
@@ -80,63 +82,55 @@ def load_rendered(root, categories=None, models: str | None = None, strict: bool
             raise RenderedDataError(str(exc)) from exc
         if manifest is None:
             raise RenderedDataError(f"{folder}: no manifest.json (render it first)")
-        try:
-            fmt = manifest["generation"]["image_format"]
-            splits = {mid: m["split"] for mid, m in manifest["models"].items()}
-        except (KeyError, TypeError, AttributeError):
-            raise RenderedDataError(f"{folder / sh.MANIFEST}: not a bindelta manifest (no image format or models); "
-                                    f"re-render this category") from None
-        for shard in manifest["shards"]:
-            out += _shard_samples(folder, cat, shard, fmt, splits, models, strict, warn)
+        if "image_format" not in manifest.generation:
+            raise RenderedDataError(f"{folder / sh.MANIFEST}: not a bindelta manifest (no image format); "
+                                    f"re-render this category")
+        for shard in manifest.shards:
+            out += _shard_samples(folder, cat, manifest, shard, models, strict, skipped)
     return out
 
 
-def _damaged(message: str, strict: bool, warn) -> None:
+def _damaged(message: str, strict: bool, skipped: list[str]) -> None:
+    """A damaged shard or label: an error when ``strict``, else a logged warning and a skip."""
     if strict:
         raise RenderedDataError(message)
-    warn(message)
+    log.warning("%s", message)
+    skipped.append(message)
 
 
-def _shard_samples(folder: Path, cat: str, shard: dict, fmt: str, splits: dict, models, strict, warn) -> list:
-    path = folder / shard["file"]
+def _shard_samples(folder: Path, cat: str, manifest: sh.Manifest, shard: sh.ShardEntry, models, strict,
+                   skipped) -> list[RenderedSample]:
+    """The usable samples of one shard (checked against its checksums; damaged members skipped)."""
+    path = folder / shard.file
     if not path.is_file():
-        _damaged(f"{path}: missing; its {shard['count']} samples " + ("are lost" if strict else "skipped"), strict, warn)
+        _damaged(f"{path}: missing; its {shard.count} samples " + ("are lost" if strict else "skipped"), strict,
+                 skipped)
         return []
     bad: set[str] = set()
-    if "sha256" in shard and not sh.shard_is_intact(folder, shard):
+    if shard.sha256 is not sh.ABSENT and not sh.shard_is_intact(folder, shard):
         bad = set(sh.bad_members(folder, shard))
         _damaged(f"{path}: does not match its manifest checksum; {len(bad)} damaged member(s) "
                  f"({', '.join(sorted(bad)[:4])}{', ...' if len(bad) > 4 else ''}) "
                  + ("" if strict else "skipped ") + f"(bindelta data verify {folder.parent} lists them all)",
-                 strict, warn)
-    members = {m[0]: (m[1], m[2]) for m in shard["members"]}
-    out = []
+                 strict, skipped)
+    splits, fmt, out = manifest.splits(), manifest.image_format, []
     try:
-        f = open(path, "rb")
-    except OSError as exc:
-        _damaged(f"{path}: unreadable shard ({exc.strerror}); its {shard['count']} samples "
-                 + ("" if strict else "skipped"), strict, warn)
-        return out
-    with f:
-        for name, (off, size) in members.items():
-            if not name.endswith(".json") or name in bad:
-                continue
-            f.seek(off)
-            try:
-                label = json.loads(f.read(size).decode("utf-8"))
-                key = label["key"]
-                image = f"{key}.{fmt}"
-                ioff, isize = members[image]
-            except (ValueError, KeyError, TypeError) as exc:
-                _damaged(f"{path}: member {name} is not a readable label ({type(exc).__name__}); "
-                         + ("" if strict else "sample skipped"), strict, warn)
+        for _, members, label in sh.iter_samples(folder, manifest, [shard], skip=bad):
+            image = f"{label.key}.{fmt}" if isinstance(label, sh.Label) else None
+            if image is None or image not in members:
+                why = str(label) if image is None else f"{path}: member {label.key}.json names no image {image}"
+                _damaged(why + ("" if strict else "; sample skipped"), strict, skipped)
                 continue
             if image in bad:
                 continue
-            split = splits.get(label.get("model_id"), "train")
+            split = splits.get(label.model_id, "train")
             if models and split != models:
                 continue
-            out.append(RenderedSample(key, cat, label["model_id"], split, path, ioff, isize, label))
+            out.append(RenderedSample(label.key, cat, label.model_id, split, path, *members[image], label))
+    except OSError as exc:
+        _damaged(f"{path}: unreadable shard ({exc.strerror}); its {shard.count} samples "
+                 + ("" if strict else "skipped"), strict, skipped)
+        return []
     return out
 
 
@@ -155,5 +149,5 @@ def verify_data(root, categories=None) -> tuple[list[str], dict]:
     for c in cats:
         problems += sh.verify_folder(root / c)
         m = sh.read_manifest(root / c) if (root / c / sh.MANIFEST).is_file() else None
-        checked[c] = len(m["shards"]) if m else 0
+        checked[c] = len(m.shards) if m else 0
     return problems, checked

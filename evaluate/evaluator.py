@@ -16,6 +16,7 @@ import csv
 import errno
 import io
 import json
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,8 @@ from bindelta.errors import BindeltaError, BindeltaFailure
 from bindelta.evaluate.metrics import (angle_errors_deg, authors_errors_deg, combine_trials, flip_note, format_table, summarize,
                                        table_rows)
 from bindelta.evaluate.paper_tables import CITATION, paper_row
+
+log = logging.getLogger(__name__)
 
 
 class EvaluationError(BindeltaError):
@@ -104,17 +107,17 @@ def test_set(split: str, root, size: int, models: str = "test", keep_difficult: 
         models_of = {}  # (category, model id) -> (mesh path, the frame it was rendered in)
         for c in {s.category for s in samples}:
             m = read_manifest(Path(root) / c)
-            models_of.update({(c, k): (v.get("path"), v.get("frame")) for k, v in m["models"].items()})
+            models_of.update({(c, k): (v.path, v.frame or None) for k, v in m.models.items()})
         info = [dict(zip(("id", "category", "model_id", "model", "frame"),
                          (s.id, s.category, s.model_id, *models_of.get((s.category, s.model_id), (None, None)))))
                 for s in samples]
         left = {"categories": {}, "unreadable": []}
         for c in categories_present(root, others):
             try:
-                m = read_manifest(Path(root) / c) or {}
+                m = read_manifest(Path(root) / c)
             except ShardError:  # a category this run does not use: its count is unknown, not an error
-                m = {}
-            left["categories"][c] = sum(int(e.get("count", 0)) for e in m.get("shards", []))
+                m = None
+            left["categories"][c] = m.count if m else 0
         return RenderedImages(samples, size), info, left
     raise EvaluationError(f"unknown --split {split!r}; use pascal-val or rendered")
 
@@ -176,13 +179,12 @@ def _write(path: Path, text: str) -> None:
 
 def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_difficult: bool = False,
                  batch: int = 64, top_k: int = 3, device: str | None = None, pictures: bool = True,
-                 log=print, overwrite: bool = False, which: str = "last") -> dict:
+                 overwrite: bool = False, which: str = "last") -> dict:
     """Evaluate every trial of ``run``; returns the metrics dict (also written to ``out``).
+    Each trial's mean line and the test set's left-out counts are logged (INFO).
 
     overwrite: replace files in ``out`` that bindelta did not write (refused otherwise).
     which: last (checkpoint.pt) or best (best.pt), :func:`find_trials`."""
-    from bindelta.train.checkpoint import CheckpointCorrupt, CheckpointError, load_model
-
     device = device or ("cuda" if torch.cuda.is_available() else "cpu")
     models = None if models == "all" else models
     if batch < 1 or top_k < 1:
@@ -193,6 +195,31 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
         raise EvaluationError("--split rendered needs --root DATA (the folder bindelta render wrote)")
     trials = find_trials(run, which)
     out = Path(out) if out else Path(run) / (f"eval-{split}" + ("-best" if which == "best" else ""))
+    _prepare_out(out, overwrite)
+    per_trial, pred_lines, model_name, gallery_rows, resolved = [], [], None, None, {}
+    sets: dict = {}  # trials of one run share their test set: read once
+    for k, trial in enumerate(trials):
+        net, dic, cfg = _load_trial(trial, device)
+        model_name, resolved = cfg["model"], cfg.get("resolved") or {}
+        summary, lines, rows, left_out = _evaluate_trial(k, net, dic, cfg, sets, split, root, models,
+                                                         keep_difficult, batch, top_k, device)
+        per_trial.append({"run": str(trial.parent), **summary})
+        pred_lines += lines
+        gallery_rows = gallery_rows or rows
+        log.info("%s: mean MedErr %.2f deg, Acc_pi/6 %.4f on %d %s objects", trial.parent if which == "last" else trial,
+                 summary["mean"]["mederr_deg"], summary["mean"]["acc"], len(rows[4]), split)
+    metrics, combined = _combine(per_trial, split, model_name, run, resolved, left_out)
+    _write_results(out, metrics, combined, pred_lines, split, model_name, len(per_trial), left_out)
+    metrics["table"] = format_table(*table_rows(combined, metrics["paper"],
+                                                combined["authors_convention"] if split == "pascal-val" else None))
+    if pictures:
+        _pictures(out, model_name, split, combined, gallery_rows, trials[0].parent)
+    return metrics
+
+
+def _prepare_out(out: Path, overwrite: bool) -> None:
+    """Refuse files in ``out`` that bindelta did not write (unless ``overwrite``), and check
+    that the folder can be written before any work."""
     check_output_folder(out, EVAL_FILES + ("per_category.png", "error_cdf.png", "training.png"), overwrite)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -201,44 +228,51 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
         probe.unlink()
     except OSError as exc:
         raise EvaluationFailure(f"--out {out}: cannot write there ({exc.strerror}); give another folder") from None
-    per_trial, pred_lines, model_name, gallery_rows, resolved = [], [], None, None, {}
-    sets: dict = {}
-    for k, trial in enumerate(trials):
-        try:
-            net, dic, cfg = load_model(trial, device)
-        except CheckpointCorrupt:
-            raise  # exit 1: the work's own file is damaged
-        except CheckpointError as exc:
-            raise EvaluationError(str(exc)) from exc
-        spec = net.spec
-        model_name, resolved = cfg["model"], cfg.get("resolved") or {}
-        key = (cfg["size"], tuple(cfg.get("categories", CATEGORIES)))
-        if key not in sets:  # trials of one run share their test set: read it once
-            sets[key] = test_set(split, root, key[0], models, keep_difficult, list(key[1]))
-            for line in left_out_lines(sets[key][2]):
-                log(line)
-        dataset, info, left_out = sets[key]
-        if len(dataset) == 0:
-            raise EvaluationError(f"no {split} test samples for the checkpoint's categories")
-        R_pred, R_true, tops = run_inference(net, spec, dic, dataset, batch, top_k, device)
-        errors = angle_errors_deg(R_pred, R_true)
-        cats = [i["category"] for i in info]
-        # rendered test sets also per model (the real-CAD development set is read per model)
-        summary = summarize(errors, cats, [i["model_id"] for i in info] if split == "rendered" else None)
-        # the same predictions, errors computed with the authors' R = Rz(theta) Rx(e) Rz(a)
-        per_trial.append({"run": str(trial.parent), **summary,
-                          "authors_convention": summarize(authors_errors_deg(R_pred, R_true), cats)})
-        for i, meta in enumerate(info):
-            line = {"trial": k, "id": meta["id"], "category": meta["category"], "rotation": np.round(R_pred[i], 6).tolist(),
-                    "rotation_gt": np.round(R_true[i], 6).tolist(), "error_deg": round(float(errors[i]), 4)}
-            if tops:
-                line["top_k"] = tops[i]
-            pred_lines.append(json.dumps(line))
-        if k == 0:
-            gallery_rows = (dataset, info, R_pred, R_true, errors)
-        log(f"{trial.parent if which == 'last' else trial}: mean MedErr {summary['mean']['mederr_deg']:.2f} deg, "
-            f"Acc_pi/6 {summary['mean']['acc']:.4f} "
-            f"on {len(errors)} {split} objects")
+
+
+def _load_trial(trial: Path, device: str):
+    """(net, dictionary, config) of a trial's checkpoint; a damaged file stays exit 1."""
+    from bindelta.train.checkpoint import CheckpointCorrupt, CheckpointError, load_model
+
+    try:
+        return load_model(trial, device)
+    except CheckpointCorrupt:
+        raise  # exit 1: the work's own file is damaged
+    except CheckpointError as exc:
+        raise EvaluationError(str(exc)) from exc
+
+
+def _evaluate_trial(k: int, net, dic, cfg: dict, sets: dict, split: str, root, models, keep_difficult: bool,
+                    batch: int, top_k: int, device: str) -> tuple[dict, list[str], tuple, dict]:
+    """(summary, prediction lines, gallery rows, left-out counts) of trial ``k`` on its test
+    set (read into ``sets`` the first time its size and categories are met)."""
+    key = (cfg["size"], tuple(cfg.get("categories", CATEGORIES)))
+    if key not in sets:
+        sets[key] = test_set(split, root, key[0], models, keep_difficult, list(key[1]))
+        for line in left_out_lines(sets[key][2]):
+            log.info("%s", line)
+    dataset, info, left_out = sets[key]
+    if len(dataset) == 0:
+        raise EvaluationError(f"no {split} test samples for the checkpoint's categories")
+    R_pred, R_true, tops = run_inference(net, net.spec, dic, dataset, batch, top_k, device)
+    errors = angle_errors_deg(R_pred, R_true)
+    cats = [i["category"] for i in info]
+    # rendered test sets also per model (the real-CAD development set is read per model)
+    summary = summarize(errors, cats, [i["model_id"] for i in info] if split == "rendered" else None)
+    # the same predictions, errors computed with the authors' R = Rz(theta) Rx(e) Rz(a)
+    summary["authors_convention"] = summarize(authors_errors_deg(R_pred, R_true), cats)
+    lines = []
+    for i, meta in enumerate(info):
+        line = {"trial": k, "id": meta["id"], "category": meta["category"], "rotation": np.round(R_pred[i], 6).tolist(),
+                "rotation_gt": np.round(R_true[i], 6).tolist(), "error_deg": round(float(errors[i]), 4)}
+        if tops:
+            line["top_k"] = tops[i]
+        lines.append(json.dumps(line))
+    return summary, lines, (dataset, info, R_pred, R_true, errors), left_out
+
+
+def _combine(per_trial: list[dict], split: str, model_name: str, run, resolved: dict, left_out: dict):
+    """(metrics.json's dict, the trials combined: mean +- std over trials)."""
     combined = combine_trials(per_trial) if len(per_trial) > 1 else {**per_trial[0], "trials": 1}
     if len(per_trial) > 1 and "per_model" in per_trial[0]:
         combined["per_model"] = per_trial[0]["per_model"]  # (the first trial's; per_trial holds each)
@@ -251,19 +285,21 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
                "left_out": left_out,
                "K": resolved.get("K"), "alpha": resolved.get("alpha"),
                "paper": ({"citation": CITATION, **paper} if paper else None)}
+    return metrics, combined
+
+
+def _write_results(out: Path, metrics: dict, combined: dict, pred_lines: list[str], split: str, model_name: str,
+                   trials: int, left_out: dict) -> None:
+    """metrics.json, table.md (with its notes), table.csv and predictions.jsonl."""
     _write(out / "metrics.json", json.dumps(metrics, indent=1) + "\n")
-    header, rows = table_rows(combined, paper, combined["authors_convention"] if split == "pascal-val" else None)
+    header, rows = table_rows(combined, metrics["paper"], combined["authors_convention"] if split == "pascal-val" else None)
     notes = "".join(f"\n{line}.\n" for line in [flip_note(combined)] + left_out_lines(left_out) if line)
-    _write(out / "table.md", f"{model_name} on {split} ({len(per_trial)} trial(s))\n\n"
+    _write(out / "table.md", f"{model_name} on {split} ({trials} trial(s))\n\n"
            + format_table(header, rows, markdown=True) + notes)
     buf = io.StringIO()
     csv.writer(buf).writerows([header] + rows)
     _write(out / "table.csv", buf.getvalue())
     _write(out / "predictions.jsonl", "\n".join(pred_lines) + "\n")
-    metrics["table"] = format_table(header, rows)
-    if pictures:
-        _pictures(out, model_name, split, combined, gallery_rows, trials[0].parent)
-    return metrics
 
 
 def _pictures(out: Path, model_name: str, split: str, summary: dict, rows, run: Path) -> None:

@@ -8,6 +8,8 @@ model (the bundled library's first model) at the predicted pose over the box.
 """
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 import torch
 from PIL import Image
@@ -15,6 +17,8 @@ from PIL import Image
 from bindelta import CATEGORIES
 from bindelta.errors import BindeltaError
 from bindelta.geometry import rotation_to_viewpoint, so3_log
+
+log = logging.getLogger(__name__)
 
 
 class PredictInputError(BindeltaError):
@@ -26,10 +30,10 @@ MAX_PIXELS = 100_000_000
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
 
-def read_box(spec: str | None, size: tuple[int, int], note=None) -> tuple[float, float, float, float]:
+def read_box(spec: str | None, size: tuple[int, int]) -> tuple[float, float, float, float]:
     """'x1,y1,x2,y2' (pixel edges, 0-based) against the image size; None: the whole image.
 
-    A box that lies partly outside the image is clipped to it (and ``note`` is told); one
+    A box that lies partly outside the image is clipped to it (and a line says so); one
     with no area inside is an error."""
     w, h = size
     if spec is None:
@@ -43,9 +47,9 @@ def read_box(spec: str | None, size: tuple[int, int], note=None) -> tuple[float,
     clipped = (max(0.0, x1), max(0.0, y1), min(float(w), x2), min(float(h), y2))
     if clipped[0] >= clipped[2] or clipped[1] >= clipped[3]:
         raise PredictInputError(f"--bbox {spec}: entirely outside the {w}x{h} image")
-    if clipped != (x1, y1, x2, y2) and note:
-        note(f"--bbox {spec} reaches outside the {w}x{h} image: clipped to "
-             f"{','.join(f'{v:g}' for v in clipped)}")
+    if clipped != (x1, y1, x2, y2):
+        log.info("--bbox %s reaches outside the %dx%d image: clipped to %s", spec, w, h,
+                 ",".join(f"{v:g}" for v in clipped))
     return clipped
 
 
@@ -77,7 +81,7 @@ def open_photo(image_path) -> Image.Image:
 
 
 def predict_image(image_path, category: str, checkpoint, bbox: str | None = None, top_k: int = 3,
-                  device: str = "cpu", note=None) -> dict:
+                  device: str = "cpu") -> dict:
     """The prediction as a JSON-able dict."""
     from bindelta.data.datasets import to_tensor
     from bindelta.train.checkpoint import load_model
@@ -90,7 +94,7 @@ def predict_image(image_path, category: str, checkpoint, bbox: str | None = None
     trained = cfg.get("categories", list(CATEGORIES))
     if category not in trained:
         raise PredictInputError(f"--category {category!r}: the checkpoint was trained on {', '.join(trained)}")
-    box = read_box(bbox, image.size, note)
+    box = read_box(bbox, image.size)
     try:
         if image.mode not in ("RGB", "L"):
             image = image.convert("RGB")

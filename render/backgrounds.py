@@ -9,13 +9,15 @@ offline; it is a documented departure from Render for CNN, for users without SUN
 """
 from __future__ import annotations
 
-import sys
+import logging
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
 from bindelta.errors import BindeltaError
+
+log = logging.getLogger(__name__)
 
 PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png")
 
@@ -43,10 +45,9 @@ class PhotoBackgrounds:
     ratio at a position given by ``window[1:]``, resized to ``size``.
     """
 
-    def __init__(self, photos: list[Path], warn=None):
+    def __init__(self, photos: list[Path]):
         self.photos = list(photos)
         self.bad: set[int] = set()
-        self.warn = warn or (lambda msg: print(f"warning: {msg}", file=sys.stderr))
         self._cache: dict[int, np.ndarray] = {}
 
     def _load(self, k: int) -> np.ndarray | None:
@@ -57,7 +58,7 @@ class PhotoBackgrounds:
                 arr = np.asarray(im.convert("RGB"))
         except Exception as exc:  # noqa: BLE001 - PIL raises many kinds for bad files
             self.bad.add(k)
-            self.warn(f"background {self.photos[k]} is unreadable ({type(exc).__name__}); skipped")
+            log.warning("background %s is unreadable (%s); skipped", self.photos[k], type(exc).__name__)
             return None
         if len(self._cache) > 64:  # photos can be many: keep a bounded cache
             self._cache.pop(next(iter(self._cache)))

@@ -17,7 +17,6 @@ record it exactly.
 from __future__ import annotations
 
 import io
-import json
 import math
 import time
 from collections import defaultdict
@@ -34,6 +33,7 @@ from bindelta.render.backend import import_pyrender
 from bindelta.render.backgrounds import ProceduralBackgrounds, grey_background
 from bindelta.render.recipe import MARKER_FINISHES, SampleSpec, random_colours
 from bindelta.render.textures import box_uv, make_texture, random_textures
+from bindelta.shards import ABSENT, Label
 
 #: MAX point lights pyrender compiles into its shader (its default 4 < Render for CNN's 6)
 MAX_POINT_LIGHTS = 8
@@ -52,12 +52,12 @@ class RenderModel:
 
 
 @dataclass
-class RenderedSample:
+class EncodedSample:
     """Encoded files of one sample: ``files`` maps extension ('jpg', 'json', 'mask.png') to bytes."""
 
     key: str
     files: dict[str, bytes]
-    label: dict
+    label: Label
     image: np.ndarray  # (size, size, 3) uint8, as saved (before encoding)
 
 
@@ -273,68 +273,76 @@ class SampleRenderer:
             prim.material.baseColorTexture = self._pyrender.Texture(source=texture, source_channels="RGB")
         return colours, ([p and p["kind"] for p in plan] if self.materials == "textured" else None)
 
-    def render(self, spec: SampleSpec, key: str) -> RenderedSample:
+    def render(self, spec: SampleSpec, key: str) -> EncodedSample:
+        """One sample: the model at the spec's viewpoint, lights and materials, cropped,
+        over its background, encoded with its :class:`bindelta.shards.Label`."""
         clock = time.perf_counter
         t_load = clock()
         model = self.models[spec.model]
         self._show(spec.model)
         t_start = clock()  # (a model's first sample loads and uploads it: its own stage)
         part_colours, part_textures = self._set_materials(spec)
-        scene = self.scene
         a, e, t, d = spec.azimuth, spec.elevation, spec.theta, spec.distance
-        R = viewpoint_to_rotation(a, e, t)
-        box, crop, f0, c0, w0, fx, fy, cx, cy = crop_camera(model.vertices, a, e, t, d, spec.truncation, self.size)
+        camera = crop_camera(model.vertices, a, e, t, d, spec.truncation, self.size)
+        box, crop, f0, c0, w0, fx, fy, cx, cy = camera
         lights = self._set_lights(spec)
         k = self.ss
         t_gl = clock()
         color, depth = self.renderer.render_intrinsics(
-            scene, camera_pose(a, e, t, d), fx * k, fy * k, cx * k, cy * k,
+            self.scene, camera_pose(a, e, t, d), fx * k, fy * k, cx * k, cy * k,
             znear=max(d - 0.6, 0.02), zfar=d + 0.6)
         t_composite = clock()
-        mask = depth > 0
         bg, bg_info = self._background(spec)
-        if k == 1:  # alpha is 0 or 1: the blend of the else branch would pick one side exactly
-            image = np.where(mask[..., None], color[..., :3], bg)
-            alpha = mask
-        else:
-            n = self.size
-            color = color[..., :3].astype(np.float32).reshape(n, k, n, k, 3).mean((1, 3))
-            alpha = mask.astype(np.float32).reshape(n, k, n, k).mean((1, 3))
-            # colours were averaged with black where empty: un-premultiply
-            color = color / np.maximum(alpha, 1e-6)[..., None]
-            image = color * alpha[..., None] + bg.astype(np.float32) * (1.0 - alpha[..., None])
-            image = np.clip(np.round(image), 0, 255).astype(np.uint8)
+        image, alpha = self._composite(color, depth > 0, bg)
         t_encode = clock()
-
-        R_cv, t_cv = extrinsics(a, e, t, d)
-        K = np.array([[fx, 0.0, cx - 0.5], [0.0, fy, cy - 0.5], [0.0, 0.0, 1.0]])  # OpenCV: pixel centres at integers
-        label = {
-            "key": key, "category": spec.category, "model_id": model.model_id, "index": spec.index,
-            "azimuth": round(a % 360.0, 6), "elevation": round(e, 6), "theta": round(t, 6), "distance": round(d, 6),
-            "rotation": _r(R), "axis_angle": _r(so3_log(R)),
-            "K": _r(K), "R_cv": _r(R_cv), "t_cv": _r(t_cv), "size": [self.size, self.size],
-            "crop": _r(crop, 4), "tight_box": _r(box, 4), "truncation": _r(spec.truncation),
-            "full_render": {"width": w0, "height": w0, "K": _r([[f0, 0, c0 - 0.5], [0, f0, c0 - 0.5], [0, 0, 1]])},
-            "lights": {"ambient": round(spec.lights.ambient, 6), "points": lights},
-            "background": bg_info, "seed": spec.seed, "supersample": k,
-            "pixel_convention": "OpenCV: x right, y down, pixel centres at integer coordinates",
-        }
-        if part_colours is not None:
-            label["materials"] = part_colours
-        if part_textures is not None:
-            label["textures"] = part_textures  # per part: None (flat colour) or the texture kind
-        files = {self.image_format: _encode(image, self.image_format, self.jpeg_quality)}
-        files["json"] = (json.dumps(label, sort_keys=True) + "\n").encode()
+        label = self._label(spec, key, model.model_id, camera, lights, bg_info, part_colours, part_textures)
+        files = {self.image_format: _encode(image, self.image_format, self.jpeg_quality), "json": label.encode()}
         if self.save_masks:
             files["mask.png"] = _encode(np.clip(np.round(alpha * 255), 0, 255).astype(np.uint8), "png")
         t_end = clock()
-        self.timings["model first use"] += t_start - t_load
-        self.timings["camera+lights"] += t_gl - t_start
-        self.timings["gl render"] += t_composite - t_gl
-        self.timings["composite"] += t_encode - t_composite
-        self.timings["labels+encode"] += t_end - t_encode
+        for stage, seconds in (("model first use", t_start - t_load), ("camera+lights", t_gl - t_start),
+                               ("gl render", t_composite - t_gl), ("composite", t_encode - t_composite),
+                               ("labels+encode", t_end - t_encode)):
+            self.timings[stage] += seconds
         self.timings["samples"] += 1
-        return RenderedSample(key=key, files=files, label=label, image=image)
+        return EncodedSample(key=key, files=files, label=label, image=image)
+
+    def _composite(self, color: np.ndarray, mask: np.ndarray, bg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(image (size, size, 3) uint8, alpha (size, size)) of the render over ``bg``; with
+        k x k supersampling, the k x k blocks averaged first."""
+        k = self.ss
+        if k == 1:  # alpha is 0 or 1: the blend of the else branch would pick one side exactly
+            return np.where(mask[..., None], color[..., :3], bg), mask
+        n = self.size
+        color = color[..., :3].astype(np.float32).reshape(n, k, n, k, 3).mean((1, 3))
+        alpha = mask.astype(np.float32).reshape(n, k, n, k).mean((1, 3))
+        # colours were averaged with black where empty: un-premultiply
+        color = color / np.maximum(alpha, 1e-6)[..., None]
+        image = color * alpha[..., None] + bg.astype(np.float32) * (1.0 - alpha[..., None])
+        return np.clip(np.round(image), 0, 255).astype(np.uint8), alpha
+
+    def _label(self, spec: SampleSpec, key: str, model_id: str, camera: tuple, lights: list, bg_info,
+               part_colours, part_textures) -> Label:
+        """The sample's label: its viewpoint, rotation, the saved image's OpenCV camera, crop and
+        how it was lit and coloured (``camera``: :func:`crop_camera`'s tuple)."""
+        a, e, t, d = spec.azimuth, spec.elevation, spec.theta, spec.distance
+        box, crop, f0, c0, w0, fx, fy, cx, cy = camera
+        R = viewpoint_to_rotation(a, e, t)
+        R_cv, t_cv = extrinsics(a, e, t, d)
+        K = np.array([[fx, 0.0, cx - 0.5], [0.0, fy, cy - 0.5], [0.0, 0.0, 1.0]])  # OpenCV: pixel centres at integers
+        return Label(
+            key=key, category=spec.category, model_id=model_id, index=spec.index,
+            azimuth=round(a % 360.0, 6), elevation=round(e, 6), theta=round(t, 6), distance=round(d, 6),
+            rotation=_r(R), axis_angle=_r(so3_log(R)),
+            K=_r(K), R_cv=_r(R_cv), t_cv=_r(t_cv), size=[self.size, self.size],
+            crop=_r(crop, 4), tight_box=_r(box, 4), truncation=_r(spec.truncation),
+            full_render={"width": w0, "height": w0, "K": _r([[f0, 0, c0 - 0.5], [0, f0, c0 - 0.5], [0, 0, 1]])},
+            lights={"ambient": round(spec.lights.ambient, 6), "points": lights},
+            background=bg_info, seed=spec.seed, supersample=self.ss,
+            pixel_convention="OpenCV: x right, y down, pixel centres at integer coordinates",
+            materials=ABSENT if part_colours is None else part_colours,
+            textures=ABSENT if part_textures is None else part_textures,  # per part: None (flat colour) or its kind
+        )
 
     def close(self):
         self.renderer.close()

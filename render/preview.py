@@ -1,12 +1,15 @@
 """Contact sheets of CAD models: the library sheet and a check of any model's frame."""
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
 from bindelta.errors import BindeltaError
+
+log = logging.getLogger(__name__)
 
 
 class PreviewError(BindeltaError):
@@ -87,29 +90,25 @@ def models_sheet(loaded_models: Sequence, labels: Sequence[str], out: str | Path
 def dataset_preview(folder: str | Path, out: str | Path, n: int = 64, columns: int = 8) -> Path:
     """A labelled contact sheet of the first ``n`` samples of a rendered category folder."""
     import io
-    import json
 
     from PIL import Image
 
     from bindelta.render.sheet import contact_sheet
-    from bindelta.shards import read_manifest, read_member
+    from bindelta.shards import Label, iter_samples, read_manifest, read_member
 
     folder = Path(folder)
     manifest = read_manifest(folder)
     if manifest is None:
         raise PreviewError(f"{folder}: no manifest.json (not a rendered category folder)")
-    fmt = manifest["generation"]["image_format"]
     images, labels = [], []
-    for shard in manifest["shards"]:
-        for name, *_ in shard["members"]:
-            if not name.endswith(".json") or len(images) >= n:
-                continue
-            key = name[: -len(".json")]
-            label = json.loads(read_member(folder, shard, name))
-            images.append(np.asarray(Image.open(io.BytesIO(read_member(folder, shard, f"{key}.{fmt}"))).convert("RGB")))
-            labels.append(f"{label['model_id']} a{label['azimuth']:.0f} e{label['elevation']:.0f} t{label['theta']:.0f}")
+    for shard, _, label in iter_samples(folder, manifest):
         if len(images) >= n:
             break
+        if not isinstance(label, Label):
+            raise PreviewError(str(label))
+        data = read_member(folder, shard, f"{label.key}.{manifest.image_format}")
+        images.append(np.asarray(Image.open(io.BytesIO(data)).convert("RGB")))
+        labels.append(f"{label.model_id} a{label.azimuth:.0f} e{label.elevation:.0f} t{label.theta:.0f}")
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     contact_sheet(images, labels, columns=columns).save(out)
@@ -118,14 +117,13 @@ def dataset_preview(folder: str | Path, out: str | Path, n: int = 64, columns: i
 
 def sheet(out: str | Path, models: str | Path | None = None, frame: str | None = None, library=None,
           category: str | None = None, per_category: int | None = None, views: str = "default", size: int = 112,
-          backend: str | None = None, warn=None) -> tuple[Path, int, int]:
+          backend: str | None = None) -> tuple[Path, int, int]:
     """The contact sheet of ``bindelta assets sheet``: every file under ``models`` (read in
     ``frame``; unusable ones skipped with a warning each), or the library's models (of a
     category, the first ``per_category`` of each). Returns (path, models drawn, views)."""
     from bindelta.assets.library import ensure_library, library_models
     from bindelta.assets.loaders import AssetError, list_models, load_model
 
-    warn = warn or (lambda msg: None)
     view_list = parse_views(views)
     if models is not None:
         loaded = []
@@ -133,10 +131,10 @@ def sheet(out: str | Path, models: str | Path | None = None, frame: str | None =
             try:
                 loaded.append(load_model(ref, frame=frame))
             except AssetError as exc:
-                warn(f"skipped: {exc}")
+                log.warning("skipped: %s", exc)
         for lm in loaded:
             for w in lm.warnings:
-                warn(w)
+                log.warning("%s", w)
         labels = [Path(lm.path).stem if "#" not in lm.path else Path(lm.path).name for lm in loaded]
     else:
         entries = library_models(ensure_library(library), category=category, variants=per_category)

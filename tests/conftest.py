@@ -1,4 +1,5 @@
 """Shared test fixtures. Tests render with the real OSMesa backend (offscreen, CPU)."""
+import logging
 import os
 from pathlib import Path
 
@@ -162,3 +163,11 @@ def write_pascal3d_release(root):
 def pascal3d_release(tmp_path):
     root = tmp_path / "P3D"
     return root, write_pascal3d_release(root)
+
+
+@pytest.fixture
+def log_lines(caplog):
+    """The bindelta library's log lines of this test (INFO and up), as the CLI's handler prints
+    their messages: call it to read them."""
+    caplog.set_level(logging.INFO, logger="bindelta")
+    return lambda: [r.getMessage() for r in caplog.records if r.name.startswith("bindelta")]

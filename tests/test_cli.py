@@ -85,3 +85,21 @@ def test_assets_errors_are_one_line(library):
     assert out.returncode == 2 and out.stderr.count("\n") == 1 and "valid: aeroplane" in out.stderr
     out = run([BINDELTA, "assets", "sheet", "--out", "/tmp/x.png", "--models", "/nonexistent/model.obj"], env=env)
     assert out.returncode == 2 and "no such file" in out.stderr
+
+
+def test_quiet_and_verbose_set_what_the_library_logs(tmp_path):
+    """The library logs (logging.getLogger(__name__)); the CLI's one handler prints its lines:
+    -q keeps warnings only, -v adds an error's cause after its one line."""
+    data = tmp_path / "D" / "car"
+    data.mkdir(parents=True)
+    (data / "manifest.json").write_text("{]")
+    args = ["data", "summary", "--split", "rendered", "--root", str(tmp_path / "D")]
+    plain = run([BINDELTA, *args])
+    assert plain.returncode == 2 and plain.stderr.count("\n") == 1 and "unreadable manifest" in plain.stderr
+    loud = run([BINDELTA, "-v", *args])
+    assert loud.returncode == 2 and loud.stderr.startswith("error: ") and "unreadable manifest" in loud.stderr
+    assert "ShardError" in loud.stderr and "Traceback" in loud.stderr  # the cause, chained (raise ... from exc)
+    said = run([BINDELTA, "assets", "build", "--out", str(tmp_path / "L1"), "--variants", "1"])
+    quiet = run([BINDELTA, "-q", "assets", "build", "--out", str(tmp_path / "L2"), "--variants", "1"])
+    assert said.returncode == quiet.returncode == 0, said.stderr + quiet.stderr
+    assert "[   0/12] aeroplane" in said.stderr and "aeroplane" not in quiet.stderr

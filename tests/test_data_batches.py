@@ -102,7 +102,7 @@ def test_offline_jitter_writes_the_papers_90_variants(pascal3d_release, tmp_path
     back = load_rendered(tmp_path / "J")
     assert len(back) == 180
     lab = back[0].label
-    np.testing.assert_allclose(back[0].rotation, g.viewpoint_to_rotation(lab["azimuth"], lab["elevation"], lab["theta"]),
+    np.testing.assert_allclose(back[0].rotation, g.viewpoint_to_rotation(lab.azimuth, lab.elevation, lab.theta),
                                atol=1e-7)
 
 

@@ -7,7 +7,7 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from bindelta import geometry as g
-from bindelta.data.dictionary import PoseDictionary, fit_dictionaries
+from bindelta.data.dictionary import PoseDictionary
 
 
 def clustered_poses(n_per=200, k=5, spread=0.02, seed=0):
@@ -17,35 +17,52 @@ def clustered_poses(n_per=200, k=5, spread=0.02, seed=0):
     return y, centres
 
 
+def targets(d: PoseDictionary, y: np.ndarray):
+    """The training targets of poses y under dictionary d (train/losses.py, the one implementation)."""
+    from bindelta.train.losses import DictionaryTensors, make_targets
+
+    dic = DictionaryTensors(torch.tensor(d.centres), torch.tensor(d.key_rotations), d.gamma)
+    return dic, make_targets(torch.tensor(g.so3_exp(y)), torch.tensor(y), dic)
+
+
 def test_kmeans_recovers_the_key_poses_and_labels():
     y, centres = clustered_poses()
     d = PoseDictionary.fit(y, K=5, seed=0)
     match = ((d.centres[:, None] - centres[None]) ** 2).sum(-1).argmin(0)
     np.testing.assert_allclose(d.centres[match], centres, atol=0.01)
-    labels = d.assign(y)
+    _, t = targets(d, y)
+    labels = t.labels.numpy()
+    # the formula, here: l* = argmin_k ||y - z_k||, residual y - z_l*
+    np.testing.assert_array_equal(labels, ((y[:, None] - d.centres[None]) ** 2).sum(-1).argmin(1))
     assert len(np.unique(labels)) == 5
-    np.testing.assert_allclose(d.residual(y, labels) + d.centres[labels], y)
-    assert np.all(np.linalg.norm(d.residual(y), axis=1) < 0.1)
+    np.testing.assert_allclose(t.residual.numpy() + d.centres[labels], y, atol=1e-12)
+    assert np.all(np.linalg.norm(t.residual.numpy(), axis=1) < 0.1)
 
 
 def test_riemannian_residual_composes_back():
+    from bindelta.train.losses import tangent_residual
+
     y, _ = clustered_poses()
     d = PoseDictionary.fit(y, K=5, seed=0)
-    R = g.so3_exp(y)
-    labels = d.assign(y)
-    r = d.riemannian_residual(R, labels)
-    np.testing.assert_allclose(d.key_rotations[labels] @ g.so3_exp(r), R, atol=1e-10)
+    dic, t = targets(d, y)
+    r = tangent_residual(dic, t.R, t.labels).numpy()
+    np.testing.assert_allclose(d.key_rotations[t.labels.numpy()] @ g.so3_exp(r), g.so3_exp(y), atol=1e-10)
 
 
 def test_soft_assignment():
     y, _ = clustered_poses()
     d = PoseDictionary.fit(y, K=5, seed=0, gamma=10.0)
-    p = d.soft(y)
+    _, t = targets(d, y)
+    p = t.soft.numpy()
+    d2 = ((y[:, None] - d.centres[None]) ** 2).sum(-1)
+    np.testing.assert_allclose(p, np.exp(-10.0 * d2) / np.exp(-10.0 * d2).sum(1, keepdims=True), rtol=1e-9,
+                               atol=1e-12)
     np.testing.assert_allclose(p.sum(1), 1.0)
-    assert np.all(p.argmax(1) == d.assign(y))
+    assert np.all(p.argmax(1) == t.labels.numpy())
     assert p.max(1).mean() > p.max(1).min()  # sharper near the centres
-    far = d.soft(y[:1] * 100.0, gamma=1e4)  # huge distances: no NaN
-    assert np.all(np.isfinite(far)) and far.sum() == pytest.approx(1.0)
+    far, _ = clustered_poses(n_per=1)
+    _, t_far = targets(PoseDictionary(d.centres, gamma=1e4), far[:1] * 100.0)  # huge distances: no NaN
+    assert np.all(np.isfinite(t_far.soft.numpy())) and float(t_far.soft.sum()) == pytest.approx(1.0)
 
 
 def test_full_kmeans_above_20k_poses_deterministic_and_checkpoint_round_trip():
@@ -70,11 +87,3 @@ def test_full_kmeans_above_20k_poses_deterministic_and_checkpoint_round_trip():
     with pytest.raises(ValueError, match="needs at least 100 poses"):
         PoseDictionary.fit(y[:50], K=100)
 
-
-def test_pooled_or_per_category():
-    y, _ = clustered_poses(n_per=100, k=4)
-    cats = np.repeat([0, 5], 200)
-    pooled = fit_dictionaries(y, cats, K=8)
-    assert list(pooled) == ["all"] and pooled["all"].K == 8
-    per = fit_dictionaries(y, cats, K=4, per_category=True)
-    assert sorted(per) == [0, 5]

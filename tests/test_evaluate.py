@@ -27,8 +27,8 @@ def trained(library, tmp_path_factory):
                    progress_bar=False)
     kw = dict(rendered=str(data), backbone="resnet18", pretrained=False, size=32, steps_per_epoch=3, epochs=1,
               workers=0, kmeans=8, rendered_per_category=4, categories=CATS)
-    train_trials(TrainConfig.resolve("M_P+", str(base / "mp"), "quick", **kw), trials=2, log=lambda m: None)
-    train(TrainConfig.resolve("R_G", str(base / "rg"), "quick", **kw), log=lambda m: None)
+    train_trials(TrainConfig.resolve("M_P+", str(base / "mp"), "quick", **kw), trials=2)
+    train(TrainConfig.resolve("R_G", str(base / "rg"), "quick", **kw))
     return base, data
 
 
@@ -36,7 +36,7 @@ def test_eval_rendered_writes_everything(trained):
     from bindelta.evaluate.evaluator import evaluate_run
 
     base, data = trained
-    m = evaluate_run(base / "mp", "rendered", data, log=lambda s: None)
+    m = evaluate_run(base / "mp", "rendered", data)
     out = base / "mp" / "eval-rendered"
     assert m["trials"] == 2 and len(m["per_trial"]) == 2 and "mederr_deg_std" in m["mean"]
     assert set(m["per_category"]) == set(CATS) and m["per_category"]["car"]["n"] == 6  # models 7-9: 2 samples each
@@ -133,7 +133,7 @@ def test_report_against_the_two_references(trained, tmp_path):
     from bindelta.evaluate.report import references, write_report
 
     base, data = trained
-    evaluate_run(base / "rg", "rendered", data, pictures=True, log=lambda s: None)
+    evaluate_run(base / "rg", "rendered", data, pictures=True)
     path, margins = write_report([base / "rg"], "rendered", tmp_path / "r" / "report.md")
     assert len(margins) == 1 and margins[0].startswith("- R_G: mean MedErr")
     text = path.read_text()
@@ -184,7 +184,7 @@ def test_eval_uses_the_categories_the_data_has(trained, library, tmp_path):
     base, _ = trained
     run_render_job(RenderConfig(categories=["bottle"], n=10, size=32, out=tmp_path / "B", library=str(library)),
                    progress_bar=False)
-    m = evaluate_run(base / "rg", "rendered", tmp_path / "B", out=tmp_path / "e", pictures=False, log=lambda s: None)
+    m = evaluate_run(base / "rg", "rendered", tmp_path / "B", out=tmp_path / "e", pictures=False)
     assert list(m["per_category"]) == ["bottle"] and m["per_category"]["bottle"]["n"] == 3
 
 

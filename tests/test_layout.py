@@ -75,3 +75,61 @@ def test_the_rule_can_fail(tmp_path):
         assert "bindelta.data" in names and "bindelta.train.models" in names
     finally:
         probe.unlink()
+
+
+# --------------------------------------------------------------------------- #
+# the structure a maintainer meets first (issue 27): short functions, logging not callbacks
+# --------------------------------------------------------------------------- #
+LIBRARY = ("assets", "render", "data", "train", "evaluate")
+SHARED = ("geometry.py", "errors.py", "shards.py", "__init__.py")
+MAX_FUNCTION_LINES = 60
+CALLBACK_NAMES = {"warn", "log", "note", "say", "progress"}
+
+
+def library_functions():
+    """(path, function node) of every function and method in the library's modules."""
+    paths = [ROOT / n for n in SHARED] + [p for s in LIBRARY for p in sorted((ROOT / s).rglob("*.py"))]
+    for path in paths:
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                yield path.relative_to(ROOT), node
+
+
+def exempt(path: Path, node) -> bool:
+    """The CAD generators (one long recipe of parts each) stand as they are."""
+    return str(path) == "assets/categories.py" and node.name.startswith("build_")
+
+
+def test_no_library_function_is_over_60_lines():
+    long = [f"{p}:{n.lineno} {n.name}: {n.end_lineno - n.lineno + 1} lines" for p, n in library_functions()
+            if n.end_lineno - n.lineno + 1 > MAX_FUNCTION_LINES and not exempt(p, n)]
+    assert not long, "\n".join(long)
+
+
+def test_the_library_logs_instead_of_taking_print_callbacks():
+    found = [f"{p}:{n.lineno} {n.name}({a.arg})" for p, n in library_functions()
+             for a in n.args.args + n.args.kwonlyargs if a.arg in CALLBACK_NAMES]
+    assert not found, "\n".join(found)
+
+
+def test_the_structure_checks_can_fail(tmp_path):
+    """Both checks above see what they look for (so they are not vacuous)."""
+    src = "def f(x, warn=None):\n" + "    x += 1\n" * 61 + "    return x\n"
+    (node,) = [n for n in ast.walk(ast.parse(src)) if isinstance(n, ast.FunctionDef)]
+    assert node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES and not exempt(Path("render/x.py"), node)
+    assert {a.arg for a in node.args.args} & CALLBACK_NAMES == {"warn"}
+
+
+@pytest.mark.parametrize("package", ["assets", "render", "data", "train", "evaluate"])
+def test_docs_layout_and_the_package_docstring_name_every_module(package):
+    """docs/layout.md's entry for the package and its __init__ docstring name all its modules."""
+    import re
+
+    doc = ast.get_docstring(ast.parse((ROOT / package / "__init__.py").read_text())) or ""
+    lines = (ROOT / "docs" / "layout.md").read_text().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(f"{package}/"))
+    end = next(i for i in range(start + 1, len(lines)) if not lines[i].startswith(" "))
+    words = set(re.findall(r"\w+", " ".join(lines[start:end])))
+    modules = sorted(p.stem for p in (ROOT / package).glob("*.py") if p.stem != "__init__")
+    assert [m for m in modules if f"``{m}``" not in doc] == [], f"{package}/__init__.py does not name them"
+    assert [m for m in modules if m not in words] == [], "docs/layout.md does not name them"

@@ -59,5 +59,5 @@ def test_render_with_pascal3d_kde(pascal3d_root, library, tmp_path):
     assert (kde / "car.json").is_file()
     m = run_render_job(RenderConfig(categories=["car"], n=4, out=tmp_path / "d", size=32, viewpoints="kde",
                                     kde=str(kde), library=str(library)), progress_bar=False)["car"]
-    assert m["generation"]["viewpoint_kde"]["n"] == 12 and m["generation"]["truncation_kde"]["n"] == 12
+    assert m.generation["viewpoint_kde"]["n"] == 12 and m.generation["truncation_kde"]["n"] == 12
 

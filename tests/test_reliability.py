@@ -259,7 +259,7 @@ def test_non_finite_weights_stop_the_run_and_no_such_checkpoint_is_written(data,
                               pretrained=False, size=32, steps_per_epoch=3, epochs=2, rendered_per_category=2,
                               checkpoint_every=100, categories=["car"])
     with pytest.raises(TrainingFailure, match="became non-finite.*the last good checkpoint is kept at") as info:
-        train(cfg, log=lambda m: None)
+        train(cfg)
     assert info.value.exit_code == 1
     state = read_checkpoint(tmp_path / "r")
     assert state["epoch"] == 1 and not state["finished"]  # the end of the first epoch, before the poison
@@ -555,10 +555,10 @@ def test_machine_limits_are_one_line(data, tmp_path, monkeypatch):
             raise OSError(errno.EROFS, "Read-only file system", str(self))
         return real_write(self, *a, **k)
 
-    evaluate_run(base / "rg", "rendered", base / "D", None, pictures=False, log=lambda m: None)  # RUN/eval-rendered
+    evaluate_run(base / "rg", "rendered", base / "D", None, pictures=False)  # RUN/eval-rendered
     monkeypatch.setattr(pathlib.Path, "write_text", read_only)
     with pytest.raises(BindeltaError, match="cannot write there .Read-only file system") as e:
-        evaluate_run(base / "rg", "rendered", base / "D", tmp_path / "ro", pictures=False, log=lambda m: None)
+        evaluate_run(base / "rg", "rendered", base / "D", tmp_path / "ro", pictures=False)
     assert e.value.exit_code == 1
     (tmp_path / "ro").mkdir(exist_ok=True)
     monkeypatch.setattr(sys, "argv", ["bindelta", "report", str(base / "rg"), "--split", "rendered",

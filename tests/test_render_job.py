@@ -2,6 +2,7 @@
 workers and Ray giving the same bytes, bad input in one line."""
 import io
 import json
+import logging
 import os
 import signal
 import subprocess
@@ -18,6 +19,7 @@ from PIL import Image
 from bindelta import CATEGORIES
 from bindelta import geometry as g
 from bindelta.assets.loaders import load_model
+from bindelta.assets.lookup import ModelsError
 from bindelta.render.job import RenderConfig, RenderJobError, run_render_job
 from bindelta.shards import read_manifest, read_member
 
@@ -49,9 +51,9 @@ def tree_bytes(folder):
 
 def object_mesh(manifest, model_id):
     """The mesh of a manifest's model, read from its file and moved by its to_object."""
-    entry = manifest["models"][model_id]
-    raw = trimesh.load(entry["path"].split("#")[0], force="mesh", process=False)
-    T = np.asarray(entry["to_object"])
+    entry = manifest.models[model_id]
+    raw = trimesh.load(entry.path.split("#")[0], force="mesh", process=False)
+    T = np.asarray(entry.to_object)
     return raw.vertices @ T[:3, :3].T + T[:3, 3], np.asarray(raw.faces)
 
 
@@ -122,17 +124,17 @@ def test_reference_shapenet_chair_labels_project(reference_dir, library, tmp_pat
     job(tmp_path, library, categories=["chair"], n=8, save_masks=True,
         models=str(reference_dir / "shapenet_chair" / "model.obj"), frame="shapenet")
     m = read_manifest(tmp_path / "chair")
-    (entry,) = m["models"].values()
-    assert entry["frame"] == "shapenet" and np.asarray(entry["to_object"]).shape == (4, 4)
+    (entry,) = m.models.values()
+    assert entry.frame == "shapenet" and np.asarray(entry.to_object).shape == (4, 4)
     assert check_projection(tmp_path / "chair") == 8
 
 
 def test_label_fields_and_random_access(library, tmp_path):
     job(tmp_path, library, n=7, save_masks=True)
     m = read_manifest(tmp_path / "car")
-    assert m["n"] == 7 and [s["count"] for s in m["shards"]] == [5, 2]
-    assert set(m["models"]) and all(v["split"] in ("train", "test") for v in m["models"].values())
-    s = m["shards"][1]
+    assert m.n == 7 and [s.count for s in m.shards] == [5, 2]
+    assert set(m.models) and all(v.split in ("train", "test") for v in m.models.values())
+    s = m.shards[1]
     label = json.loads(read_member(tmp_path / "car", s, "car_00000006.json"))
     for field in ("category", "model_id", "azimuth", "elevation", "theta", "distance", "rotation", "axis_angle",
                   "K", "R_cv", "t_cv", "crop", "size", "lights", "background", "seed"):
@@ -158,7 +160,7 @@ def test_extend_and_workers_give_the_same_samples(library, tmp_path):
     job(tmp_path / "w2", library, n=23, workers=2)
     assert tree_bytes(tmp_path / "w2" / "car") == tree_bytes(tmp_path / "ref" / "car")
     job(tmp_path / "ref", library, n=10)  # asking for fewer keeps what is there
-    assert read_manifest(tmp_path / "ref" / "car")["n"] == 23
+    assert read_manifest(tmp_path / "ref" / "car").n == 23
 
 
 def test_kill_minus_9_then_resume_finishes_only_what_is_missing(library, tmp_path):
@@ -172,7 +174,7 @@ def test_kill_minus_9_then_resume_finishes_only_what_is_missing(library, tmp_pat
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     before = read_manifest(tmp_path / "k" / "car")
-    assert before is not None and 0 < before["n"] < 60
+    assert before is not None and 0 < before.n < 60
     out = subprocess.run(args, env=env, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert "resuming" in out.stderr
@@ -211,7 +213,7 @@ def test_bad_input_is_one_line(library, tmp_path, kw, match):
     assert "\n" not in str(info.value)
 
 
-def test_bad_models_and_backgrounds_are_skipped_by_name(library, tmp_path, reference_dir):
+def test_bad_models_and_backgrounds_are_skipped_by_name(library, tmp_path, reference_dir, caplog):
     models = tmp_path / "models"
     models.mkdir()
     trimesh.creation.box().export(models / "good.obj")
@@ -222,31 +224,33 @@ def test_bad_models_and_backgrounds_are_skipped_by_name(library, tmp_path, refer
     for p in sorted((reference_dir / "backgrounds").glob("*.jpg"))[:3]:
         (bg / p.name).write_bytes(p.read_bytes())
     (bg / "zz_broken.jpg").write_bytes(b"\xff\xd8 broken")
-    warnings = []
-    run_render_job(RenderConfig(categories=["car"], n=30, out=tmp_path / "out", size=48, shard_size=30,
-                                models=str(models), backgrounds=str(bg)), progress_bar=False, warn=warnings.append)
+    with caplog.at_level(logging.WARNING, logger="bindelta"):
+        run_render_job(RenderConfig(categories=["car"], n=30, out=tmp_path / "out", size=48, shard_size=30,
+                                    models=str(models), backgrounds=str(bg)), progress_bar=False)
+    warnings = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
     assert any("broken.glb" in w for w in warnings) and any("flat.obj" in w and "degenerate" in w for w in warnings)
     m = read_manifest(tmp_path / "out" / "car")
-    assert list(m["models"]) == ["good"] and m["n"] == 30
+    assert list(m.models) == ["good"] and m.n == 30
     kinds = {json.loads(f["json"])["background"]["kind"] for f in samples(tmp_path / "out" / "car").values()}
     assert kinds <= {"photo", "grey"} and "photo" in kinds
     (models / "good.obj").unlink()
-    with pytest.raises(RenderJobError, match="no usable car model"):
+    with pytest.raises(ModelsError, match="no usable car model"):
         run_render_job(RenderConfig(categories=["car"], n=3, out=tmp_path / "out2", models=str(models)),
-                       progress_bar=False, warn=warnings.append)
+                       progress_bar=False)
 
 
-def test_unreadable_background_is_named_once(tmp_path, reference_dir):
+def test_unreadable_background_is_named_once(tmp_path, reference_dir, caplog):
     from bindelta.render.backgrounds import PhotoBackgrounds
 
     good = reference_dir / "backgrounds" / sorted(os.listdir(reference_dir / "backgrounds"))[0]
     bad = tmp_path / "bad.jpg"
     bad.write_bytes(b"nope")
-    said = []
-    pb = PhotoBackgrounds([bad, good], warn=said.append)
-    for _ in range(3):
-        img, info = pb.window(0.0, (0.5, 0.5, 0.5), (32, 24))
-        assert img.shape == (24, 32, 3) and info["file"] == str(good)
+    pb = PhotoBackgrounds([bad, good])
+    with caplog.at_level(logging.WARNING, logger="bindelta"):
+        for _ in range(3):
+            img, info = pb.window(0.0, (0.5, 0.5, 0.5), (32, 24))
+            assert img.shape == (24, 32, 3) and info["file"] == str(good)
+    said = [r.getMessage() for r in caplog.records]
     assert len(said) == 1 and "bad.jpg" in said[0]
 
 
@@ -283,10 +287,10 @@ def test_models_folder_of_categories(library, tmp_path):
     (cad / "bottle").mkdir()
     trimesh.creation.cylinder(radius=0.2, height=1.0).export(cad / "bottle" / "01.off")
     m = job(tmp_path / "one", library, models=str(cad), n=4)["car"]
-    assert sorted(m["models"]) == ["01", "02"] and all(v["frame"] == "pascal3d" for v in m["models"].values())
+    assert sorted(m.models) == ["01", "02"] and all(v.frame == "pascal3d" for v in m.models.values())
     ms = job(tmp_path / "two", library, models=str(cad), categories=["car", "bottle"], n=2)
-    assert list(ms["bottle"]["models"]) == ["01"]
-    with pytest.raises(RenderJobError, match="no models for chair"):
+    assert list(ms["bottle"].models) == ["01"]
+    with pytest.raises(ModelsError, match="no models for chair"):
         job(tmp_path / "three", library, models=str(cad), categories=["car", "chair"], n=2)
 
 
@@ -296,7 +300,7 @@ def test_box_crops_random_materials_and_library_variants(library, tmp_path):
     --variants N: only the library's first N models of the category."""
     truncated = job(tmp_path / "t", library, n=6, shard_size=6)["car"]
     boxed = job(tmp_path / "b", library, n=6, shard_size=6, crop="box")["car"]
-    assert boxed["generation"]["crop"] == "box" and "crop" not in truncated["generation"]
+    assert boxed.generation["crop"] == "box" and "crop" not in truncated.generation
     for (kt, ft), (kb, fb) in zip(samples(tmp_path / "t" / "car").items(), samples(tmp_path / "b" / "car").items()):
         lt, lb = json.loads(ft["json"]), json.loads(fb["json"])
         assert lt["azimuth"] == lb["azimuth"] and lb["crop"] == lb["tight_box"] and lt["crop"] != lt["tight_box"]
@@ -307,7 +311,7 @@ def test_box_crops_random_materials_and_library_variants(library, tmp_path):
     assert len({json.dumps(c) for c in colours}) == 6 and all(0 <= v <= 1 for c in colours for rgb in c for v in rgb)
     assert tree_bytes(tmp_path / "m" / "car") != tree_bytes(tmp_path / "t" / "car")
     few = job(tmp_path / "v", library, n=6, shard_size=6, variants=3)["car"]
-    assert sorted(few["models"]) == ["car_000", "car_001", "car_002"]
+    assert sorted(few.models) == ["car_000", "car_001", "car_002"]
 
 
 def test_textured_materials(library, tmp_path):
@@ -323,8 +327,8 @@ def test_textured_materials(library, tmp_path):
     flat, textured = samples(tmp_path / "r" / "car"), samples(tmp_path / "x" / "car")
     from bindelta.render.recipe import MARKER_FINISHES
 
-    models = read_manifest(tmp_path / "x" / "car")["models"]
-    names = {mid: [g.visual.material.name for g in load_model(e["path"]).scene.geometry.values()]
+    models = read_manifest(tmp_path / "x" / "car").models
+    names = {mid: [g.visual.material.name for g in load_model(e.path).scene.geometry.values()]
              for mid, e in models.items()}
     kinds = []
     for (kr, fr), (kx, fx) in zip(flat.items(), textured.items()):
@@ -368,15 +372,15 @@ def test_one_folder_a_model_with_frame_files(library, tmp_path):
         (root / name).mkdir(parents=True)
         trimesh.creation.box(extents=extents).export(root / name / "mesh.obj")
         (root / name / "source.txt").write_text(f"made for a test\nframe: {frame}\n")
-    from bindelta.render.job import models_by_category
+    from bindelta.assets.lookup import models_by_category
 
     assert models_by_category(root) == ["bottle", "car"]
     ms = job(tmp_path / "out", library, models=str(root), categories=["bottle", "car"], n=4)
-    assert sorted(ms["car"]["models"]) == ["car_long", "car_short"]
-    assert {v["frame"] for v in ms["car"]["models"].values()} == {"+y,+z"}
-    assert ms["bottle"]["models"]["bottle_round"]["frame"] == "+y,none"
+    assert sorted(ms["car"].models) == ["car_long", "car_short"]
+    assert {v.frame for v in ms["car"].models.values()} == {"+y,+z"}
+    assert ms["bottle"].models["bottle_round"].frame == "+y,none"
     # the car's long axis (the file's z) became the object's y (front -y): length along y
-    lm = load_model(ms["car"]["models"]["car_long"]["path"])
+    lm = load_model(ms["car"].models["car_long"].path)
     v = np.concatenate([g.vertices for g in lm.scene.geometry.values()])
     assert np.argmax(np.ptp(v, 0)) == 1
     out = subprocess.run([BINDELTA, "render", "--models", str(root), "--category", "all", "--n", "2", "--size", "32",
@@ -426,7 +430,7 @@ def test_random_materials_keep_the_marker_finishes(library, tmp_path):
         assert np.all(ratio > 0.6 - 1e-6) and np.all(ratio < 1.4 + 1e-6)
     job(tmp_path / "x", library, n=12, shard_size=12, materials="textured")
     manifest = read_manifest(tmp_path / "x" / "car")
-    lm = {mid: load_model(entry["path"]) for mid, entry in manifest["models"].items()}
+    lm = {mid: load_model(entry.path) for mid, entry in manifest.models.items()}
     names = {mid: [g.visual.material.name for g in m.scene.geometry.values()] for mid, m in lm.items()}
     owns = {mid: [g.visual.material.main_color[:3] / 255.0 for g in m.scene.geometry.values()] for mid, m in lm.items()}
     seen = 0

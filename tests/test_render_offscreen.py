@@ -138,12 +138,13 @@ def test_no_shader_is_compiled_after_the_first_frames(library, tmp_path):
     shard has drawn each kind of part, no later frame compiles one (a cache keyed on
     something that changes per frame, like PyOpenGL 3.1's OSMesa context handle before
     render/backend.py fixed it, recompiles every frame)."""
-    from bindelta.render.job import _WORKER, RenderConfig, close_renderer, plan_category, render_shard
+    from bindelta.render.job import RenderConfig, plan_category
+    from bindelta.render.workers import _WORKER, close_renderer, render_shard
 
     for materials in ("as-is", "textured"):
         config = RenderConfig(categories=["car"], n=60, out=tmp_path / materials, size=64, shard_size=20,
                               library=str(library), materials=materials)
-        _, tasks = plan_category(config, "car", print)
+        _, tasks = plan_category(config, "car")
         render_shard(tasks[0])
         compiled = _WORKER["renderer"].renderer.shader_compiles
         assert compiled >= 1

@@ -75,7 +75,7 @@ def test_losses_and_gradients_finite_at_0_and_pi(name):
 def test_every_model_trains_with_a_falling_loss(name, one_batch_data, tmp_path):
     """All models of the 3 categories' 12 images (the renders of train models 0-3)."""
     cfg = tiny_config(tmp_path, name, one_batch_data, epochs=3, kmeans=4)
-    ckpt = train(cfg, log=lambda m: None)
+    ckpt = train(cfg)
     rows = [json.loads(line) for line in (tmp_path / name / "metrics.jsonl").read_text().splitlines()]
     steps = [r["loss"] for r in rows if "loss" in r and r["phase"] == "main"]
     assert all(np.isfinite(steps))
@@ -90,7 +90,7 @@ def test_checkpoint_loads_and_predicts(tiny_data, tmp_path):
     from bindelta.data.datasets import RenderedImages
     from bindelta.data.rendered import load_rendered
 
-    train(tiny_config(tmp_path, "M_P+", tiny_data, epochs=1), log=lambda m: None)
+    train(tiny_config(tmp_path, "M_P+", tiny_data, epochs=1))
     net, dic, cfg = load_model(tmp_path / "M_P+")
     items = [RenderedImages(load_rendered(tiny_data, models="test"), 32)[i] for i in range(4)]
     with torch.no_grad():
@@ -101,12 +101,12 @@ def test_checkpoint_loads_and_predicts(tiny_data, tmp_path):
 
 def test_resume_equals_an_uninterrupted_run(tiny_data, tmp_path):
     a = tiny_config(tmp_path / "a", "M_G", tiny_data)
-    train(a, log=lambda m: None)
+    train(a)
     b = tiny_config(tmp_path / "b", "M_G", tiny_data)
-    train(b, log=lambda m: None, stop_after_steps=10)  # "killed" in the main phase after a checkpoint at step 9
+    train(b, stop_after_steps=10)  # "killed" in the main phase after a checkpoint at step 9
     with pytest.raises(TrainingError, match="already holds a run; pass --resume"):
-        train(b, log=lambda m: None)
-    train(b, resume=True, log=lambda m: None)
+        train(b)
+    train(b, resume=True)
     sa, sb = read_checkpoint(tmp_path / "a" / "M_G")["model"], read_checkpoint(tmp_path / "b" / "M_G")["model"]
     for k in sa:
         torch.testing.assert_close(sa[k], sb[k], rtol=0, atol=0, msg=k)
@@ -126,7 +126,7 @@ def test_nan_loss_stops_and_keeps_the_last_good_checkpoint(tiny_data, tmp_path, 
     monkeypatch.setattr(trainer, "loss_over_domains", poisoned)
     cfg = tiny_config(tmp_path, "R_G", tiny_data)
     with pytest.raises(TrainingError, match="loss became nan at epoch 0 step 4; stopped, the last good checkpoint"):
-        train(cfg, log=lambda m: None)
+        train(cfg)
     state = read_checkpoint(tmp_path / "R_G")
     assert state["step_in_epoch"] == 3 and not state["finished"]
     assert all(torch.isfinite(v).all() for v in state["model"].values() if v.is_floating_point())
@@ -153,7 +153,7 @@ def test_four_process_ddp_with_12_images_per_rank_lowers_the_loss(one_batch_data
 
 def test_the_m_g_phase_keeps_what_the_warm_up_taught_the_classifier(one_batch_data, tmp_path):
     cfg = tiny_config(tmp_path, "M_G+", one_batch_data, kmeans=4, init_steps=30, steps_per_epoch=15, epochs=2)
-    train(cfg, log=lambda m: None)
+    train(cfg)
     rows = [json.loads(line) for line in (tmp_path / "M_G+" / "metrics.jsonl").read_text().splitlines()]
     ce = {ph: [r["cross_entropy"] for r in rows if r.get("phase") == ph and "loss" in r] for ph in ("init", "main")}
     assert len(ce["init"]) == 30 and len(ce["main"]) == 30
@@ -176,7 +176,7 @@ def test_paper_preset_resolves_the_authors_settings(pascal3d_release, library, t
     cfg = TrainConfig.resolve("M_P+", str(tmp_path / "run"), "paper", rendered=str(tmp_path / "D"),
                               pascal3d=str(root), backbone="resnet18", pretrained=False, size=32, workers=0,
                               kmeans=4, categories=["car"])
-    train(cfg, log=lambda m: None, stop_after_steps=2)
+    train(cfg, stop_after_steps=2)
     resolved = json.loads((tmp_path / "run" / "config.json").read_text())["resolved"]
     n_rendered = resolved["samples"]["rendered"]
     assert resolved["samples"]["real"] == counts["train"]["car"] == 5 and resolved["real_variants"] == 90
@@ -202,7 +202,7 @@ def test_trials_use_their_own_seeds(tiny_data, tmp_path):
     from bindelta.train.trainer import train_trials
 
     cfg = tiny_config(tmp_path, "R_G", tiny_data, epochs=1, steps_per_epoch=2)
-    paths = train_trials(cfg, trials=2, log=lambda m: None)
+    paths = train_trials(cfg, trials=2)
     assert [p.parent.name for p in paths] == ["trial-0", "trial-1"]
     seeds = [read_checkpoint(p)["config"]["seed"] for p in paths]
     assert seeds == [0, 1]
@@ -215,21 +215,21 @@ def test_lr_ramp_rises_over_the_first_main_steps_and_resumes(tiny_data, tmp_path
     lr, later epochs lr x decay^epoch; a run killed inside the ramp resumes to the same weights."""
     kw = dict(lr_ramp=4, lr_decay=0.5)
     a = tiny_config(tmp_path / "a", "M_G", tiny_data, **kw)
-    train(a, log=lambda m: None)
+    train(a)
     rows = [json.loads(l) for l in (tmp_path / "a" / "M_G" / "metrics.jsonl").read_text().splitlines() if '"loss"' in l]
     lrs = {ph: [r["lr"] for r in rows if r["phase"] == ph] for ph in ("init", "main")}
     assert lrs["init"] == pytest.approx([1e-3] * 6)
     assert lrs["main"] == pytest.approx([2.5e-4, 5e-4, 7.5e-4, 1e-3, 1e-3, 1e-3] + [5e-4] * 6)
     b = tiny_config(tmp_path / "b", "M_G", tiny_data, **kw)
-    train(b, log=lambda m: None, stop_after_steps=8)  # killed 2 steps into the ramp; resumes from the warm-up's end
-    train(b, resume=True, log=lambda m: None)
+    train(b, stop_after_steps=8)  # killed 2 steps into the ramp; resumes from the warm-up's end
+    train(b, resume=True)
     sa, sb = read_checkpoint(tmp_path / "a" / "M_G")["model"], read_checkpoint(tmp_path / "b" / "M_G")["model"]
     for k in sa:
         torch.testing.assert_close(sa[k], sb[k], rtol=0, atol=0, msg=k)
 
 
 def test_paper_preset_refuses_renders_only_and_missing_imagenet_weights(pascal3d_release, library, tmp_path,
-                                                                       monkeypatch):
+                                                                       monkeypatch, log_lines):
     """--preset paper: without --pascal3d it stops (unless --rendered-only); without ImageNet
     weights it stops naming the file to give (unless --no-pretrained); with them, the first
     log line names the weights file and its sha256, the reductions and the forward rule."""
@@ -249,14 +249,13 @@ def test_paper_preset_refuses_renders_only_and_missing_imagenet_weights(pascal3d
     kw = dict(rendered=str(tmp_path / "D"), pascal3d=str(root), size=32, workers=0, kmeans=4, categories=["car"])
     cfg = TrainConfig.resolve("M_S", str(tmp_path / "run"), "paper", **kw)  # ResNet-50, no weights here
     with pytest.raises(TrainingError, match=r"--weights FILE .*resnet50-0676ba61\.pth \(IMAGENET1K_V1.*--no-pretrained"):
-        train(cfg, log=lambda m: None)
+        train(cfg)
     assert not (tmp_path / "run" / "checkpoint.pt").exists()
     weights = tmp_path / "resnet18-imagenet.pth"  # a torchvision resnet18 state_dict file, as users hold
     torch.save(torchvision.models.resnet18(weights=None).state_dict(), weights)
-    lines = []
     cfg = TrainConfig.resolve("M_S", str(tmp_path / "run2"), "paper", backbone="resnet18", weights=str(weights), **kw)
-    train(cfg, log=lines.append, stop_after_steps=1)
-    first = lines[0]
+    train(cfg, stop_after_steps=1)
+    first = log_lines()[0]
     assert f"weights {weights}" in first and hashlib.sha256(weights.read_bytes()).hexdigest() in first, first
     assert "mean over batch x 3 (nn.MSELoss)" in first and "mean over batch x K (nn.KLDivLoss)" in first
     assert "real and rendered in two forward passes" in first
@@ -322,7 +321,7 @@ def test_adaptive_alpha_weighs_the_warm_up_too(tiny_data, tmp_path):
     of the previous step's term (so 0.5 / L_prev), and the main phase by exp(-s) = 1 / L_prev
     with s reset to 0 (the authors' HEAD learnGeodesicBDModel.py)."""
     cfg = tiny_config(tmp_path, "M_G", tiny_data, alpha="adaptive")
-    train(cfg, log=lambda m: None)
+    train(cfg)
     rows = [json.loads(l) for l in (tmp_path / "M_G" / "metrics.jsonl").read_text().splitlines() if '"loss"' in l]
     init = [r for r in rows if r["phase"] == "init"]
     main = [r for r in rows if r["phase"] == "main"]
@@ -342,12 +341,12 @@ def val_lines(run):
     return [json.loads(li) for li in (run / "metrics.jsonl").read_text().splitlines() if '"val"' in li]
 
 
-def test_validation_writes_metrics_best_pt_and_tensorboard_events(tiny_data, tmp_path):
+def test_validation_writes_metrics_best_pt_and_tensorboard_events(tiny_data, tmp_path, log_lines):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     cfg = tiny_config(tmp_path, "M_G+", tiny_data, val_every=4)
-    lines = []
-    train(cfg, log=lines.append)
+    train(cfg)
+    lines = log_lines()
     run = tmp_path / "M_G+"
     vals = val_lines(run)
     # after each of the 3 epochs (1 warm-up + 2 main) and at global steps 4, 8, 12, 16 inside them
@@ -374,25 +373,25 @@ def test_eval_which_best_and_the_training_figure(tiny_data, tmp_path):
     from bindelta.evaluate.evaluator import EvaluationError, evaluate_run
     from bindelta.evaluate.report import write_report
 
-    train(tiny_config(tmp_path, "M_P+", tiny_data, epochs=2), log=lambda m: None)
+    train(tiny_config(tmp_path, "M_P+", tiny_data, epochs=2))
     run = tmp_path / "M_P+"
-    best = evaluate_run(run, "rendered", tiny_data, which="best", log=lambda m: None)
-    last = evaluate_run(run, "rendered", tiny_data, log=lambda m: None)
+    best = evaluate_run(run, "rendered", tiny_data, which="best")
+    last = evaluate_run(run, "rendered", tiny_data)
     assert (run / "eval-rendered-best" / "metrics.json").is_file() and (run / "eval-rendered" / "training.png").is_file()
     assert best["mean"]["mederr_deg"] > 0 and last["mean"]["mederr_deg"] > 0
     path, _ = write_report([run], "rendered", tmp_path / "report.md")
     assert "![training](M_P+/eval-rendered/training.png)" in path.read_text()
     plain = tiny_config(tmp_path / "none", "R_G", tiny_data, epochs=1, val="none")
-    train(plain, log=lambda m: None)
+    train(plain)
     assert not (tmp_path / "none" / "R_G" / "best.pt").exists()
     with pytest.raises(EvaluationError, match="no best.pt .*validate during training"):
-        evaluate_run(tmp_path / "none" / "R_G", "rendered", tiny_data, which="best", log=lambda m: None)
+        evaluate_run(tmp_path / "none" / "R_G", "rendered", tiny_data, which="best")
 
 
 def test_a_kill_during_validation_resumes_to_the_same_weights_and_best_pt(tiny_data, tmp_path, monkeypatch):
     import bindelta.train.trainer as trainer
 
-    train(tiny_config(tmp_path / "a", "M_S", tiny_data), log=lambda m: None)
+    train(tiny_config(tmp_path / "a", "M_S", tiny_data))
     real = trainer.predict_all
     calls = {"n": 0}
 
@@ -405,9 +404,9 @@ def test_a_kill_during_validation_resumes_to_the_same_weights_and_best_pt(tiny_d
     monkeypatch.setattr(trainer, "predict_all", dies_in_the_second_validation)
     b = tiny_config(tmp_path / "b", "M_S", tiny_data)
     with pytest.raises(KeyboardInterrupt):
-        train(b, log=lambda m: None)
+        train(b)
     monkeypatch.setattr(trainer, "predict_all", real)
-    train(b, resume=True, log=lambda m: None)
+    train(b, resume=True)
     for name in ("checkpoint.pt", "best.pt"):
         sa, sb = (read_checkpoint(tmp_path / x / "M_S" / name) for x in ("a", "b"))
         for k in sa["model"]:
@@ -421,17 +420,17 @@ def test_a_kill_during_validation_resumes_to_the_same_weights_and_best_pt(tiny_d
 
 
 def test_validation_does_not_change_what_is_trained(tiny_data, tmp_path):
-    train(tiny_config(tmp_path / "on", "M_P", tiny_data, val_every=2), log=lambda m: None)
-    train(tiny_config(tmp_path / "off", "M_P", tiny_data, val="none", tensorboard=False), log=lambda m: None)
+    train(tiny_config(tmp_path / "on", "M_P", tiny_data, val_every=2))
+    train(tiny_config(tmp_path / "off", "M_P", tiny_data, val="none", tensorboard=False))
     sa, sb = (read_checkpoint(tmp_path / x / "M_P")["model"] for x in ("on", "off"))
     for k in sa:
         torch.testing.assert_close(sa[k], sb[k], rtol=0, atol=0, msg=k)
     assert not (tmp_path / "off" / "M_P" / "tb").exists()
 
 
-def test_progress_lines_say_the_time_left_and_bad_options_are_one_line(tiny_data, tmp_path):
-    lines = []
-    train(tiny_config(tmp_path, "C", tiny_data, epochs=1), log=lines.append)
+def test_progress_lines_say_the_time_left_and_bad_options_are_one_line(tiny_data, tmp_path, log_lines):
+    train(tiny_config(tmp_path, "C", tiny_data, epochs=1))
+    lines = log_lines()
     steps = [li for li in lines if "step " in li and "img/s" in li]
     assert steps and all("left in the phase" in li and "in the run" in li for li in steps)
     for kw, match in ((dict(val="test"), "--val 'test': use one of"), (dict(val_every=-1), "--val-every"),
@@ -439,7 +438,7 @@ def test_progress_lines_say_the_time_left_and_bad_options_are_one_line(tiny_data
         with pytest.raises(TrainingError, match=match):
             tiny_config(tmp_path, "C", tiny_data, **kw)
     with pytest.raises(TrainingError, match="--val pascal-val needs --pascal3d"):
-        train(tiny_config(tmp_path / "p", "C", tiny_data, val="pascal-val"), log=lambda m: None)
+        train(tiny_config(tmp_path / "p", "C", tiny_data, val="pascal-val"))
 
 
 def test_every_kth_keeps_each_category_evenly():

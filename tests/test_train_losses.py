@@ -15,7 +15,6 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from bindelta.data.dictionary import PoseDictionary
 from bindelta.train.losses import DictionaryTensors, RegressionWeight, kl_divergence, loss, make_targets
 from bindelta.train.models import MODELS
 from bindelta.train.predict import predict, top_k_poses
@@ -53,14 +52,16 @@ def out_for(name):
     return {"logits": LOGITS, "delta": delta}
 
 
-def test_make_targets_equal_the_numpy_pose_dictionary(dic):
+def test_make_targets_equal_the_formulas_in_numpy(dic):
     rng = np.random.default_rng(0)
     y = rng.normal(scale=1.0, size=(50, 3))
-    pd = PoseDictionary(Z, gamma=10.0)
     t = make_targets(torch.tensor(rot(y)), torch.tensor(y), dic)
-    np.testing.assert_array_equal(t.labels.numpy(), pd.assign(y))
-    np.testing.assert_allclose(t.soft.numpy(), pd.soft(y), rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(t.residual.numpy(), pd.residual(y), atol=1e-12)
+    d2 = ((y[:, None] - Z[None]) ** 2).sum(-1)
+    labels = d2.argmin(1)
+    soft = np.exp(-10.0 * (d2 - d2.min(1, keepdims=True)))
+    np.testing.assert_array_equal(t.labels.numpy(), labels)
+    np.testing.assert_allclose(t.soft.numpy(), soft / soft.sum(1, keepdims=True), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(t.residual.numpy(), y - Z[labels], atol=1e-12)
 
 
 def test_targets_of_the_sample(targets):

@@ -16,12 +16,15 @@ terminal (CI, logs), the same facts.
 from __future__ import annotations
 
 import json
+import logging
 import sys
 import time
 from collections import deque
 from pathlib import Path
 
 import numpy as np
+
+log = logging.getLogger(__name__)
 
 
 #: a step record's keys that are not scalars to plot
@@ -56,10 +59,9 @@ class RunLog:
     ``total_steps``: the run's optimiser steps in all phases; ``done``: those already taken
     (a resumed run), for the time left."""
 
-    def __init__(self, out: Path, total_steps: int, done: int, tensorboard: bool, say):
+    def __init__(self, out: Path, total_steps: int, done: int, tensorboard: bool):
         self.metrics = open(out / "metrics.jsonl", "a")
         self.tb = tensorboard_writer(out / "tb", purge_step=done or None) if tensorboard else None
-        self.say = say
         self.total, self.done = total_steps, done
         self.times: deque = deque(maxlen=51)  # (time, images) of the last steps
         self.bar = None
@@ -99,8 +101,8 @@ class RunLog:
             self.bar.update(1)
             self.bar.set_postfix_str(f"loss {record['loss']:.4f}, {rate:.1f} img/s, run {left_run} left", refresh=False)
         elif step % 10 == 0 or step + 1 == self.phase_steps:
-            self.say(f"  {self.label} step {step + 1}/{self.phase_steps} loss {record['loss']:.4f}  {rate:.1f} img/s"
-                     f"  {left_phase} left in the phase, {left_run} in the run")
+            log.info("  %s step %d/%d loss %.4f  %.1f img/s  %s left in the phase, %s in the run", self.label,
+                     step + 1, self.phase_steps, record["loss"], rate, left_phase, left_run)
 
     def end_phase_epoch(self, record: dict) -> None:
         if self.bar is not None:
@@ -116,7 +118,10 @@ class RunLog:
         line = (f"  validation on {record['val']} ({record['n']} objects, {record['seconds']:.1f} s): mean MedErr "
                 f"{record['mederr_deg']:.2f} deg, Acc_pi/6 {record['acc']:.3f}"
                 + (" (best so far: best.pt)" if record.get("best") else ""))
-        (self.bar.write if self.bar is not None else self.say)(line)
+        if self.bar is not None:
+            self.bar.write(line, file=sys.stderr)
+        else:
+            log.info("%s", line)
         if self.tb is not None:
             self.tb.add_scalar("val/mederr_deg", record["mederr_deg"], global_step)
             self.tb.add_scalar("val/acc", record["acc"], global_step)

@@ -36,11 +36,10 @@ each rank's whole share (:mod:`bindelta.train.heads`).
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
-import sys
 import time
-from collections.abc import Callable
 from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -53,8 +52,10 @@ from bindelta.errors import LIMIT_ERRNOS, BindeltaError, BindeltaFailure, Folder
 from bindelta.train.checkpoint import (CheckpointCorrupt, CheckpointError, read_checkpoint, regression_bounded,
                                        save_checkpoint)
 from bindelta.train.losses import DictionaryTensors, RegressionWeight, loss_over_domains, make_targets
-from bindelta.train.models import ModelSpec, PoseNet, get_spec
+from bindelta.train.models import MODELS, ModelError, ModelSpec, PoseNet, get_spec
 from bindelta.train.validation import VAL_CHOICES, ValidationError, draw_axes, predict_all, scores, validation_set
+
+log = logging.getLogger(__name__)
 
 if TYPE_CHECKING:  # the types of Run's fields, imported where they are built
     from bindelta.data.datasets import CategoryBalancedBatchSampler
@@ -144,7 +145,6 @@ class TrainConfig:
         """Preset values, then every override that is not None."""
         if preset not in PRESETS:
             raise TrainingError(f"unknown --preset {preset!r}; use {', '.join(PRESETS)}")
-        get_spec(model)
         values = dict(PRESETS[preset])
         values.update({k: v for k, v in overrides.items() if v is not None})
         names = {f.name for f in fields(cls)}
@@ -159,7 +159,8 @@ class TrainConfig:
         """TrainingError (one line) for the first option out of range."""
         from bindelta.train.backbones import BACKBONES
 
-        get_spec(self.model)
+        if self.model not in MODELS:  # the model's spec itself is looked up once, in setup
+            raise ModelError(f"unknown model {self.model!r}; valid: {', '.join(MODELS)} (bindelta train --list)")
 
         def finite(x) -> bool:
             return isinstance(x, (int, float)) and math.isfinite(x)
@@ -334,7 +335,6 @@ class Run:
     world: int
     phases: list[Phase]
     resolved: dict
-    say: Callable[[str], None]
     log: RunLog | None = None  # rank 0's
 
     steps_done: int = 0
@@ -342,6 +342,10 @@ class Run:
     val_set: torch.utils.data.Dataset | None = None
     val_name: str | None = None
     best: dict | None = None  # the best validation so far: {mederr_deg, acc, phase, epoch, step}
+
+    def say(self, msg: str, level: int = logging.INFO) -> None:
+        """A line of the run's log (rank 0's only)."""
+        _say(self.rank, msg, level)
 
     @property
     def total_steps(self) -> int:
@@ -404,39 +408,30 @@ def resolved_settings(cfg: TrainConfig, sampler, dataset, K, weights, present, r
                             + f", {cfg.lr:g} in the warm-up"}
 
 
-def setup(cfg: TrainConfig, state: dict | None, log) -> Run:
+def _say(rank: int, msg: str, level: int = logging.INFO) -> None:
+    """A line of the run's log, from rank 0 only (the other ranks would repeat it)."""
+    if rank == 0:
+        log.log(level, "%s", msg)
+
+
+def setup(cfg: TrainConfig, state: dict | None) -> Run:
     """Data, dictionary, network (ImageNet weights), optimiser and, on resume, their state."""
     from bindelta.data.datasets import make_loader
-    from bindelta.data.dictionary import PoseDictionary
-    from bindelta.geometry import so3_log
-    from bindelta.train.backbones import BackboneError, build
 
     rank, world = _distributed()
-    say = log if rank == 0 else (lambda msg: None)
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
     device = _device(cfg, rank)
     spec = get_spec(cfg.model)
-    try:
-        features, weights_from = build(cfg.backbone, cfg.weights, pretrained=cfg.pretrained and state is None)
-    except BackboneError as exc:
-        raise TrainingError(str(exc)) from exc
-    if weights_from == "random" and state is None and cfg.pretrained and cfg.preset == "paper":
-        raise TrainingError(missing_weights_message(cfg.backbone))
+    features, weights_from = _backbone(cfg, state)
     dataset, sampler, rotations, present = build_data(cfg)
     check_memory(cfg, sampler.batch_size, len(dataset.rendered), device)
-    K = cfg.kmeans or spec.K
-    dictionary = None
-    if spec.head != "regression":
-        if len(rotations) < K:
-            raise TrainingError(f"K-Means with K={K} needs at least {K} training poses, the data has {len(rotations)}: "
-                                f"render more images, or pass a smaller --kmeans")
-        dictionary = PoseDictionary.fit(so3_log(rotations), K=K, seed=cfg.seed, gamma=cfg.gamma)
+    dictionary = _dictionary(cfg, spec, rotations)
+    K = dictionary.K if dictionary is not None else None
     dic = DictionaryTensors.from_dictionary(dictionary, device) if dictionary is not None else None
     # a run resumed from before the authors' pi tanh bound keeps its linear output
     bounded = state is None or regression_bounded(state.get("resolved") or {})
-    net = PoseNet(spec, K=K if dictionary is not None else None, backbone=cfg.backbone, categories=present,
-                  features=features, bounded=bounded)
+    net = PoseNet(spec, K=K, backbone=cfg.backbone, categories=present, features=features, bounded=bounded)
     if state is not None:
         net.load_state_dict(state["model"])
         old = state.get("resolved", {})
@@ -448,46 +443,85 @@ def setup(cfg: TrainConfig, state: dict | None, log) -> Run:
     # on this project's 2-core CPU (benchmarks/train_step.py)
     net = net.to(device, memory_format=torch.channels_last)
     cuda = device.type == "cuda"
-    model = net
-    if world > 1:
-        model = torch.nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if cuda else None)
+    model = torch.nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if cuda else None) \
+        if world > 1 else net
     optimizer = adam(net.parameters(), cfg.lr)
     if state is not None:
         optimizer.load_state_dict(state["optimizer"])
     run_phases = phases(cfg, len(sampler), spec)
-    resolved = resolved_settings(cfg, sampler, dataset, K if dictionary is not None else None, weights, present,
-                                 run_phases)
+    resolved = resolved_settings(cfg, sampler, dataset, K, weights, present, run_phases)
     if spec.head == "regression" and not bounded:
         resolved["regression_output"] = "linear"
-    named = f", torchvision {weights['torchvision']}" if weights["torchvision"] else ""
-    say(f"training {cfg.model} ({spec.summary}) on {device}, {world} process(es): {len(dataset)} samples of "
-        f"{', '.join(present)}; batches of {sampler.batch_size}; epoch = {resolved['epoch']}; "
-        + (f"K {resolved['K']}, " if resolved["K"] else "") + (f"alpha {resolved['alpha']}, " if resolved["alpha"] is not None else "")
-        + (f"gamma {resolved['gamma']:g}, " if resolved["gamma"] is not None else "")
-        + f"backbone {cfg.backbone} (weights {weights['file']}"
-        + (f", sha256 {weights['sha256']}{named}" if weights["sha256"] else "") + "); "
-        + f"reductions: {REDUCTIONS}; forward: {resolved['forward']}")
-    if weights["file"] == "random" and state is None:
-        say(f"WARNING: no ImageNet weights for {cfg.backbone} (pass --weights PATH, or bindelta train "
-            f"--list-backbones): the feature network starts from RANDOM weights")
+    _announce(rank, cfg, spec, device, world, len(dataset), present, sampler.batch_size, resolved, weights,
+              fresh=state is None)
     workers = cfg.workers
     if workers > (os.cpu_count() or 1):
         workers = os.cpu_count() or 1
-        say(f"warning: --workers {cfg.workers}: this machine has {workers} CPUs; using {workers}")
+        _say(rank, f"--workers {cfg.workers}: this machine has {workers} CPUs; using {workers}", logging.WARNING)
     loader = make_loader(dataset, sampler, workers=workers, pin_memory=cuda)
-    val_set = val_name = None
-    if rank == 0:
-        try:
-            val_set, val_name = validation_set(cfg.val, cfg.rendered, cfg.pascal3d, present, cfg.size, cfg.val_limit)
-        except ValidationError as exc:
-            raise TrainingError(str(exc)) from exc
-        say(f"validation: {len(val_set)} {val_name} objects (at most {cfg.val_limit} a category) after each epoch"
-            + (f" and every {cfg.val_every} steps" if cfg.val_every else "") if val_set is not None
-            else "validation: off (--val none)" if cfg.val == "none"
-            else "validation: none (the data has no held-out models' renders; --val pascal-val with --pascal3d)")
+    val_set, val_name = _validation(cfg, present) if rank == 0 else (None, None)
     return Run(cfg, Path(cfg.out), net, model, optimizer, loader, sampler, dic, dictionary, device, rank, world,
-               run_phases, resolved, say, domains=bool(len(dataset.real) and len(dataset.rendered)),
+               run_phases, resolved, domains=bool(len(dataset.real) and len(dataset.rendered)),
                val_set=val_set, val_name=val_name, best=(state or {}).get("best_val"))
+
+
+def _backbone(cfg: TrainConfig, state: dict | None):
+    """(feature network, where its weights came from); under --preset paper, no ImageNet
+    weights is an error (issue 22, point 2) unless --no-pretrained."""
+    from bindelta.train.backbones import BackboneError, build
+
+    try:
+        features, weights_from = build(cfg.backbone, cfg.weights, pretrained=cfg.pretrained and state is None)
+    except BackboneError as exc:
+        raise TrainingError(str(exc)) from exc
+    if weights_from == "random" and state is None and cfg.pretrained and cfg.preset == "paper":
+        raise TrainingError(missing_weights_message(cfg.backbone))
+    return features, weights_from
+
+
+def _dictionary(cfg: TrainConfig, spec: ModelSpec, rotations: np.ndarray):
+    """The K-Means pose dictionary of the training rotations (None for regression models)."""
+    from bindelta.data.dictionary import PoseDictionary
+    from bindelta.geometry import so3_log
+
+    if spec.head == "regression":
+        return None
+    K = cfg.kmeans or spec.K
+    if len(rotations) < K:
+        raise TrainingError(f"K-Means with K={K} needs at least {K} training poses, the data has {len(rotations)}: "
+                            f"render more images, or pass a smaller --kmeans")
+    return PoseDictionary.fit(so3_log(rotations), K=K, seed=cfg.seed, gamma=cfg.gamma)
+
+
+def _announce(rank: int, cfg: TrainConfig, spec: ModelSpec, device, world: int, samples: int, present: list[str],
+              batch: int, resolved: dict, weights: dict, fresh: bool) -> None:
+    """The run's first log line: what trains on what, its weights (file, sha256), the loss
+    reductions and the forward-pass rule; and a warning when the backbone starts from random."""
+    named = f", torchvision {weights['torchvision']}" if weights["torchvision"] else ""
+    _say(rank, f"training {cfg.model} ({spec.summary}) on {device}, {world} process(es): {samples} samples of "
+         f"{', '.join(present)}; batches of {batch}; epoch = {resolved['epoch']}; "
+         + (f"K {resolved['K']}, " if resolved["K"] else "")
+         + (f"alpha {resolved['alpha']}, " if resolved["alpha"] is not None else "")
+         + (f"gamma {resolved['gamma']:g}, " if resolved["gamma"] is not None else "")
+         + f"backbone {cfg.backbone} (weights {weights['file']}"
+         + (f", sha256 {weights['sha256']}{named}" if weights["sha256"] else "") + "); "
+         + f"reductions: {REDUCTIONS}; forward: {resolved['forward']}")
+    if weights["file"] == "random" and fresh:
+        _say(rank, f"no ImageNet weights for {cfg.backbone} (pass --weights PATH, or bindelta train "
+             f"--list-backbones): the feature network starts from RANDOM weights", logging.WARNING)
+
+
+def _validation(cfg: TrainConfig, present: list[str]):
+    """(validation set, its name) or (None, None), said in one line (rank 0 only)."""
+    try:
+        val_set, val_name = validation_set(cfg.val, cfg.rendered, cfg.pascal3d, present, cfg.size, cfg.val_limit)
+    except ValidationError as exc:
+        raise TrainingError(str(exc)) from exc
+    _say(0, f"validation: {len(val_set)} {val_name} objects (at most {cfg.val_limit} a category) after each epoch"
+         + (f" and every {cfg.val_every} steps" if cfg.val_every else "") if val_set is not None
+         else "validation: off (--val none)" if cfg.val == "none"
+         else "validation: none (the data has no held-out models' renders; --val pascal-val with --pascal3d)")
+    return val_set, val_name
 
 
 #: a lower bound on a training step's memory per input pixel of the batch: the backbone's
@@ -582,13 +616,11 @@ def train_one_epoch(run: Run, p_index: int, epoch: int, start_step: int, weight:
     (``stop_after_steps``: as a killed run, without a final checkpoint). What it tells goes
     through ``run.log`` (:class:`bindelta.train.monitor.RunLog`, rank 0)."""
     cfg, phase = run.cfg, run.phases[p_index]
-    pspec = phase.spec
     run.sampler.batches = phase.steps
     # the data epoch counts the epochs of every phase, so the warm-up and the main epochs draw
     # their own batches and augmentation; it rides in the indices to the workers
     run.sampler.set_epoch(sum(p.epochs for p in run.phases[:p_index]) + epoch)
     run.net.train()
-    cuda = run.device.type == "cuda"
     t0, losses = time.perf_counter(), []
     if run.log:
         run.log.start_phase(phase.name, phase.model, epoch, phase.epochs, phase.steps, start_step)
@@ -599,27 +631,7 @@ def train_one_epoch(run: Run, p_index: int, epoch: int, start_step: int, weight:
             continue  # resumed: these batches were trained on before the kill
         for g in run.optimizer.param_groups:
             g["lr"] = _lr(cfg, phase, epoch, step)
-        sl = slice(run.rank, None, run.world)
-        images = batch["image"][sl].to(run.device, non_blocking=True).contiguous(memory_format=torch.channels_last)
-        domains = batch["real"][sl].to(run.device) if run.domains else None  # real and rendered: two passes
-        with torch.autocast(run.device.type, dtype=torch.bfloat16, enabled=cuda):
-            outputs = run.model(images, batch["category"][sl].to(run.device), domains)
-        t = make_targets(batch["rotation"][sl].to(run.device), batch["axis_angle"][sl].to(run.device), run.dic)
-        total, parts = loss_over_domains(pspec, outputs, t, run.dic, weight if weight is not None else pspec.alpha,
-                                         domains)
-        value = float(total.detach())
-        if not math.isfinite(value):
-            raise TrainingFailure(f"the {phase.name} loss became {value} at epoch {epoch} step {step}; stopped, "
-                                  f"{_kept(run)}")
-        run.optimizer.zero_grad(set_to_none=True)
-        total.backward()
-        grad_norm = float(torch.nn.utils.clip_grad_norm_(run.net.parameters(), float("inf")))
-        if not math.isfinite(grad_norm):
-            raise TrainingFailure(f"the {phase.name} gradients became {grad_norm} at epoch {epoch} step {step}; "
-                                  f"stopped, {_kept(run)}")
-        run.optimizer.step()
-        if weight is not None:
-            weight.observe(parts.get("regression", 0.0))
+        value, parts, images = _train_step(run, phase, batch, weight, f"at epoch {epoch} step {step}")
         losses.append(value)
         run.steps_done += 1
         if stop_after_steps is not None and run.steps_done >= stop_after_steps:
@@ -628,7 +640,7 @@ def train_one_epoch(run: Run, p_index: int, epoch: int, start_step: int, weight:
         if run.log:
             run.log.step({"phase": phase.name, "model": phase.model, "epoch": epoch, "step": step,
                           "loss": value, **parts, "lr": run.optimizer.param_groups[0]["lr"]},
-                         g_step, len(images) * run.world, step)
+                         g_step, images * run.world, step)
         if cfg.val_every and (g_step + 1) % cfg.val_every == 0 and step + 1 < phase.steps:
             validate(run, p_index, epoch, step + 1, weight, grid=False)
         if (step + 1) % cfg.checkpoint_every == 0 and step + 1 < phase.steps:
@@ -638,6 +650,33 @@ def train_one_epoch(run: Run, p_index: int, epoch: int, start_step: int, weight:
                                  "mean_loss": float(np.mean(losses)) if losses else None,
                                  "seconds": round(time.perf_counter() - t0, 2)})
     return True
+
+
+def _train_step(run: Run, phase: Phase, batch: dict, weight: RegressionWeight | None, where: str):
+    """One optimiser step of ``phase`` on this rank's share of ``batch``: (loss, its terms,
+    images). A loss or gradient that is not finite stops the run (TrainingFailure, ``where``
+    in its line) before the weights change."""
+    pspec = phase.spec
+    sl = slice(run.rank, None, run.world)
+    images = batch["image"][sl].to(run.device, non_blocking=True).contiguous(memory_format=torch.channels_last)
+    domains = batch["real"][sl].to(run.device) if run.domains else None  # real and rendered: two passes
+    with torch.autocast(run.device.type, dtype=torch.bfloat16, enabled=run.device.type == "cuda"):
+        outputs = run.model(images, batch["category"][sl].to(run.device), domains)
+    t = make_targets(batch["rotation"][sl].to(run.device), batch["axis_angle"][sl].to(run.device), run.dic)
+    total, parts = loss_over_domains(pspec, outputs, t, run.dic, weight if weight is not None else pspec.alpha,
+                                     domains)
+    value = float(total.detach())
+    if not math.isfinite(value):
+        raise TrainingFailure(f"the {phase.name} loss became {value} {where}; stopped, {_kept(run)}")
+    run.optimizer.zero_grad(set_to_none=True)
+    total.backward()
+    grad_norm = float(torch.nn.utils.clip_grad_norm_(run.net.parameters(), float("inf")))
+    if not math.isfinite(grad_norm):
+        raise TrainingFailure(f"the {phase.name} gradients became {grad_norm} {where}; stopped, {_kept(run)}")
+    run.optimizer.step()
+    if weight is not None:
+        weight.observe(parts.get("regression", 0.0))
+    return value, parts, len(images)
 
 
 #: validation images in TensorBoard's grid: this many a category, at most GRID_COLUMNS a row
@@ -702,7 +741,7 @@ def _same_setting(name: str, old, new) -> bool:
     return False
 
 
-def _resume_state(cfg: TrainConfig, resume: bool, say) -> tuple[dict | None, bool]:
+def _resume_state(cfg: TrainConfig, resume: bool) -> tuple[dict | None, bool]:
     """(the checkpoint to continue from or None, whether the run is already finished)."""
     out = Path(cfg.out)
     ckpt_path = out / "checkpoint.pt"
@@ -723,27 +762,27 @@ def _resume_state(cfg: TrainConfig, resume: bool, say) -> tuple[dict | None, boo
     if diff:
         raise TrainingError(f"{out} was trained with other settings ({', '.join(diff)}); resume with the same ones")
     if state.get("finished"):
-        say(f"{out}: already finished")
+        _say(int(os.environ.get("RANK", "0")), f"{out}: already finished")
         return state, True
     return state, False
 
 
-def train(cfg: TrainConfig, resume: bool = False, log=None, stop_after_steps: int | None = None) -> Path:
-    """Train ``cfg.model`` into ``cfg.out``; returns the checkpoint path.
+def train(cfg: TrainConfig, resume: bool = False, stop_after_steps: int | None = None) -> Path:
+    """Train ``cfg.model`` into ``cfg.out``; returns the checkpoint path. Its lines (set-up,
+    progress off a terminal, validation) are logged at INFO by rank 0.
 
     stop_after_steps: leave after that many optimiser steps of this call, without a
     final checkpoint, as a killed run would (resume continues from the last one).
     """
     from contextlib import nullcontext
 
-    log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     out = Path(cfg.out)
     rank0 = int(os.environ.get("RANK", "0")) == 0
     if out.exists() and not out.is_dir():
         raise TrainingError(f"--out {out}: exists and is not a folder; give a folder for the run")
     with FolderLock(out, "bindelta train") if rank0 else nullcontext():  # one writer of a run folder
         try:
-            return _train_locked(cfg, out, resume, log, stop_after_steps)
+            return _train_locked(cfg, out, resume, stop_after_steps)
         except OSError as exc:  # config.json or metrics.jsonl refused by the machine (checkpoints say it themselves)
             if exc.errno not in LIMIT_ERRNOS:
                 raise
@@ -755,11 +794,11 @@ def _kept_line(out: Path) -> str:
         "no checkpoint was written"
 
 
-def _train_locked(cfg: TrainConfig, out: Path, resume: bool, log, stop_after_steps) -> Path:
-    state, finished = _resume_state(cfg, resume, log)
+def _train_locked(cfg: TrainConfig, out: Path, resume: bool, stop_after_steps) -> Path:
+    state, finished = _resume_state(cfg, resume)
     if finished:
         return out / "checkpoint.pt"
-    run = setup(cfg, state, log)
+    run = setup(cfg, state)
     start = (state["phase"], state["epoch"], state["step_in_epoch"]) if state else (0, 0, 0)
     if run.rank == 0:
         from bindelta.train.monitor import RunLog
@@ -767,7 +806,7 @@ def _train_locked(cfg: TrainConfig, out: Path, resume: bool, log, stop_after_ste
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.json").write_text(json.dumps({**asdict(cfg), "resolved": run.resolved}, indent=1) + "\n")
         run.log = RunLog(out, run.total_steps, run.global_step(*start) if start[0] < len(run.phases) else 0,
-                         cfg.tensorboard, run.say)
+                         cfg.tensorboard)
         if cfg.tensorboard and run.log.tb is None:
             run.say("note: tensorboard is not installed, so RUN/tb/ is not written (pip install 'bindelta[tensorboard]')")
     try:
@@ -798,16 +837,16 @@ def _train_locked(cfg: TrainConfig, out: Path, resume: bool, log, stop_after_ste
             run.log.close()
 
 
-def train_trials(cfg: TrainConfig, trials: int = 1, resume: bool = False, log=None) -> list[Path]:
+def train_trials(cfg: TrainConfig, trials: int = 1, resume: bool = False) -> list[Path]:
     """``trials`` runs with seeds seed, seed + 1, ... into OUT/trial-k (one run: OUT itself)."""
     if trials < 1:
         raise TrainingError(f"--trials must be at least 1 (got {trials})")
     if trials == 1:
-        return [train(cfg, resume=resume, log=log)]
+        return [train(cfg, resume=resume)]
     paths = []
     for k in range(trials):
         sub = TrainConfig(**{**asdict(cfg), "out": str(Path(cfg.out) / f"trial-{k}"), "seed": cfg.seed + k})
-        paths.append(train(sub, resume=resume, log=log))
+        paths.append(train(sub, resume=resume))
     return paths
 
 
