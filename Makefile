@@ -22,7 +22,9 @@ DEMO := runs/demo
 # - 1500 renders per category over the library's 100 models (1050 of the 70 train models), 64 px:
 #   about 35 s; measured on a fresh clone with issue 23's library kinds (2026-12-16):
 #   M_G+ 17.15 degrees, Acc 0.673, R_G 78.61, against 77.0 for the best image-independent guess,
-#   7 min 7 s on an idle machine (benchmarks/results/demo/);
+#   7 min 7 s on an idle machine; on 2026-12-17's slower 2-core AMD EPYC the same code gave
+#   M_G+ 19.06 / 0.661, R_G 77.76, in 18 min 53 s (benchmarks/results/demo/: CPU kernels differ
+#   between the two machines' processors, so the weights do too);
 # - M_G+: 16 per category per batch, 150 warm-up steps of M_S+, 3 epochs of 100 steps, Adam 1e-3
 #   x 0.3 per epoch (3e-4 reached 21.7 degrees where 1e-3 reached 10.3 at 650 steps);
 # - R_G: the same batches, 3 epochs of 80 steps;
