@@ -75,6 +75,7 @@ class _Record:
     left out of ``to_json``) and converts nested records (``_NESTED``)."""
 
     _NESTED: ClassVar[dict] = {}  # field -> (record class, "list" | "dict")
+    WHAT: ClassVar[str] = "record"  # how a message names one of a list of these
 
     @classmethod
     def from_json(cls, d, where: str = "record"):
@@ -93,7 +94,7 @@ class _Record:
             if name in values:
                 v = values[name]
                 if shape == "list" and isinstance(v, list):
-                    values[name] = [kind.from_json(x, f"{where}: {name}[{i}]") for i, x in enumerate(v)]
+                    values[name] = [kind.from_json(x, f"{where}: {kind.WHAT} {i}") for i, x in enumerate(v)]
                 elif shape == "dict" and isinstance(v, dict):
                     values[name] = {k: kind.from_json(x, f"{where}: {name}[{k}]") for k, x in v.items()}
                 else:
@@ -124,6 +125,7 @@ class ShardEntry(_Record):
     first: int
     members: list
     sha256: str = ABSENT  # absent in manifests of format 1
+    WHAT: ClassVar[str] = "shard entry"
 
     @classmethod
     def from_json(cls, d, where: str = "shard entry"):
@@ -321,12 +323,7 @@ def read_manifest(folder: Path) -> Manifest | None:
     if not isinstance(m, dict) or not isinstance(m.get("shards"), list) or not isinstance(m.get("generation"), dict):
         raise ShardError(f"{path}: not a bindelta manifest (no shards or generation); move it away to start "
                          f"this category afresh")
-    for i, entry in enumerate(m["shards"]):
-        problem = entry_problem(entry)
-        if problem:
-            raise ShardError(f"{path}: shard entry {i}: {problem}; the manifest was edited or damaged: move the "
-                             f"folder away and render this category again")
-    return Manifest.from_json(m, str(path))
+    return Manifest.from_json(m, str(path))  # each shard entry checked by ShardEntry.from_json
 
 
 def _count(x) -> bool:

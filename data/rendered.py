@@ -85,8 +85,9 @@ def load_rendered(root, categories=None, models: str | None = None, strict: bool
         if "image_format" not in manifest.generation:
             raise RenderedDataError(f"{folder / sh.MANIFEST}: not a bindelta manifest (no image format); "
                                     f"re-render this category")
+        splits = manifest.splits()
         for shard in manifest.shards:
-            out += _shard_samples(folder, cat, manifest, shard, models, strict, skipped)
+            out += _shard_samples(folder, cat, manifest, splits, shard, models, strict, skipped)
     return out
 
 
@@ -98,8 +99,8 @@ def _damaged(message: str, strict: bool, skipped: list[str]) -> None:
     skipped.append(message)
 
 
-def _shard_samples(folder: Path, cat: str, manifest: sh.Manifest, shard: sh.ShardEntry, models, strict,
-                   skipped) -> list[RenderedSample]:
+def _shard_samples(folder: Path, cat: str, manifest: sh.Manifest, splits: dict, shard: sh.ShardEntry, models,
+                   strict, skipped) -> list[RenderedSample]:
     """The usable samples of one shard (checked against its checksums; damaged members skipped)."""
     path = folder / shard.file
     if not path.is_file():
@@ -113,7 +114,7 @@ def _shard_samples(folder: Path, cat: str, manifest: sh.Manifest, shard: sh.Shar
                  f"({', '.join(sorted(bad)[:4])}{', ...' if len(bad) > 4 else ''}) "
                  + ("" if strict else "skipped ") + f"(bindelta data verify {folder.parent} lists them all)",
                  strict, skipped)
-    splits, fmt, out = manifest.splits(), manifest.image_format, []
+    fmt, out = manifest.image_format, []
     try:
         for _, members, label in sh.iter_samples(folder, manifest, [shard], skip=bad):
             image = f"{label.key}.{fmt}" if isinstance(label, sh.Label) else None
