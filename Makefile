@@ -133,12 +133,13 @@ transfer: venv osmesa
 	$(BIN)/python benchmarks/transfer_summary.py --work $(TRANSFER) --models "$(TRANSFER_MODELS)" --results $(TRANSFER_RESULTS)
 
 # The suite on TEST_WORKERS processes (pytest-xdist), a test file each at a time (a module's
-# fixtures are built once), one torch thread each so that the workers do not fight for the
-# cores: on this project's 2-core CPU, 400 tests took 11 min 20 s against 19 min 5 s in one
-# process (2026-12-17, a machine about 2x slower than the day before's; benchmarks/results/suite.json).
+# fixtures are built once), the longest files first in tests/conftest.py's order
+# (--no-loadscope-reorder: xdist would otherwise order files by their number of tests), one
+# torch thread each so that the workers do not fight for the cores (timings:
+# benchmarks/results/suite.json, docs/benchmarks.md).
 TEST_WORKERS ?= 2
 test: venv osmesa
-	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile
+	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
 
 venv: $(STAMP)
 

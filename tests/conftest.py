@@ -1,14 +1,32 @@
 """Shared test fixtures. Tests render with the real OSMesa backend (offscreen, CPU)."""
 import logging
 import os
+import sys
 from pathlib import Path
 
 import pytest
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # the tests' helpers (cli_runner) import by name
 
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE = Path(os.environ.get("BINDELTA_REFERENCE", REPO.parent / "shared" / "reference"))
+
+
+#: the test files that take longest (pytest --durations=0), run first: `make test`'s workers
+#: take a file each at a time in this order (pytest-xdist --dist loadfile --no-loadscope-reorder),
+#: so that no long file is met last while the other worker has nothing left to do
+LONGEST_FIRST = ("test_train.py", "test_train_runs.py", "test_render_job.py", "test_reliability.py",
+                 "test_evaluate.py", "test_assets_library.py")
+
+
+def pytest_collection_modifyitems(items):
+    """Order the tests by LONGEST_FIRST, the rest as collected (the same order on every worker)."""
+    def rank(item):
+        name = item.path.name
+        return LONGEST_FIRST.index(name) if name in LONGEST_FIRST else len(LONGEST_FIRST)
+
+    items[:] = [item for _, item in sorted(enumerate(items), key=lambda p: (rank(p[1]), p[0]))]
 
 
 @pytest.fixture(scope="session")
@@ -25,6 +43,22 @@ def library(tmp_path_factory):
     from bindelta.assets.library import build_library
 
     return build_library(tmp_path_factory.mktemp("library") / "lib", variants=10).parent
+
+
+@pytest.fixture(scope="session")
+def tiny_data(library, tmp_path_factory):
+    """40 renders of each of car, bottle and chair (tests/tiny_runs.py)."""
+    from tiny_runs import render_three_categories
+
+    return render_three_categories(library, tmp_path_factory.mktemp("tiny") / "D", 40)
+
+
+@pytest.fixture(scope="session")
+def one_batch_data(library, tmp_path_factory):
+    """4 images of each of 3 categories: every batch is the same 12 images (a fitting test)."""
+    from tiny_runs import render_three_categories
+
+    return render_three_categories(library, tmp_path_factory.mktemp("one") / "D", 4)
 
 
 def write_pascal3d_root(root, objects_per_category=None, seed=0):

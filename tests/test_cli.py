@@ -1,9 +1,11 @@
-"""The command line as a user runs it: the console script and `python cli.py`."""
+"""The command line as a user runs it: the console script and `python cli.py` as processes, and
+the commands through the console script's main in this process (tests/cli_runner.py)."""
 import os
 import subprocess
 import sys
 import sysconfig
 from pathlib import Path
+from cli_runner import run_cli
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -36,7 +38,7 @@ def test_python_cli_py_works_without_installation():
 
 
 def test_info_renders_offscreen(tmp_path):
-    out = run([BINDELTA, "info", "--sheet", str(tmp_path / "s.png")])
+    out = run_cli(["info", "--sheet", str(tmp_path / "s.png")])
     assert out.returncode == 0, out.stdout + out.stderr
     for word in ("torch", "torchvision", "pyrender2", "PyOpenGL", "trimesh", "offscreen    ok", "pascal3d", "weights"):
         assert word in out.stdout
@@ -45,21 +47,21 @@ def test_info_renders_offscreen(tmp_path):
 
 def test_info_reports_pascal3d_layout(tmp_path):
     (tmp_path / "Annotations").mkdir()
-    out = run([BINDELTA, "info", "--root", str(tmp_path)])
+    out = run_cli(["info", "--root", str(tmp_path)])
     assert out.returncode == 0
     assert "missing Images" in out.stdout
 
 
 def test_info_fails_with_one_line_on_a_bad_backend():
-    out = run([BINDELTA, "info", "--backend", "vulkan"])
+    out = run_cli(["info", "--backend", "vulkan"])
     assert out.returncode != 0
     errors = [l for l in out.stderr.splitlines() if l.strip()]
     assert len(errors) == 1 and "use one of osmesa, egl" in errors[0]
 
 
 def test_assets_list_build_check_and_sheet(library, tmp_path):
-    env = dict(os.environ, BINDELTA_LIBRARY=str(library))
-    out = run([BINDELTA, "assets", "list"], env=env)
+    env = {"BINDELTA_LIBRARY": library}
+    out = run_cli(["assets", "list"], env)
     assert out.returncode == 0, out.stderr
     rows = [l.split() for l in out.stdout.splitlines()[1:-1]]
     from bindelta import CATEGORIES
@@ -67,11 +69,11 @@ def test_assets_list_build_check_and_sheet(library, tmp_path):
     for cat in CATEGORIES:
         mine = [r for r in rows if r[1] == cat]
         assert len(mine) >= 10 and {r[2] for r in mine} == {"train", "test"}
-    out = run([BINDELTA, "assets", "build", "--check"], env=env)
+    out = run_cli(["assets", "build", "--check"], env)
     assert out.returncode == 0 and "bit-for-bit identical" in out.stdout, out.stdout + out.stderr
     sheet = tmp_path / "sheet.png"
-    out = run([BINDELTA, "assets", "sheet", "--out", str(sheet), "--category", "bottle", "--views", "front,above",
-               "--size", "48"], env=env)
+    out = run_cli(["assets", "sheet", "--out", str(sheet), "--category", "bottle", "--views", "front,above",
+               "--size", "48"], env)
     assert out.returncode == 0, out.stderr
     from PIL import Image
 
@@ -80,10 +82,10 @@ def test_assets_list_build_check_and_sheet(library, tmp_path):
 
 
 def test_assets_errors_are_one_line(library):
-    env = dict(os.environ, BINDELTA_LIBRARY=str(library))
-    out = run([BINDELTA, "assets", "list", "--category", "horse"], env=env)
+    env = {"BINDELTA_LIBRARY": library}
+    out = run_cli(["assets", "list", "--category", "horse"], env)
     assert out.returncode == 2 and out.stderr.count("\n") == 1 and "valid: aeroplane" in out.stderr
-    out = run([BINDELTA, "assets", "sheet", "--out", "/tmp/x.png", "--models", "/nonexistent/model.obj"], env=env)
+    out = run_cli(["assets", "sheet", "--out", "/tmp/x.png", "--models", "/nonexistent/model.obj"], env)
     assert out.returncode == 2 and "no such file" in out.stderr
 
 
@@ -94,12 +96,12 @@ def test_quiet_and_verbose_set_what_the_library_logs(tmp_path):
     data.mkdir(parents=True)
     (data / "manifest.json").write_text("{]")
     args = ["data", "summary", "--split", "rendered", "--root", str(tmp_path / "D")]
-    plain = run([BINDELTA, *args])
+    plain = run_cli([*args])
     assert plain.returncode == 2 and plain.stderr.count("\n") == 1 and "unreadable manifest" in plain.stderr
-    loud = run([BINDELTA, "-v", *args])
+    loud = run_cli(["-v", *args])
     assert loud.returncode == 2 and loud.stderr.startswith("error: ") and "unreadable manifest" in loud.stderr
     assert "ShardError" in loud.stderr and "Traceback" in loud.stderr  # the cause, chained (raise ... from exc)
-    said = run([BINDELTA, "assets", "build", "--out", str(tmp_path / "L1"), "--variants", "1"])
-    quiet = run([BINDELTA, "-q", "assets", "build", "--out", str(tmp_path / "L2"), "--variants", "1"])
+    said = run_cli(["assets", "build", "--out", str(tmp_path / "L1"), "--variants", "1"])
+    quiet = run_cli(["-q", "assets", "build", "--out", str(tmp_path / "L2"), "--variants", "1"])
     assert said.returncode == quiet.returncode == 0, said.stderr + quiet.stderr
     assert "[   0/12] aeroplane" in said.stderr and "aeroplane" not in quiet.stderr

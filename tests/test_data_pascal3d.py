@@ -1,17 +1,14 @@
 """Pascal3D+ splits and filters as released, through the API and `bindelta data`."""
 import json
 import os
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from bindelta import geometry as g
 from bindelta.data.pascal3d import Pascal3DError, load_split
+from cli_runner import run_cli
 
-BINDELTA = str(Path(sys.executable).parent / "bindelta")
 
 
 @pytest.mark.parametrize("split", ["pascal-val", "pascal-train", "imagenet-train", "imagenet-val", "train"])
@@ -57,7 +54,7 @@ def test_bad_input(pascal3d_release, tmp_path):
 
 
 def run(*args):
-    return subprocess.run([BINDELTA, "data", *args], capture_output=True, text=True, timeout=120)
+    return run_cli(["data", *args])
 
 
 def test_cli_summary_and_list(pascal3d_release):
@@ -78,8 +75,7 @@ def test_cli_summary_and_list(pascal3d_release):
             assert k in r
         np.testing.assert_allclose(r["rotation"], g.viewpoint_to_rotation(r["azimuth"], r["elevation"], r["theta"]),
                                    atol=1e-7)
-    env_out = subprocess.run([BINDELTA, "data", "summary", "--split", "pascal-val"], capture_output=True, text=True,
-                             env={k: v for k, v in os.environ.items() if k != "BINDELTA_PASCAL3D"})
+    env_out = run_cli(["data", "summary", "--split", "pascal-val"], {"BINDELTA_PASCAL3D": None})
     assert env_out.returncode == 2 and "pass --root or set BINDELTA_PASCAL3D" in env_out.stderr
 
 

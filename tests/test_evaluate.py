@@ -1,8 +1,5 @@
 """Evaluation in the paper's terms: the metric, eval/compare/predict on rendered and Pascal3D+ data."""
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,8 +7,8 @@ from PIL import Image
 
 from bindelta import geometry as g
 from bindelta.evaluate.metrics import angle_errors_deg
+from cli_runner import run_cli
 
-BINDELTA = str(Path(sys.executable).parent / "bindelta")
 CATS = ["car", "bottle", "chair"]
 
 
@@ -65,8 +62,8 @@ def test_eval_rendered_writes_everything(trained):
 def test_eval_pascal_val_prints_the_papers_row(trained, pascal3d_release):
     base, _ = trained
     root, _ = pascal3d_release
-    out = subprocess.run([BINDELTA, "eval", "--split", "pascal-val", "--root", str(root), "--checkpoint",
-                          str(base / "rg"), "--no-pictures"], capture_output=True, text=True, timeout=300)
+    out = run_cli(["eval", "--split", "pascal-val", "--root", str(root), "--checkpoint",
+                  str(base / "rg"), "--no-pictures"])
     assert out.returncode == 0, out.stderr
     paper_row = [l for l in out.stdout.splitlines() if l.startswith("MedErr (paper)")][0]
     assert paper_row.split()[2:4] == ["5.2", "11.6"]  # R_G's published car and chair MedErr
@@ -80,15 +77,15 @@ def test_eval_pascal_val_prints_the_papers_row(trained, pascal3d_release):
 def test_compare_and_bad_eval_input(trained, tmp_path):
     base, data = trained
     for run in ("mp", "rg"):
-        subprocess.run([BINDELTA, "eval", "--split", "rendered", "--root", str(data), "--checkpoint", str(base / run),
-                        "--no-pictures"], capture_output=True, text=True, check=True, timeout=300)
-    out = subprocess.run([BINDELTA, "compare", str(base / "mp"), str(base / "rg"), "--split", "rendered", "--out",
-                          str(tmp_path / "cmp")], capture_output=True, text=True, timeout=120)
+        run_cli(["eval", "--split", "rendered", "--root", str(data), "--checkpoint", str(base / run),
+                "--no-pictures"]).check_returncode()
+    out = run_cli(["compare", str(base / "mp"), str(base / "rg"), "--split", "rendered", "--out",
+                  str(tmp_path / "cmp")])
     assert out.returncode == 0, out.stderr
     assert "M_P+" in out.stdout and "R_G" in out.stdout and "±" in out.stdout
     assert (tmp_path / "cmp" / "models.png").is_file()
-    out = subprocess.run([BINDELTA, "eval", "--split", "rendered", "--root", str(data), "--checkpoint",
-                          str(tmp_path / "nothing")], capture_output=True, text=True)
+    out = run_cli(["eval", "--split", "rendered", "--root", str(data), "--checkpoint",
+                  str(tmp_path / "nothing")])
     assert out.returncode == 2 and "no checkpoint.pt" in out.stderr
 
 
@@ -99,16 +96,15 @@ def test_predict_with_top_k_and_overlay(trained, tmp_path):
     s = load_rendered(data, ["car"], models="test")[0]
     photo = tmp_path / "car.jpg"
     photo.write_bytes(s.read_image_bytes())
-    out = subprocess.run([BINDELTA, "predict", str(photo), "--category", "car", "--checkpoint", str(base / "mp" / "trial-0"),
-                          "--top-k", "3", "--overlay", str(tmp_path / "o.png"), "--json"], capture_output=True, text=True,
-                         timeout=300)
+    out = run_cli(["predict", str(photo), "--category", "car", "--checkpoint", str(base / "mp" / "trial-0"),
+                  "--top-k", "3", "--overlay", str(tmp_path / "o.png"), "--json"])
     assert out.returncode == 0, out.stderr
     r = json.loads(out.stdout)
     np.testing.assert_allclose(g.viewpoint_to_rotation(r["azimuth"], r["elevation"], r["theta"]), r["rotation"], atol=1e-6)
     assert len(r["top_k"]) == 3 and r["top_k"][0]["probability"] >= r["top_k"][1]["probability"]
     assert Image.open(tmp_path / "o.png").size == (32, 32)
-    text = subprocess.run([BINDELTA, "predict", str(photo), "--category", "car", "--checkpoint",
-                           str(base / "rg")], capture_output=True, text=True).stdout
+    text = run_cli(["predict", str(photo), "--category", "car", "--checkpoint",
+                   str(base / "rg")]).stdout
     assert "azimuth" in text and "axis-angle" in text and "R " in text
 
 
@@ -123,7 +119,7 @@ def test_predict_bad_input_exits_2(trained, tmp_path, args, match):
     Image.new("RGB", (32, 32)).save(tmp_path / "photo.jpg")
     (tmp_path / "notimage.jpg").write_text("hello")
     args = [str(tmp_path / args[0])] + args[1:]
-    out = subprocess.run([BINDELTA, "predict", *args, "--checkpoint", str(base / "rg")], capture_output=True, text=True)
+    out = run_cli(["predict", *args, "--checkpoint", str(base / "rg")])
     assert out.returncode == 2 and match in out.stderr and out.stderr.count("\n") == 1
 
 
@@ -159,18 +155,17 @@ def test_compare_and_predict_on_a_pascal3d_tree(trained, pascal3d_release, tmp_p
     base, _ = trained
     root, _ = pascal3d_release
     for run in ("mp", "rg"):
-        out = subprocess.run([BINDELTA, "eval", "--split", "pascal-val", "--root", str(root), "--checkpoint",
-                              str(base / run), "--no-pictures", "--json"], capture_output=True, text=True, timeout=300)
+        out = run_cli(["eval", "--split", "pascal-val", "--root", str(root), "--checkpoint",
+                      str(base / run), "--no-pictures", "--json"])
         assert out.returncode == 0, out.stderr
         assert json.loads(out.stdout)["split"] == "pascal-val"
-    out = subprocess.run([BINDELTA, "compare", str(base / "mp"), str(base / "rg")], capture_output=True, text=True)
+    out = run_cli(["compare", str(base / "mp"), str(base / "rg")])
     assert out.returncode == 0 and "M_P+" in out.stdout and "car" in out.stdout
     s = load_split(root, "pascal-val", ["car"]).samples[0]
     x1, y1, x2, y2 = s.bbox
     box = f"{x1 - 1:g},{y1 - 1:g},{x2:g},{y2:g}"
-    out = subprocess.run([BINDELTA, "predict", str(s.image), "--category", "car", "--checkpoint",
-                          str(base / "mp" / "trial-1"), "--bbox", box, "--json", "--overlay", str(tmp_path / "o.png")],
-                         capture_output=True, text=True, timeout=300)
+    out = run_cli(["predict", str(s.image), "--category", "car", "--checkpoint",
+                  str(base / "mp" / "trial-1"), "--bbox", box, "--json", "--overlay", str(tmp_path / "o.png")])
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout)["bbox"] == [x1 - 1, y1 - 1, x2, y2]
     assert Image.open(tmp_path / "o.png").size == (64, 48)

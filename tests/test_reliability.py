@@ -15,13 +15,21 @@ import torch
 from PIL import Image
 
 from bindelta.errors import FolderLock, LockError
+from cli_runner import run_cli
 
 BINDELTA = str(Path(sys.executable).parent / "bindelta")
 
 
-def run(args, env=None, **kw):
+def run(args, env=None):
+    """``bindelta ARGS`` in this process (tests/cli_runner.py: the console script's main, its
+    exit code and streams, without a new process's ~5 s of imports)."""
+    return run_cli(args, env)
+
+
+def run_process(args, env=None):
+    """``bindelta ARGS`` as a new process: for what only a fresh process shows."""
     return subprocess.run([BINDELTA, *map(str, args)], capture_output=True, text=True, timeout=600,
-                          env={**os.environ, **(env or {})}, **kw)
+                          env={**os.environ, **(env or {})})
 
 
 def one_line(out, code: int, *words):
@@ -445,11 +453,11 @@ def test_no_warning_is_printed_before_the_one_line(data, tmp_path):
             return (os.system, ("true",))
 
     torch.save({"model": Evil(), "config": {}}, tmp_path / "evil.pt")
-    out = run(["predict", base / "photo.jpg", "--category", "car", "--checkpoint", tmp_path / "evil.pt"], env)
+    out = run_process(["predict", base / "photo.jpg", "--category", "car", "--checkpoint", tmp_path / "evil.pt"], env)
     one_line(out, 2, "loads safely")
     assert len(out.stderr.strip().splitlines()) == 1, out.stderr
     (tmp_path / "nan.obj").write_text("v nan 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 2 3 4\n")
-    out = run(["render", "--category", "car", "--n", "2", "--size", "32", "--models", tmp_path / "nan.obj",
+    out = run_process(["render", "--category", "car", "--n", "2", "--size", "32", "--models", tmp_path / "nan.obj",
                "--out", tmp_path / "r"], env)
     # the product's own "warning: skipped model" line names the file; no Python warning with its source line
     assert out.returncode == 2 and "Warning" not in out.stderr, out.stderr

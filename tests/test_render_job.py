@@ -22,6 +22,7 @@ from bindelta.assets.loaders import load_model
 from bindelta.assets.lookup import ModelsError
 from bindelta.render.job import RenderConfig, RenderJobError, run_render_job
 from bindelta.shards import read_manifest, read_member
+from cli_runner import run_cli
 
 BINDELTA = str(Path(sys.executable).parent / "bindelta")
 
@@ -383,9 +384,8 @@ def test_one_folder_a_model_with_frame_files(library, tmp_path):
     lm = load_model(ms["car"].models["car_long"].path)
     v = np.concatenate([g.vertices for g in lm.scene.geometry.values()])
     assert np.argmax(np.ptp(v, 0)) == 1
-    out = subprocess.run([BINDELTA, "render", "--models", str(root), "--category", "all", "--n", "2", "--size", "32",
-                          "--workers", "1", "--out", str(tmp_path / "cli")], capture_output=True, text=True,
-                         env={**os.environ, "BINDELTA_LIBRARY": str(library)}, timeout=300)
+    out = run_cli(["render", "--models", root, "--category", "all", "--n", "2", "--size", "32", "--workers", "1",
+                   "--out", tmp_path / "cli"], {"BINDELTA_LIBRARY": library})
     assert out.returncode == 0, out.stderr
     assert "holds models of 2 categories: bottle, car" in out.stderr
     assert sorted(p.name for p in (tmp_path / "cli").iterdir() if p.is_dir()) == ["bottle", "car"]

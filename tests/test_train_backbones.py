@@ -1,6 +1,4 @@
 """train/backbones.py: the registry, and the bundled EfficientNet-Lite0 is the ImageNet network."""
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -8,6 +6,7 @@ import pytest
 import torch
 
 from bindelta.train.backbones import BACKBONES, BackboneError, build, describe, get_backbone, lite_state_dict
+from cli_runner import run_cli
 
 REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference"
 
@@ -34,8 +33,7 @@ def test_lite0_weights_are_bundled_and_listed():
     row = {r["name"]: r for r in describe()}["efficientnet_lite0"]
     assert row["features"] == 1280 and row["mean"] == (0.5, 0.5, 0.5) and row["std"] == (0.5, 0.5, 0.5)
     assert "ImageNet, bundled" in row["weights"] and row["here"] and Path(row["here"]).is_file()
-    out = subprocess.run([str(Path(sys.executable).parent / "bindelta"), "train", "--list-backbones"],
-                         capture_output=True, text=True)
+    out = run_cli(["train", "--list-backbones"])
     assert out.returncode == 0
     line = [l for l in out.stdout.splitlines() if l.startswith("efficientnet_lite0 ")][0]
     assert "ImageNet, bundled" in line and "here:" in line
