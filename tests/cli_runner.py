@@ -13,8 +13,8 @@ modules a command imports (test_render_job.py's start-up test), signals and kill
 parents (render workers, folder locks, kill -9 and resume), torchrun and Ray.
 
 After each call the process is put back as a new one would leave it: the environment, the
-``bindelta`` logger (the CLI installs its handler and level on it), the render worker's
-kept GL context and the models kept from checking them.
+``bindelta`` logger (the CLI installs its handler and level on it), ``-v``, the render
+worker's kept GL context and the models kept from checking them.
 """
 from __future__ import annotations
 
@@ -61,6 +61,7 @@ def run_cli(args, env: dict | None = None) -> subprocess.CompletedProcess:
         logger.handlers[:] = saved_logger[0]
         logger.setLevel(saved_logger[1])
         logger.propagate = saved_logger[2]
+        cli._VERBOSE["on"] = False  # set by -v; a call that stops before the CLI's callback keeps no earlier -v
         close_renderer()
         CHECKED.clear()
     return subprocess.CompletedProcess(argv, code, out.getvalue(), err.getvalue())
