@@ -73,7 +73,7 @@ def test_assets_list_build_check_and_sheet(library, tmp_path):
     assert out.returncode == 0 and "bit-for-bit identical" in out.stdout, out.stdout + out.stderr
     sheet = tmp_path / "sheet.png"
     out = run_cli(["assets", "sheet", "--out", str(sheet), "--category", "bottle", "--views", "front,above",
-               "--size", "48"], env)
+                   "--size", "48"], env)
     assert out.returncode == 0, out.stderr
     from PIL import Image
 
@@ -81,11 +81,11 @@ def test_assets_list_build_check_and_sheet(library, tmp_path):
     assert w > 8 * 48 and h > 48 * 2  # 10 bottles x 2 views
 
 
-def test_assets_errors_are_one_line(library):
+def test_assets_errors_are_one_line(library, tmp_path):
     env = {"BINDELTA_LIBRARY": library}
     out = run_cli(["assets", "list", "--category", "horse"], env)
     assert out.returncode == 2 and out.stderr.count("\n") == 1 and "valid: aeroplane" in out.stderr
-    out = run_cli(["assets", "sheet", "--out", "/tmp/x.png", "--models", "/nonexistent/model.obj"], env)
+    out = run_cli(["assets", "sheet", "--out", tmp_path / "x.png", "--models", tmp_path / "none" / "model.obj"], env)
     assert out.returncode == 2 and "no such file" in out.stderr
 
 
