@@ -306,8 +306,6 @@ def check_config(config: RenderConfig) -> RenderConfig:
 
 def run_render_job(config: RenderConfig, progress_bar: bool = True) -> dict[str, sh.Manifest]:
     """Render every category of ``config``; returns {category: its manifest}."""
-    from contextlib import ExitStack
-
     config = check_config(config)
     from bindelta.render.backend import backend_library_problem, select_backend
 
@@ -320,6 +318,16 @@ def run_render_job(config: RenderConfig, progress_bar: bool = True) -> dict[str,
 
         with OffscreenRenderer(8, 8, backend=backend):
             pass
+    try:
+        return _render_planned(config, progress_bar)
+    finally:
+        CHECKED.clear()  # the models resolve_models kept, also when a later category's planning failed
+
+
+def _render_planned(config: RenderConfig, progress_bar: bool) -> dict[str, sh.Manifest]:
+    """run_render_job's work once the backend is checked: plan each category, render, write."""
+    from contextlib import ExitStack
+
     with ExitStack() as stack:
         plans, writers = {}, {}
         for c in config.categories:
@@ -349,7 +357,6 @@ def run_render_job(config: RenderConfig, progress_bar: bool = True) -> dict[str,
             else:
                 workers.run_processes(all_tasks, config.workers, finish, bar)
         finally:
-            CHECKED.clear()
             bar.close()
             elapsed = time.perf_counter() - t0
             for manifest, tasks in plans.values():  # the writers list every shard that reached the disk on close

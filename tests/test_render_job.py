@@ -293,6 +293,9 @@ def test_models_folder_of_categories(library, tmp_path):
     assert list(ms["bottle"].models) == ["01"]
     with pytest.raises(ModelsError, match="no models for chair"):
         job(tmp_path / "three", library, models=str(cad), categories=["car", "chair"], n=2)
+    from bindelta.assets.lookup import CHECKED
+
+    assert not CHECKED  # the cars loaded to check them are not kept after chair's planning failed
 
 
 def test_box_crops_random_materials_and_library_variants(library, tmp_path):
