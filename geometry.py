@@ -46,9 +46,11 @@ __all__ = [
     "rotation_to_viewpoint",
     "camera_centre",
     "camera_pose",
+    "pose_from_rotation",
     "project",
     "intrinsics",
     "extrinsics",
+    "extrinsics_from_rotation",
     "hat",
     "vee",
     "so3_exp",
@@ -314,8 +316,13 @@ def camera_pose(azimuth: Array, elevation: Array, theta: Array, distance: Array,
     when the mesh sits in the object frame at the world origin.
     """
     R = viewpoint_to_rotation(azimuth, elevation, theta, degrees)
-    ops, R = _backend(R)
-    C = camera_centre(azimuth, elevation, distance, degrees)
+    return pose_from_rotation(R, camera_centre(azimuth, elevation, distance, degrees))
+
+
+def pose_from_rotation(R: Array, C: Array) -> Array:
+    """:func:`camera_pose` from the viewpoint's rotation R (..., 3, 3) and camera centre
+    C (..., 3) already computed (the same values, for a caller that needs R and C too)."""
+    ops, R, C = _backend(R, C)
     top = ops.cat([_transpose(R), C[..., :, None]], -1)
     bottom = ops.lib.zeros_like(top[..., :1, :])
     bottom[..., 0, 3] = 1.0
@@ -369,8 +376,13 @@ def extrinsics(azimuth: Array, elevation: Array, theta: Array, distance: Array, 
     :func:`project` does.
     """
     R = viewpoint_to_rotation(azimuth, elevation, theta, degrees)
-    ops, R = _backend(R)
-    C = camera_centre(azimuth, elevation, distance, degrees)
+    return extrinsics_from_rotation(R, camera_centre(azimuth, elevation, distance, degrees))
+
+
+def extrinsics_from_rotation(R: Array, C: Array):
+    """:func:`extrinsics` from the viewpoint's rotation R (..., 3, 3) and camera centre
+    C (..., 3) already computed: (R_cv, t_cv), the same values."""
+    ops, R, C = _backend(R, C)
     flip = ops.lib.ones_like(R[..., :, 0])
     flip[..., 1:] = -1.0
     R_cv = R * flip[..., :, None]

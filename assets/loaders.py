@@ -144,7 +144,8 @@ def default_frame(path: Path) -> str:
     return "pascal3d"
 
 
-def _split_mat_ref(path: str | Path) -> tuple[Path, int | None]:
+def split_mat_ref(path: str | Path) -> tuple[Path, int | None]:
+    """(file, entry) of a model reference: ``CAD/car.mat#3`` -> (CAD/car.mat, 3); else (path, None)."""
     s = str(path)
     if "#" in s:
         base, _, idx = s.rpartition("#")
@@ -184,7 +185,7 @@ def list_models(path: str | Path) -> list[str]:
     In a ShapeNetCore model folder only its main mesh counts (``model_normalized.obj``
     or ``model.obj``), not the extra files beside it.
     """
-    p, idx = _split_mat_ref(path)
+    p, idx = split_mat_ref(path)
     if idx is not None:
         if not p.is_file():
             raise AssetError(f"{p}: no such file")
@@ -219,7 +220,7 @@ def list_models(path: str | Path) -> list[str]:
     return found
 
 
-def _missing_textures(obj_path: Path) -> list[str]:
+def missing_textures(obj_path: Path) -> list[str]:
     """Texture files an OBJ's MTL names but that do not exist, as warning lines."""
     out = []
     try:
@@ -270,7 +271,7 @@ def _read_file(p: Path, idx: int | None):
     if p.suffix.lower() not in MESH_SUFFIXES:
         raise AssetError(f"{p}: unsupported model format {p.suffix!r}; use one of {', '.join(MESH_SUFFIXES)} or .mat")
     if p.suffix.lower() == ".obj":
-        notes += _missing_textures(p)
+        notes += missing_textures(p)
     return _load_trimesh_scene(p), str(p), notes
 
 
@@ -306,7 +307,7 @@ def load_model(path: str | Path, frame: str | None = None, normalise: bool = Tru
     """
     import trimesh
 
-    p, idx = _split_mat_ref(path)
+    p, idx = split_mat_ref(path)
     if not p.is_file():
         raise AssetError(f"{p}: no such file")
     frame = frame or default_frame(p)

@@ -11,7 +11,9 @@ Splits: the library's own (70 train / 30 held out of every 100); a user's models
 the same way by their order (:func:`bindelta.assets.library.split_of`).
 
 Models loaded to check them can be kept (:data:`CHECKED`, at most KEEP_CHECKED_FACES
-faces) for a process that renders them itself, which then does not read them twice.
+faces) for a process that renders them itself, which then does not read them twice. A
+file whose bytes were checked before is not loaded again to check it
+(:mod:`bindelta.assets.check_cache`): its renderer loads it when a sample first shows it.
 """
 from __future__ import annotations
 
@@ -22,7 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from bindelta import CATEGORIES
-from bindelta.assets.loaders import AssetError, LoadedModel, list_models, load_model
+from bindelta.assets import check_cache
+from bindelta.assets.loaders import (AssetError, LoadedModel, default_frame, list_models, load_model,
+                                     missing_textures, split_mat_ref)
 
 log = logging.getLogger(__name__)
 
@@ -132,7 +136,8 @@ def resolve_models(category: str, models: str | None = None, *, several: bool = 
     ``models`` None: the bundled library (built when missing; ``library`` its folder,
     ``variants`` its first N models per category). Otherwise the user's file or folder
     (``several``: the job renders several categories, so a folder is read as one of
-    categories). Every file is loaded once here to check it: an unusable file is skipped
+    categories). Every file is loaded once here to check it (or its earlier check recalled,
+    :mod:`bindelta.assets.check_cache`): an unusable file is skipped
     with one logged warning; no usable model is a :class:`ModelsError`. ``keep``: keep the
     loaded models in :data:`CHECKED` for this process's renderer.
     """
@@ -148,20 +153,36 @@ def resolve_models(category: str, models: str | None = None, *, several: bool = 
     kept_faces = sum(m.faces for m in CHECKED.values())
     for ref, mid, split, frame_of in entries:
         try:
-            lm = load_model(ref, frame=frame_of)
+            faces, to_object, frame_read, notes, lm = _check(ref, frame_of)
         except AssetError as exc:
             log.warning("skipped model: %s", exc)
             continue
-        for w in lm.warnings:
+        for w in notes:
             log.warning("%s", w)
-        if keep and kept_faces + lm.faces <= KEEP_CHECKED_FACES:
-            CHECKED[(ref, lm.frame)] = lm
-            kept_faces += lm.faces
-        refs.append(ModelRef(mid, ref, lm.frame, split, tuple(map(tuple, np.round(lm.to_object, 12).tolist())),
-                             lm.faces))
+        if keep and lm is not None and kept_faces + faces <= KEEP_CHECKED_FACES:
+            CHECKED[(ref, frame_read)] = lm
+            kept_faces += faces
+        refs.append(ModelRef(mid, ref, frame_read, split, tuple(map(tuple, np.round(to_object, 12).tolist())),
+                             faces))
     if not refs:
         raise ModelsError(f"no usable {category} model (every file was skipped; see the warnings above)")
     return refs
+
+
+def _check(ref: str, frame: str | None) -> tuple[int, np.ndarray, str, list[str], LoadedModel | None]:
+    """(faces, to_object, frame, warnings, the loaded model or None) of checking one model file:
+    from :mod:`bindelta.assets.check_cache` when these bytes were checked before (nothing
+    loaded), else the file loaded (and the result remembered). An unusable file is an AssetError."""
+    file, entry = split_mat_ref(ref)
+    resolved = frame or default_frame(file)  # the frame load_model would read it in
+    key = check_cache.check_key(file, entry, resolved) if file.is_file() else None
+    hit = check_cache.recall(key)
+    if hit is not None and hit["frame"] == resolved:
+        notes = missing_textures(file) if file.suffix.lower() == ".obj" else []
+        return hit["faces"], np.array(hit["to_object"], dtype=np.float64), resolved, notes, None
+    lm = load_model(ref, frame=frame)
+    check_cache.remember(key, lm.faces, lm.to_object, lm.frame)
+    return lm.faces, lm.to_object, lm.frame, lm.warnings, lm
 
 
 def take_checked(path: str, frame: str | None) -> LoadedModel:

@@ -28,7 +28,8 @@ import numpy as np
 from PIL import Image
 
 from bindelta import CATEGORIES
-from bindelta.geometry import camera_centre, camera_pose, extrinsics, so3_log, viewpoint_to_rotation
+from bindelta.geometry import (camera_centre, extrinsics_from_rotation, pose_from_rotation, so3_log,
+                               viewpoint_to_rotation)
 from bindelta.render.backend import import_pyrender
 from bindelta.render.backgrounds import ProceduralBackgrounds, grey_background
 from bindelta.render.recipe import MARKER_FINISHES, SampleSpec, random_colours
@@ -111,8 +112,10 @@ class _Parts:
 
 class CropCamera(NamedTuple):
     """A sample's camera: the object's tight ``box`` and the ``crop`` window in the virtual
-    full render (focal ``f0``, principal point ``c0``, side ``w0``; edge-convention pixels), and
-    the pinhole that renders that window at the output side (``fx``, ``fy``, ``cx``, ``cy``)."""
+    full render (focal ``f0``, principal point ``c0``, side ``w0``; edge-convention pixels),
+    the pinhole that renders that window at the output side (``fx``, ``fy``, ``cx``, ``cy``),
+    and the viewpoint's rotation ``R`` (3, 3; object to camera) and camera centre ``C`` (3,)
+    (geometry.viewpoint_to_rotation, camera_centre), computed once for the pose and the label."""
 
     box: np.ndarray
     crop: np.ndarray
@@ -123,16 +126,19 @@ class CropCamera(NamedTuple):
     fy: float
     cx: float
     cy: float
+    R: np.ndarray
+    C: np.ndarray
 
 
 def crop_camera(vertices: np.ndarray, a: float, e: float, t: float, d: float, truncation, size: int) -> CropCamera:
     """The :class:`CropCamera` of a viewpoint (degrees, distance) and truncation offsets for
     a model's (V, 3) object-frame vertices at output side ``size`` (the module docstring)."""
     f0, c0, w0 = full_render_camera(d, size)
-    box = tight_box(vertices, viewpoint_to_rotation(a, e, t), camera_centre(a, e, d), f0, c0)
+    R, C = viewpoint_to_rotation(a, e, t), camera_centre(a, e, d)
+    box = tight_box(vertices, R, C, f0, c0)
     crop = crop_box(box, truncation, w0)
     sx, sy = size / (crop[2] - crop[0]), size / (crop[3] - crop[1])
-    return CropCamera(box, crop, f0, c0, w0, f0 * sx, f0 * sy, (c0 - crop[0]) * sx, (c0 - crop[1]) * sy)
+    return CropCamera(box, crop, f0, c0, w0, f0 * sx, f0 * sy, (c0 - crop[0]) * sx, (c0 - crop[1]) * sy, R, C)
 
 
 def point_light_pose(point) -> tuple[np.ndarray, float]:
@@ -181,7 +187,11 @@ class SampleRenderer:
         self.scene = deterministic_scene(pyrender.Scene(bg_color=np.zeros(4)))
         self._parts: dict[int, _Parts] = {}
         self._shown: int | None = None
-        self._light_nodes: list = []
+        # point-light nodes made once and reused (a new pyrender Node derives a quaternion
+        # from its pose, and adding or removing nodes drops the scene's cached node paths):
+        # the first len(points) of them are in the scene, in order
+        self._light_pool: list = []
+        self._lights_in_scene = 0
         self.materials = materials
         #: seconds spent per stage since construction (for benchmarks)
         self.timings: dict[str, float] = defaultdict(float)
@@ -227,16 +237,24 @@ class SampleRenderer:
         self._shown = k
 
     def _set_lights(self, spec: SampleSpec) -> list[dict]:
-        pyrender, scene = self._pyrender, self.scene
-        for node in self._light_nodes:
-            scene.remove_node(node)
-        self._light_nodes = []
+        """The spec's ambient and point lights in the scene (point lights in the spec's order,
+        the order pyrender binds and sums them); returns their description for the label."""
+        pyrender, scene, pool = self._pyrender, self.scene, self._light_pool
+        points = spec.lights.points
+        while len(pool) < len(points):
+            pool.append(pyrender.Node(light=pyrender.PointLight(color=np.ones(3), intensity=1.0)))
+        if self._lights_in_scene != len(points):
+            for node in pool[:self._lights_in_scene]:
+                scene.remove_node(node)
+            for node in pool[:len(points)]:
+                scene.add_node(node)
+            self._lights_in_scene = len(points)
         scene.ambient_light = np.full(3, spec.lights.ambient)
         out = []
-        for p in spec.lights.points:
+        for p, node in zip(points, pool):
             pose, intensity = point_light_pose(p)
-            light = pyrender.PointLight(color=np.ones(3), intensity=intensity)
-            self._light_nodes.append(scene.add(light, pose=pose))
+            node.light.intensity = intensity
+            scene.set_pose(node, pose)
             out.append({"azimuth": p.azimuth, "elevation": p.elevation, "distance": p.distance, "energy": p.energy,
                         "position": _r(pose[:3, 3])})
         return out
@@ -284,12 +302,12 @@ class SampleRenderer:
         part_colours, part_textures = self._set_materials(spec)
         a, e, t, d = spec.azimuth, spec.elevation, spec.theta, spec.distance
         camera = crop_camera(model.vertices, a, e, t, d, spec.truncation, self.size)
-        box, crop, f0, c0, w0, fx, fy, cx, cy = camera
+        fx, fy, cx, cy = camera.fx, camera.fy, camera.cx, camera.cy
         lights = self._set_lights(spec)
         k = self.ss
         t_gl = clock()
         color, depth = self.renderer.render_intrinsics(
-            self.scene, camera_pose(a, e, t, d), fx * k, fy * k, cx * k, cy * k,
+            self.scene, pose_from_rotation(camera.R, camera.C), fx * k, fy * k, cx * k, cy * k,
             znear=max(d - 0.6, 0.02), zfar=d + 0.6)
         t_composite = clock()
         bg, bg_info = self._background(spec)
@@ -312,7 +330,9 @@ class SampleRenderer:
         k x k supersampling, the k x k blocks averaged first."""
         k = self.ss
         if k == 1:  # alpha is 0 or 1: the blend of the else branch would pick one side exactly
-            return np.where(mask[..., None], color[..., :3], bg), mask
+            # (the mask repeated per channel: twice as fast here as np.where broadcasting it
+            # against the flipped read-back, the same pixels)
+            return np.where(np.repeat(mask[..., None], 3, axis=2), color[..., :3], bg), mask
         n = self.size
         color = color[..., :3].astype(np.float32).reshape(n, k, n, k, 3).mean((1, 3))
         alpha = mask.astype(np.float32).reshape(n, k, n, k).mean((1, 3))
@@ -326,9 +346,8 @@ class SampleRenderer:
         """The sample's label: its viewpoint, rotation, the saved image's OpenCV camera, crop and
         how it was lit and coloured (``camera``: :func:`crop_camera`'s tuple)."""
         a, e, t, d = spec.azimuth, spec.elevation, spec.theta, spec.distance
-        box, crop, f0, c0, w0, fx, fy, cx, cy = camera
-        R = viewpoint_to_rotation(a, e, t)
-        R_cv, t_cv = extrinsics(a, e, t, d)
+        box, crop, f0, c0, w0, fx, fy, cx, cy, R, C = camera
+        R_cv, t_cv = extrinsics_from_rotation(R, C)
         K = np.array([[fx, 0.0, cx - 0.5], [0.0, fy, cy - 0.5], [0.0, 0.0, 1.0]])  # OpenCV: pixel centres at integers
         return Label(
             key=key, category=spec.category, model_id=model_id, index=spec.index,

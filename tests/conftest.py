@@ -1,12 +1,18 @@
 """Shared test fixtures. Tests render with the real OSMesa backend (offscreen, CPU)."""
+import atexit
 import logging
 import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+if "BINDELTA_CACHE" not in os.environ:  # the model-check cache of this test process, not the user's ~/.cache
+    os.environ["BINDELTA_CACHE"] = tempfile.mkdtemp(prefix="bindelta-test-cache-")
+    atexit.register(shutil.rmtree, os.environ["BINDELTA_CACHE"], True)
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the tests' helpers (cli_runner) import by name
 
 REPO = Path(__file__).resolve().parents[1]

@@ -1,0 +1,136 @@
+"""What checking a model file found, remembered by the file's content.
+
+:func:`bindelta.assets.lookup.resolve_models` loads every model file to check it and to
+record its face count and ``to_object`` transform. For the bundled library that is
+100 OBJ parses a category before the first image (about 2 s here, and trimesh's
+import, 1-2 s more), repeated by every job, and thrown away by a job whose worker
+processes load the models again. A file whose bytes were checked before need not be
+parsed again to be known good: this cache keeps, per checked file, its face count,
+its ``to_object`` (float64, exactly) and its frame, under a key that covers
+everything the result depends on:
+
+* the model file's bytes (a ``file.mat#k`` entry: the file's bytes and ``k``);
+* for an OBJ, the bytes of every material library it names and of every texture
+  those name (and which of them are missing);
+* the frame it is read in, :data:`LOADER_VERSION`, and trimesh's version.
+
+Only successful checks are kept; a file that failed is loaded (and fails, with its
+line) every time. The warnings a check prints (missing textures) are found again
+from the files each time (``bindelta.assets.loaders.missing_textures``), not kept.
+
+Where: ``$BINDELTA_CACHE/checked-models/`` when ``BINDELTA_CACHE`` is set (``off``
+turns the cache off), else ``$XDG_CACHE_HOME/bindelta/`` or ``~/.cache/bindelta/``.
+One small JSON file per key, written atomically (a temporary file renamed), so
+concurrent jobs and an interrupted one leave no partial entry; a cache that cannot
+be written or read is skipped (the file is then parsed as without it). JSON only:
+nothing here unpickles anything.
+"""
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import logging
+import os
+import re
+import tempfile
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+#: bump when load_model's faces or to_object for the same bytes would change
+LOADER_VERSION = 1
+ENV_VAR = "BINDELTA_CACHE"
+_MTLLIB = re.compile(rb"^\s*mtllib\s+(.+?)\s*$", re.M)
+_MAP = re.compile(rb"^\s*(?:map_\w+|bump|disp|decal|norm)\s+(?:-\S+\s+\S+\s+)*(.+?)\s*$", re.M)
+
+
+def cache_dir() -> Path | None:
+    """The folder of checked-model entries, or None when the cache is off."""
+    env = os.environ.get(ENV_VAR)
+    if env is not None and env.strip().lower() in ("off", "0", "none", ""):
+        return None
+    if env:
+        root = Path(env).expanduser()
+    else:
+        root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "bindelta"
+    return root / "checked-models"
+
+
+@functools.lru_cache(maxsize=1)
+def _trimesh_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("trimesh")
+    except PackageNotFoundError:
+        return "none"
+
+
+def _obj_dependencies(obj: Path, data: bytes) -> list[Path]:
+    """The material libraries an OBJ names and the textures they name, in order (present or not)."""
+    out = []
+    for name in _MTLLIB.findall(data):
+        mtl = obj.parent / name.decode("utf-8", "replace")
+        out.append(mtl)
+        try:
+            text = mtl.read_bytes()
+        except OSError:
+            continue
+        out += [mtl.parent / t.decode("utf-8", "replace") for t in _MAP.findall(text)]
+    return out
+
+
+def check_key(file: Path, entry: int | None, frame: str, normalise: bool = True) -> str | None:
+    """The cache key of checking ``file`` (entry ``entry`` of a .mat) in ``frame``, or None
+    when the file cannot be read (then it is loaded, and its error said, as without a cache)."""
+    h = hashlib.sha256()
+    try:
+        data = file.read_bytes()
+    except OSError:
+        return None
+    h.update(f"bindelta-check {LOADER_VERSION} trimesh {_trimesh_version()} frame {frame} "
+             f"normalise {normalise} entry {entry}\n".encode())
+    h.update(hashlib.sha256(data).digest())
+    if file.suffix.lower() == ".obj":
+        for dep in _obj_dependencies(file, data):
+            try:
+                digest = hashlib.sha256(dep.read_bytes()).hexdigest()
+            except OSError:
+                digest = "missing"
+            h.update(f"\n{dep.name} {digest}".encode())
+    return h.hexdigest()
+
+
+def recall(key: str | None) -> dict | None:
+    """The entry kept for ``key`` ({'faces', 'to_object' (4x4 nested lists), 'frame'}), or None."""
+    folder = cache_dir()
+    if key is None or folder is None:
+        return None
+    try:
+        entry = json.loads((folder / f"{key}.json").read_text())
+        if isinstance(entry.get("faces"), int) and len(entry.get("to_object", ())) == 4 and entry.get("frame"):
+            return entry
+    except (OSError, ValueError, AttributeError):
+        pass
+    return None
+
+
+def remember(key: str | None, faces: int, to_object, frame: str) -> None:
+    """Keep a successful check under ``key`` (silently nothing when the cache cannot be written)."""
+    folder = cache_dir()
+    if key is None or folder is None:
+        return
+    entry = {"faces": int(faces), "to_object": [[float(x) for x in row] for row in to_object], "frame": frame}
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".json")
+        try:
+            with os.fdopen(fd, "w") as f:
+                json.dump(entry, f)
+            os.replace(tmp, folder / f"{key}.json")
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+    except OSError as exc:
+        log.debug("model check cache not written (%s)", exc)
