@@ -32,7 +32,6 @@ import hashlib
 import json
 import logging
 import os
-import re
 import tempfile
 from pathlib import Path
 
@@ -41,12 +40,13 @@ log = logging.getLogger(__name__)
 #: bump when load_model's faces or to_object for the same bytes would change
 LOADER_VERSION = 1
 ENV_VAR = "BINDELTA_CACHE"
-_MTLLIB = re.compile(rb"^\s*mtllib\s+(.+?)\s*$", re.M)
-_MAP = re.compile(rb"^\s*(?:map_\w+|bump|disp|decal|norm)\s+(?:-\S+\s+\S+\s+)*(.+?)\s*$", re.M)
+#: the MTL statements that name a file the loaded model depends on
+_MAPS = ("map_Kd", "map_Ka", "map_Ks", "map_Ns", "map_d", "map_bump", "bump", "map_Pr", "map_Pm", "norm", "disp")
 
 
-def cache_dir() -> Path | None:
-    """The folder of checked-model entries, or None when the cache is off."""
+def cache_dir(kind: str = "checked-models") -> Path | None:
+    """The folder of one kind of cache entry (``checked-models`` here; ``render-models``:
+    bindelta.render.model_cache), or None when the cache is off."""
     env = os.environ.get(ENV_VAR)
     if env is not None and env.strip().lower() in ("off", "0", "none", ""):
         return None
@@ -54,7 +54,24 @@ def cache_dir() -> Path | None:
         root = Path(env).expanduser()
     else:
         root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "bindelta"
-    return root / "checked-models"
+    return root / kind
+
+
+def write_atomically(path: Path, write) -> None:
+    """``write(file object)`` into a temporary file beside ``path``, then renamed onto it (so a
+    reader never sees a partial entry); an OSError is logged at debug level and dropped."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=path.suffix)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                write(f)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+    except OSError as exc:
+        log.debug("cache entry %s not written (%s)", path, exc)
 
 
 @functools.lru_cache(maxsize=1)
@@ -69,15 +86,17 @@ def _trimesh_version() -> str:
 
 def _obj_dependencies(obj: Path, data: bytes) -> list[Path]:
     """The material libraries an OBJ names and the textures they name, in order (present or not)."""
+    from bindelta.assets.loaders import directive_values, texture_file
+
     out = []
-    for name in _MTLLIB.findall(data):
-        mtl = obj.parent / name.decode("utf-8", "replace")
+    for name in directive_values(data.decode("utf-8", "replace"), "mtllib"):
+        mtl = obj.parent / name
         out.append(mtl)
         try:
-            text = mtl.read_bytes()
+            text = mtl.read_text(errors="replace")
         except OSError:
             continue
-        out += [mtl.parent / t.decode("utf-8", "replace") for t in _MAP.findall(text)]
+        out += [mtl.parent / texture_file(v) for kind in _MAPS for v in directive_values(text, kind)]
     return out
 
 
@@ -122,15 +141,4 @@ def remember(key: str | None, faces: int, to_object, frame: str) -> None:
     if key is None or folder is None:
         return
     entry = {"faces": int(faces), "to_object": [[float(x) for x in row] for row in to_object], "frame": frame}
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".json")
-        try:
-            with os.fdopen(fd, "w") as f:
-                json.dump(entry, f)
-            os.replace(tmp, folder / f"{key}.json")
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-    except OSError as exc:
-        log.debug("model check cache not written (%s)", exc)
+    write_atomically(folder / f"{key}.json", lambda f: f.write(json.dumps(entry).encode()))

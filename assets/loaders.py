@@ -220,6 +220,27 @@ def list_models(path: str | Path) -> list[str]:
     return found
 
 
+def directive_values(text: str, word: str) -> list[str]:
+    """The value of every ``word VALUE`` line of an OBJ or MTL text (spaces or tabs may lead),
+    in order: ``directive_values(obj_text, "mtllib")``. (str.find, not a multi-line regex:
+    that took 2 ms on a library car's 190 kB.)"""
+    out, start = [], 0
+    while (i := text.find(word, start)) != -1:
+        start = i + len(word)
+        if text[text.rfind("\n", 0, i) + 1:i].strip(" \t") or text[start:start + 1] not in (" ", "\t"):
+            continue  # not at the start of its line, or a longer word
+        end = text.find("\n", start)
+        value = text[start:len(text) if end == -1 else end].strip(" \t\r")
+        if value:
+            out.append(value)
+    return out
+
+
+def texture_file(map_value: str) -> str:
+    """The file of an MTL ``map_*`` value, its leading ``-option value`` pairs dropped."""
+    return re.match(r"(?:-\S+\s+\S+\s+)*(.+?)\s*$", map_value).group(1)
+
+
 def missing_textures(obj_path: Path) -> list[str]:
     """Texture files an OBJ's MTL names but that do not exist, as warning lines."""
     out = []
@@ -227,12 +248,12 @@ def missing_textures(obj_path: Path) -> list[str]:
         text = obj_path.read_text(errors="replace")
     except OSError:
         return out
-    for mtl_name in re.findall(r"^\s*mtllib\s+(.+?)\s*$", text, re.M):
+    for mtl_name in directive_values(text, "mtllib"):
         mtl = obj_path.parent / mtl_name
         if not mtl.is_file():
             out.append(f"{obj_path}: material library {mtl_name} not found; using plain grey")
             continue
-        for tex in re.findall(r"^\s*map_Kd\s+(?:-\S+\s+\S+\s+)*(.+?)\s*$", mtl.read_text(errors="replace"), re.M):
+        for tex in map(texture_file, directive_values(mtl.read_text(errors="replace"), "map_Kd")):
             if not (mtl.parent / tex).is_file():
                 out.append(f"{mtl}: texture {tex} not found; using its base colour")
     return out

@@ -23,13 +23,21 @@ bundled car models (100) at ``--size``:
   it says how much of the gap is the content (a crop shades most of the image, with
   three lights on average) and how much bindelta's own work;
 * **bindelta render** with 1 worker and with 2 workers (``run_render_job``: render,
-  truncation crop, background composite, JPEG, labels, shard write).
+  truncation crop, background composite, JPEG, labels, shard write), as every job after a
+  category's first: its models checked and converted before, in bindelta's model caches
+  (assets/check_cache.py, render/model_cache.py; a folder of this run, never the user's);
+* **bindelta render, 1 worker, first job**: the same job run first, on the empty caches
+  (every model parsed to check it and to draw it, and kept), once.
+
+The plain loops and the two later jobs run ``--repeat`` times (default 3) in turn, and
+each figure is the median (this machine's speed varies by 20% from run to run).
 
 Then, in one process after a warm-up shard: milliseconds per image by stage (the
 target: stages outside GL <= 25% of GL), for llvmpipe at 1 and at 2 threads
 (``LP_NUM_THREADS``), with the share of pixels on the object and the shader programs
 compiled after the first frames (target 0); and the start-up of
-``bindelta render --n 1`` (and whether it imported torch).
+``bindelta render --n 1`` with the caches filled and with ``BINDELTA_CACHE=off`` (and
+whether it imported torch).
 
 Targets (issue 28, this 2-core machine): 1 worker >= 1.0x the plain loop; 2 workers >=
 1.6x 1 worker. Writes benchmarks/results/render_throughput.{json,md}, one entry per
@@ -205,27 +213,43 @@ def timed(code: str, *args, env: dict | None = None) -> tuple[float, dict, str]:
     return wall, (json.loads(lines[-1]) if lines else {}), out.stderr
 
 
-def measure(n: int, size: int, stage_n: int) -> dict:
+def measure(n: int, size: int, stage_n: int, repeat: int) -> dict:
+    """Every figure of the module docstring; the timed runs ``repeat`` times, in turn, each the median."""
+    from statistics import median
+
     with tempfile.TemporaryDirectory() as tmp:
         for d in ("plain", "fixed", "views"):
             os.makedirs(f"{tmp}/{d}")
-        plain_s, plain, _ = timed(PLAIN, n, size, f"{tmp}/plain")
-        fixed_s, _, _ = timed(PLAIN, n, size, f"{tmp}/fixed", env={"FIXED": "1"})
-        views_s, views, _ = timed(PLAIN_AT_OUR_VIEWS, n, size, f"{tmp}/views")
-        one_s, _, _ = timed(OURS, n, size, f"{tmp}/one", 1)
-        two_s, _, _ = timed(OURS, n, size, f"{tmp}/two", 2)
-        stages = {t: timed(STAGES, stage_n, size, f"{tmp}/stages{t}", env={"LP_NUM_THREADS": str(t)})[1]
+        # bindelta's model caches (assets/check_cache.py, render/model_cache.py) in a folder of
+        # this run: the first job finds it empty (every model parsed, and kept), later jobs full
+        cache = {"BINDELTA_CACHE": f"{tmp}/cache"}
+        first_s = timed(OURS, n, size, f"{tmp}/first", 1, env=cache)[0]
+        runs = {"plain": [], "fixed": [], "views": [], "one": [], "two": []}
+        for r in range(repeat):
+            wall, plain, _ = timed(PLAIN, n, size, f"{tmp}/plain")
+            runs["plain"].append(wall)
+            runs["fixed"].append(timed(PLAIN, n, size, f"{tmp}/fixed", env={"FIXED": "1"})[0])
+            wall, views, _ = timed(PLAIN_AT_OUR_VIEWS, n, size, f"{tmp}/views")
+            runs["views"].append(wall)
+            runs["one"].append(timed(OURS, n, size, f"{tmp}/one{r}", 1, env=cache)[0])
+            runs["two"].append(timed(OURS, n, size, f"{tmp}/two{r}", 2, env=cache)[0])
+        plain_s, fixed_s, views_s, one_s, two_s = (median(runs[k]) for k in ("plain", "fixed", "views", "one", "two"))
+        stages = {t: timed(STAGES, stage_n, size, f"{tmp}/stages{t}", env={"LP_NUM_THREADS": str(t), **cache})[1]
                   for t in (1, 2)}
-        start_s, _, start_err = timed(STARTUP, f"{tmp}/startup")
+        start_s, _, start_err = timed(STARTUP, f"{tmp}/startup", env=cache)
+        cold_start_s = timed(STARTUP, f"{tmp}/startup-cold", env={"BINDELTA_CACHE": "off"})[0]
     rate = {"plain loop": n / plain_s, "plain loop with bindelta's OSMesa fixes": n / fixed_s,
             "plain loop at bindelta's views": n / views_s,
-            "bindelta render, 1 worker": n / one_s, "bindelta render, 2 workers": n / two_s}
+            "bindelta render, 1 worker": n / one_s, "bindelta render, 2 workers": n / two_s,
+            "bindelta render, 1 worker, first job (every model parsed)": n / first_s}
     two_threads = stages[2]["ms"]
     gl = two_threads["gl render"]
     return {
         "images_per_second": {k: round(v, 1) for k, v in rate.items()},
         "ratios": {
             "1 worker / plain loop (target >= 1.0)": round(rate["bindelta render, 1 worker"] / rate["plain loop"], 2),
+            "1 worker, first job / plain loop": round(
+                rate["bindelta render, 1 worker, first job (every model parsed)"] / rate["plain loop"], 2),
             "1 worker / plain loop at bindelta's views": round(
                 rate["bindelta render, 1 worker"] / rate["plain loop at bindelta's views"], 2),
             "2 workers / 1 worker (target >= 1.6)": round(
@@ -240,9 +264,14 @@ def measure(n: int, size: int, stage_n: int) -> dict:
         "shader_programs_compiled_after_the_first_shard": max((s["compiles_after_warmup"] for s in stages.values()
                                                                if s["compiles_after_warmup"] is not None), default=None),
         "startup_seconds_render_n_1": round(start_s, 2),
+        "startup_seconds_render_n_1_cache_off": round(cold_start_s, 2),
         "startup_imports_torch": "torch imported" in start_err,
-        "wall_seconds": {"plain loop": round(plain_s, 1), "plain loop, OSMesa fixes": round(fixed_s, 1), "plain loop at bindelta's views": round(views_s, 1),
-                         "1 worker": round(one_s, 1), "2 workers": round(two_s, 1)},
+        "wall_seconds": {"plain loop": round(plain_s, 1), "plain loop, OSMesa fixes": round(fixed_s, 1),
+                         "plain loop at bindelta's views": round(views_s, 1),
+                         "1 worker": round(one_s, 1), "2 workers": round(two_s, 1),
+                         "1 worker, first job": round(first_s, 1)},
+        "wall_seconds_every_repeat": {k: [round(v, 1) for v in vs] for k, vs in runs.items()},
+        "repeat": repeat,
     }
 
 
@@ -272,8 +301,13 @@ def markdown(results: dict) -> str:
         compiled = r["shader_programs_compiled_after_the_first_shard"]
         lines += ["", f"Shader programs compiled after the first shard: "
                       f"{'not counted (code before the count)' if compiled is None else compiled}. "
-                      f"`bindelta render --category car --n 1`: {r['startup_seconds_render_n_1']} s "
-                      f"({'imports' if r['startup_imports_torch'] else 'does not import'} torch).", ""]
+                      f"`bindelta render --category car --n 1`: {r['startup_seconds_render_n_1']} s"
+                      + (f" with the model caches filled, {r['startup_seconds_render_n_1_cache_off']} s with "
+                         "`BINDELTA_CACHE=off`" if "startup_seconds_render_n_1_cache_off" in r else "")
+                      + f" ({'imports' if r['startup_imports_torch'] else 'does not import'} torch).", ""]
+        if "repeat" in r:
+            lines[-1:-1] = [f"Each timed figure is the median of {r['repeat']} runs taken in turn "
+                            f"(every run's seconds: `wall_seconds_every_repeat` in the .json).", ""]
     return "\n".join(lines)
 
 
@@ -282,6 +316,7 @@ def main():
     ap.add_argument("--n", type=int, default=2000, help="images per timed run (default 2000)")
     ap.add_argument("--size", type=int, default=224)
     ap.add_argument("--stage-n", type=int, default=400, help="images of the in-process stage timing")
+    ap.add_argument("--repeat", type=int, default=3, help="timed runs of each, in turn; the median is kept (default 3)")
     ap.add_argument("--no-write", action="store_true", help="print only; leave benchmarks/results as it is")
     ap.add_argument("--label", help="the entry's name in the results file (default: the PyOpenGL version)")
     args = ap.parse_args()
@@ -289,7 +324,7 @@ def main():
 
     version = args.label or f"PyOpenGL {OpenGL.__version__}"
     t0 = time.perf_counter()
-    r = measure(args.n, args.size, args.stage_n)
+    r = measure(args.n, args.size, args.stage_n, args.repeat)
     import bindelta
 
     r.update(n=args.n, size=args.size, commit=commit(Path(bindelta.__file__).resolve().parent), machine=machine(), date=time.strftime("%Y-%m-%d"),

@@ -44,12 +44,17 @@ BOUNDING_RADIUS = 0.5  # unit bounding-box diagonal, centred: the box's circumsc
 
 @dataclass
 class RenderModel:
-    """A model ready to render: its id, the object-frame trimesh scene, and its vertices (V, 3)."""
+    """A model ready to render: its id, the object-frame trimesh scene, and its vertices (V, 3).
+
+    ``cached``: the model's arrays from render/model_cache.py instead of a scene (``scene``
+    None: nothing parsed). ``cache_key``: where to keep its arrays once its meshes are made."""
 
     model_id: str
-    scene: object  # trimesh.Scene in the object frame
+    scene: object  # trimesh.Scene in the object frame (None when ``cached``)
     vertices: np.ndarray
     double_sided: bool = False  # faces drawn from both sides (scene.model_meshes): models made elsewhere
+    cached: dict | None = None
+    cache_key: str | None = None
 
 
 @dataclass
@@ -201,18 +206,25 @@ class SampleRenderer:
         made the first time it is asked for."""
         if k in self._parts:
             return self._parts[k]
+        from bindelta.render import model_cache
         from bindelta.render.scene import model_meshes
 
         m = self.models[k]
-        meshes = model_meshes(m.scene, self._backend, double_sided=m.double_sided)
-        prims = [p for mesh in meshes for p in mesh.primitives]
-        # whether each part keeps its own colour under random materials (recipe.MARKER_FINISHES:
-        # the part's material name, as the OBJ's usemtl / the glTF material names it); one
-        # primitive a geometry, else keep nothing
-        kept = [getattr(getattr(g.visual, "material", None), "name", None) in MARKER_FINISHES
-                for g in m.scene.geometry.values()]
-        if len(kept) != len(prims):
-            kept = [False] * len(prims)
+        if m.cached is not None:
+            meshes, kept = model_cache.unpack(m.cached, self._pyrender)
+            prims = [p for mesh in meshes for p in mesh.primitives]
+        else:
+            meshes = model_meshes(m.scene, self._backend, double_sided=m.double_sided)
+            prims = [p for mesh in meshes for p in mesh.primitives]
+            # whether each part keeps its own colour under random materials (recipe.MARKER_FINISHES:
+            # the part's material name, as the OBJ's usemtl / the glTF material names it); one
+            # primitive a geometry, else keep nothing
+            kept = [getattr(getattr(g.visual, "material", None), "name", None) in MARKER_FINISHES
+                    for g in m.scene.geometry.values()]
+            if len(kept) != len(prims):
+                kept = [False] * len(prims)
+            # kept as made, before the textured branch below or any sample changes a primitive
+            model_cache.remember(m.cache_key, model_cache.pack(m.vertices, meshes, kept) if m.cache_key else None)
         if self.materials == "textured":
             # box-projected UVs on every primitive, set before the first upload (a part's
             # own texture, e.g. a ShapeNet model's wood, keeps its own UVs)

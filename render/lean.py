@@ -27,7 +27,8 @@ And its programs (:class:`UniformCachingProgram`) skip a uniform set to the valu
 program holds: pyrender binds the camera and every light again for each primitive
 (eight for a library car), about 170 ``glUniform`` calls a frame through PyOpenGL.
 The cache counts compiles (``compiles``), so a test can check that none happen
-after a job's first frames.
+after a job's first frames. The lights a context allows per kind (``_compute_max_n_lights``,
+a GL query each call in pyrender) are asked once per render flags.
 """
 from __future__ import annotations
 
@@ -97,6 +98,14 @@ class LeanRenderer(Renderer):
             return
         super()._bind_lighting(scene, program, node, flags)
         program.__dict__["_lit"] = key
+
+    def _compute_max_n_lights(self, flags):
+        # pyrender asks GL for its texture-unit count each time, nine times a frame here (a
+        # PyOpenGL query each); the count is fixed for a context, so the answer for given flags is too
+        known = self.__dict__.setdefault("_max_n_lights", {})
+        if flags not in known:
+            known[flags] = super()._compute_max_n_lights(flags)
+        return list(known[flags])
 
     def read_depth_buf(self):
         # pyrender's read_depth_buf, its float32 arithmetic on every pixel at once

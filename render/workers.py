@@ -103,7 +103,8 @@ class LoadedOnUse(Sequence):
 def _renderer_for(recipe: Recipe):
     """This process's SampleRenderer for the recipe's models (kept between shards)."""
     from bindelta.assets.library import in_library
-    from bindelta.assets.lookup import take_checked
+    from bindelta.assets.lookup import CHECKED, take_checked
+    from bindelta.render import model_cache
     from bindelta.render.backgrounds import PhotoBackgrounds
     from bindelta.render.engine import RenderModel, SampleRenderer
 
@@ -111,9 +112,17 @@ def _renderer_for(recipe: Recipe):
         if _WORKER.get("renderer") is not None:
             _WORKER["renderer"].close()
         def load(m: ModelRef) -> RenderModel:
-            lm = take_checked(m.path, m.frame)
+            # the model checked in this process, else its arrays kept by an earlier job
+            # (render/model_cache.py), else the file parsed
+            double_sided = not in_library(m.path)
+            key = model_cache.model_key(m.path, m.frame, double_sided)
+            lm = CHECKED.pop((m.path, m.frame), None)
+            cached = model_cache.recall(key) if lm is None else None
+            if cached is not None:
+                return RenderModel(m.model_id, None, cached["vertices"], double_sided=double_sided, cached=cached)
+            lm = lm or take_checked(m.path, m.frame)
             verts = np.concatenate([g.vertices for g in lm.scene.geometry.values()])
-            return RenderModel(m.model_id, lm.scene, verts, double_sided=not in_library(m.path))
+            return RenderModel(m.model_id, lm.scene, verts, double_sided=double_sided, cache_key=key)
 
         models = LoadedOnUse(recipe.models, load)
         photos = PhotoBackgrounds([Path(p) for p in recipe.photos]) if recipe.photos else None

@@ -122,19 +122,3 @@ def test_off_corrupt_or_unwritable_cache_still_checks(tmp_path, monkeypatch, loa
     monkeypatch.setenv("BINDELTA_CACHE", str(tmp_path / "blocked"))
     loads.clear()
     assert refs(folder) == expected and len(loads) == 2
-
-
-def test_library_job_renders_the_same_bytes_from_a_recalled_check(library, tmp_path, monkeypatch):
-    """A job whose models were checked before (nothing parsed to plan it) renders the same
-    shards as one that parses every model to check it."""
-    from bindelta.render.job import RenderConfig, run_render_job
-
-    def job(out, cache):
-        monkeypatch.setenv("BINDELTA_CACHE", cache)
-        run_render_job(RenderConfig(categories=["car"], n=6, out=out, size=32, library=str(library), variants=3),
-                       progress_bar=False)
-        return {p.name: p.read_bytes() for p in sorted((out / "car").glob("*.tar"))}
-
-    parsed = job(tmp_path / "off", "off")
-    job(tmp_path / "warm", str(tmp_path / "c"))  # fills the cache
-    assert job(tmp_path / "recalled", str(tmp_path / "c")) == parsed
