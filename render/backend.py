@@ -25,6 +25,9 @@ DEFAULT_BACKEND = "osmesa"
 ENV_VAR = "PYOPENGL_PLATFORM"
 
 OSMESA_INSTALL_HINT = "sudo apt-get install -y libosmesa6"
+#: whether this process may import torch after rendering (then triton is loaded before Mesa's
+#: LLVM: :func:`_preload_triton`); bindelta's render worker processes set it False
+TORCH_MAY_FOLLOW = True
 
 
 class RenderBackendError(BindeltaError):
@@ -65,7 +68,7 @@ def import_pyrender(backend: str | None = None):
     problem = backend_library_problem(name)
     if problem:
         raise RenderBackendError(problem)
-    if name == "osmesa":
+    if name == "osmesa" and TORCH_MAY_FOLLOW:
         _preload_triton()
     if "OpenGL" not in sys.modules:
         import OpenGL

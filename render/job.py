@@ -329,6 +329,11 @@ def _render_planned(config: RenderConfig, progress_bar: bool) -> dict[str, sh.Ma
     from contextlib import ExitStack
 
     with ExitStack() as stack:
+        # worker processes start first: they import pyrender while this process plans
+        pool = None
+        if not config.ray_address and config.workers > 1 and len(config.categories) * math.ceil(
+                config.n / config.shard_size) > 1:
+            pool = stack.enter_context(workers.ProcessPool(config.workers, config.backend))
         plans, writers = {}, {}
         for c in config.categories:
             manifest, tasks = plan_category(config, c)
@@ -352,10 +357,10 @@ def _render_planned(config: RenderConfig, progress_bar: bool) -> dict[str, sh.Ma
         try:
             if config.ray_address and all_tasks:
                 workers.run_ray(config.ray_address, all_tasks, finish, bar)
-            elif config.workers == 1 or len(all_tasks) <= 1:
+            elif pool is None or len(all_tasks) <= 1:
                 workers.run_here(all_tasks, finish, bar)
             else:
-                workers.run_processes(all_tasks, config.workers, finish, bar)
+                workers.run_processes(all_tasks, pool, finish, bar)
         finally:
             bar.close()
             elapsed = time.perf_counter() - t0

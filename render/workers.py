@@ -7,8 +7,10 @@ executors send tasks to it and hand each result to ``finish(result, category)`` 
 driver, the only writer of the output folder:
 
 - :func:`run_here`: this process (``--workers 1``);
-- :func:`run_processes`: spawned processes, each with ``cores // workers`` llvmpipe
-  threads, each ending when the driver ends (:func:`die_with_parent`);
+- :func:`run_processes`: the spawned processes of a :class:`ProcessPool` (started before
+  the job is planned, so that they import pyrender meanwhile), each with
+  ``cores // workers`` llvmpipe threads, each ending when the driver ends
+  (:func:`die_with_parent`);
 - :func:`run_ray`: Ray tasks on a cluster (``--ray ADDRESS``, or ``local``).
 
 Progress: every worker puts its count of finished samples on one queue every 8 samples;
@@ -68,19 +70,62 @@ def die_with_parent(parent: int) -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
-def _worker_init(progress_queue=None, threads: int | None = None, parent: int | None = None):
-    """Process initializer: llvmpipe threads per process, the progress channel, and the
-    rule that a worker never outlives the job that started it.
+def _worker_init(progress_queue=None, threads: int | None = None, parent: int | None = None,
+                 backend: str | None = None):
+    """Process initializer: llvmpipe threads per process, the progress channel, the rule
+    that a worker never outlives the job that started it, and pyrender imported.
 
     ``threads``: llvmpipe's rasteriser threads in this worker (``LP_NUM_THREADS``, read when
     Mesa makes its first context), unless the user set ``LP_NUM_THREADS`` themselves.
     The job gives cores // workers: llvmpipe's own default is one thread per core in
-    every process, so two workers on two cores ran four threads on two cores."""
+    every process, so two workers on two cores ran four threads on two cores.
+
+    ``backend``: import pyrender for it now (about 1.5 s here), while the driver still
+    plans the job (:class:`ProcessPool`); a failure is left for the first shard to say."""
     if threads and "LP_NUM_THREADS" not in os.environ:
         os.environ["LP_NUM_THREADS"] = str(threads)
     if parent is not None:
         die_with_parent(parent)
     _WORKER["queue"] = progress_queue
+    from bindelta.render import backend as gl_backend
+
+    gl_backend.TORCH_MAY_FOLLOW = False  # a render worker never imports torch (module docstring)
+    try:
+        gl_backend.import_pyrender(backend)
+    except Exception:  # noqa: BLE001 - the shard's own import says it, in one line
+        pass
+
+
+def _started() -> None:
+    """A no-op task: submitting one per worker makes the pool spawn them all at once."""
+
+
+class ProcessPool:
+    """``workers`` spawned render processes, started as soon as it is made (a context manager).
+
+    Each imports pyrender in its initializer (:func:`_worker_init`) while the driver still
+    checks the models and plans the job (render/job.py makes the pool before planning), and
+    then renders the shards :func:`run_processes` sends it; each has ``cores // workers``
+    llvmpipe threads and ends when the driver ends (:func:`die_with_parent`)."""
+
+    def __init__(self, workers: int, backend: str | None = None):
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        ctx = mp.get_context("spawn")  # a fresh interpreter per worker: no GL state inherited
+        self.workers = workers
+        self.queue = ctx.Queue()  # handed to the workers as they start (no Manager process that could outlive us)
+        threads = max(1, (os.cpu_count() or 1) // workers)
+        self.executor = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
+                                            initargs=(self.queue, threads, os.getpid(), backend))
+        for _ in range(workers):  # the executor spawns a process per submit while none is idle
+            self.executor.submit(_started)
+
+    def __enter__(self) -> ProcessPool:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.executor.shutdown(wait=True, cancel_futures=True)
 
 
 class LoadedOnUse(Sequence):
@@ -195,42 +240,36 @@ def run_here(tasks: list[ShardTask], finish, bar) -> None:
         close_renderer()
 
 
-def run_processes(tasks: list[ShardTask], workers: int, finish, bar) -> None:
-    """Render ``tasks`` on ``workers`` spawned processes (one GL context each), each with
-    ``cores // workers`` llvmpipe threads; results reach ``finish`` in this process."""
-    import multiprocessing as mp
+def run_processes(tasks: list[ShardTask], pool: ProcessPool, finish, bar) -> None:
+    """Render ``tasks`` on the processes of ``pool`` (one GL context each); results reach
+    ``finish`` in this process."""
     import queue as queue_mod
-    from concurrent.futures import ProcessPoolExecutor
 
-    ctx = mp.get_context("spawn")  # a fresh interpreter per worker: no GL state inherited
-    q = ctx.Queue()  # handed to the workers as they start (no Manager process that could outlive us)
-    threads = max(1, (os.cpu_count() or 1) // workers)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
-                             initargs=(q, threads, os.getpid())) as pool:
-        futures = {pool.submit(render_shard, t): t.recipe.category for t in tasks}
-        pending = set(futures)
-        try:
-            while pending:
-                try:
-                    while True:
-                        bar.update(q.get_nowait())
-                except queue_mod.Empty:
-                    pass
-                done = [f for f in pending if f.done()]
-                for f in done:
-                    pending.discard(f)
-                    finish(f.result(), futures[f])
-                if not done:
-                    time.sleep(0.05)
-        except BaseException:
-            for f in pending:
-                f.cancel()
-            raise
-        try:
-            while True:
-                bar.update(q.get_nowait())
-        except queue_mod.Empty:
-            pass
+    q = pool.queue
+    futures = {pool.executor.submit(render_shard, t): t.recipe.category for t in tasks}
+    pending = set(futures)
+    try:
+        while pending:
+            try:
+                while True:
+                    bar.update(q.get_nowait())
+            except queue_mod.Empty:
+                pass
+            done = [f for f in pending if f.done()]
+            for f in done:
+                pending.discard(f)
+                finish(f.result(), futures[f])
+            if not done:
+                time.sleep(0.05)
+    except BaseException:
+        for f in pending:
+            f.cancel()
+        raise
+    try:
+        while True:
+            bar.update(q.get_nowait())
+    except queue_mod.Empty:
+        pass
 
 
 def _check_ray_address(address: str) -> None:
