@@ -298,6 +298,23 @@ def test_models_folder_of_categories(library, tmp_path):
     assert not CHECKED  # the cars loaded to check them are not kept after chair's planning failed
 
 
+def test_workers_started_before_planning_end_with_its_error(library, tmp_path):
+    """--workers 2 starts its processes before the job is planned (render/workers.py
+    ProcessPool): a category that cannot be planned is still one line, and no worker is left."""
+    import multiprocessing as mp
+
+    cad = tmp_path / "CAD"
+    (cad / "car").mkdir(parents=True)
+    trimesh.creation.box(extents=(0.8, 2.0, 0.6)).export(cad / "car" / "01.off")
+    with pytest.raises(ModelsError, match="no models for chair") as info:
+        job(tmp_path / "w", library, models=str(cad), categories=["car", "chair"], n=6, workers=2)
+    assert "\n" not in str(info.value)
+    assert mp.active_children() == []
+    assert not list((tmp_path / "w").rglob("shard-*.tar"))
+    m = job(tmp_path / "w", library, models=str(cad), n=6, workers=2)["car"]  # and the same folder then renders
+    assert m.n == 6
+
+
 def test_box_crops_random_materials_and_library_variants(library, tmp_path):
     """--crop box: the crop is the object's tight box, with the same viewpoints as the truncated
     set; --materials random: each sample's part colours, recorded in its label, deterministic;
