@@ -50,10 +50,13 @@ def cache_dir(kind: str = "checked-models") -> Path | None:
     env = os.environ.get(ENV_VAR)
     if env is not None and env.strip().lower() in ("off", "0", "none", ""):
         return None
-    if env:
-        root = Path(env).expanduser()
-    else:
-        root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "bindelta"
+    try:
+        if env:
+            root = Path(env).expanduser()
+        else:
+            root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "bindelta"
+    except (RuntimeError, KeyError):  # no home folder to be found: no cache
+        return None
     return root / kind
 
 
