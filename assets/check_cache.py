@@ -11,7 +11,9 @@ everything the result depends on:
 
 * the model file's bytes (a ``file.mat#k`` entry: the file's bytes and ``k``);
 * for an OBJ, the bytes of every material library it names and of every texture
-  those name (and which of them are missing);
+  those name (and which of them are missing); for a glTF (.gltf, .glb), the bytes of
+  every buffer and image file its JSON names (a glTF whose JSON cannot be read is not kept);
+  the other formats (PLY, STL, OFF, .mat) are one file each;
 * the frame it is read in, :data:`LOADER_VERSION`, and trimesh's version.
 
 Only successful checks are kept; a file that failed is loaded (and fails, with its
@@ -32,6 +34,7 @@ import hashlib
 import json
 import logging
 import os
+import struct
 import tempfile
 from pathlib import Path
 
@@ -103,9 +106,28 @@ def _obj_dependencies(obj: Path, data: bytes) -> list[Path]:
     return out
 
 
+def _gltf_dependencies(file: Path, data: bytes) -> list[Path] | None:
+    """The files a glTF names (its buffers' and images' URIs that are not ``data:``), from a
+    .gltf's JSON or a .glb's JSON chunk; None when that JSON cannot be read (then no key)."""
+    from urllib.parse import unquote
+
+    try:
+        if file.suffix.lower() == ".glb":
+            length, kind = struct.unpack_from("<I4s", data, 12)
+            if kind != b"JSON":
+                return None
+            data = data[20:20 + length]
+        doc = json.loads(data.decode("utf-8"))
+        uris = [item.get("uri") for part in ("buffers", "images") for item in doc.get(part) or ()]
+    except (ValueError, struct.error, AttributeError, TypeError):
+        return None
+    return [file.parent / unquote(u) for u in uris if isinstance(u, str) and not u.startswith("data:")]
+
+
 def check_key(file: Path, entry: int | None, frame: str, normalise: bool = True) -> str | None:
     """The cache key of checking ``file`` (entry ``entry`` of a .mat) in ``frame``, or None
-    when the file cannot be read (then it is loaded, and its error said, as without a cache)."""
+    when the file (or a glTF's JSON) cannot be read: then it is loaded, and its error said,
+    as without a cache."""
     h = hashlib.sha256()
     try:
         data = file.read_bytes()
@@ -114,13 +136,17 @@ def check_key(file: Path, entry: int | None, frame: str, normalise: bool = True)
     h.update(f"bindelta-check {LOADER_VERSION} trimesh {_trimesh_version()} frame {frame} "
              f"normalise {normalise} entry {entry}\n".encode())
     h.update(hashlib.sha256(data).digest())
-    if file.suffix.lower() == ".obj":
-        for dep in _obj_dependencies(file, data):
-            try:
-                digest = hashlib.sha256(dep.read_bytes()).hexdigest()
-            except OSError:
-                digest = "missing"
-            h.update(f"\n{dep.name} {digest}".encode())
+    suffix = file.suffix.lower()
+    deps = (_obj_dependencies(file, data) if suffix == ".obj"
+            else _gltf_dependencies(file, data) if suffix in (".gltf", ".glb") else [])
+    if deps is None:  # a glTF whose files cannot be listed: always loaded (and checked)
+        return None
+    for dep in deps:
+        try:
+            digest = hashlib.sha256(dep.read_bytes()).hexdigest()
+        except OSError:
+            digest = "missing"
+        h.update(f"\n{dep.name} {digest}".encode())
     return h.hexdigest()
 
 

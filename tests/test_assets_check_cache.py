@@ -122,3 +122,24 @@ def test_off_corrupt_or_unwritable_cache_still_checks(tmp_path, monkeypatch, loa
     monkeypatch.setenv("BINDELTA_CACHE", str(tmp_path / "blocked"))
     loads.clear()
     assert refs(folder) == expected and len(loads) == 2
+
+
+def test_a_gltf_is_checked_again_when_its_buffer_file_changes(tmp_path, cache, loads):
+    """A .gltf keeps its vertices in a .bin beside it: the .bin's bytes are part of the key."""
+    from trimesh.exchange.gltf import export_gltf
+
+    folder = tmp_path / "g"
+    folder.mkdir()
+    small, large = (trimesh.Scene(trimesh.creation.box(extents=e)) for e in ((1.0, 2.0, 0.5), (3.0, 1.0, 0.5)))
+    files = export_gltf(small)
+    for name, data in files.items():
+        (folder / name).write_bytes(data)
+    assert [n for n in files if n.endswith(".bin")], "the buffer is a file of its own"
+    first = refs(folder)
+    loads.clear()
+    assert refs(folder) == first and loads == []
+    for name, data in export_gltf(large).items():  # the same layout, other vertices: only the .bin changes
+        if name.endswith(".bin"):
+            (folder / name).write_bytes(data)
+    again = refs(folder)
+    assert len(loads) == 1 and again[0].to_object != first[0].to_object
