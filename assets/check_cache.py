@@ -14,7 +14,7 @@ everything the result depends on:
   those name (and which of them are missing); for a glTF (.gltf, .glb), the bytes of
   every buffer and image file its JSON names (a glTF whose JSON cannot be read is not kept);
   the other formats (PLY, STL, OFF, .mat) are one file each;
-* the frame it is read in, :data:`LOADER_VERSION`, and trimesh's version.
+* the frame it is read in, :data:`LOADER_VERSION`, and trimesh's and pyrender's versions.
 
 Only successful checks are kept; a file that failed is loaded (and fails, with its
 line) every time. The warnings a check prints (missing textures) are found again
@@ -81,13 +81,14 @@ def write_atomically(path: Path, write) -> None:
 
 
 @functools.lru_cache(maxsize=1)
-def _trimesh_version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
+def dependency_versions() -> str:
+    """The versions a kept result depends on (trimesh's parser; pyrender's primitives, for
+    bindelta.render.model_cache), read once a process (importlib.metadata scans every
+    installed distribution)."""
+    from bindelta import package_versions
 
-    try:
-        return version("trimesh")
-    except PackageNotFoundError:
-        return "none"
+    return " ".join(f"{name} {v}" for name, v in package_versions("trimesh", "pyrender2").items()
+                    if name in ("trimesh", "pyrender2"))
 
 
 def _obj_dependencies(obj: Path, data: bytes) -> list[Path]:
@@ -133,7 +134,7 @@ def check_key(file: Path, entry: int | None, frame: str, normalise: bool = True)
         data = file.read_bytes()
     except OSError:
         return None
-    h.update(f"bindelta-check {LOADER_VERSION} trimesh {_trimesh_version()} frame {frame} "
+    h.update(f"bindelta-check {LOADER_VERSION} {dependency_versions()} frame {frame} "
              f"normalise {normalise} entry {entry}\n".encode())
     h.update(hashlib.sha256(data).digest())
     suffix = file.suffix.lower()

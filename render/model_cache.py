@@ -18,15 +18,14 @@ textures, no vertex colours) are kept: the bundled library and untextured user f
 A textured model (a ShapeNet chair's wood) is loaded as before.
 
 The key is the model's check key (:func:`bindelta.assets.check_cache.check_key`: its
-bytes, MTL, textures, frame and the loader's version), whether its faces are drawn from
-both sides, pyrender's version and :data:`VERSION`. Entries are ``.npz`` files loaded with
+bytes, MTL, textures, frame, the loader's version and trimesh's and pyrender's), whether
+its faces are drawn from both sides, and :data:`VERSION`. Entries are ``.npz`` files loaded with
 ``allow_pickle=False`` (strings are stored as numpy unicode arrays), written atomically
 beside the check cache (``$BINDELTA_CACHE/render-models``; ``BINDELTA_CACHE=off`` turns
 both off). An entry that cannot be read is ignored and the model loaded.
 """
 from __future__ import annotations
 
-import functools
 import hashlib
 import json
 import logging
@@ -52,18 +51,6 @@ PRIMITIVE_ARRAYS = ("positions", "normals", "texcoord_0", "indices")
 PRIMITIVE_ABSENT = ("tangents", "texcoord_1", "color_0", "joints_0", "weights_0", "poses")
 
 
-@functools.lru_cache(maxsize=1)
-def _pyrender_version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    for name in ("pyrender2", "pyrender"):
-        try:
-            return f"{name} {version(name)}"
-        except PackageNotFoundError:
-            continue
-    return "none"
-
-
 def model_key(path: str, frame: str, double_sided: bool) -> str | None:
     """The cache key of a model file (``file`` or ``file.mat#k``) read in ``frame``, or None
     when the file cannot be read."""
@@ -73,7 +60,7 @@ def model_key(path: str, frame: str, double_sided: bool) -> str | None:
     check = check_cache.check_key(file, entry, frame)
     if check is None:
         return None
-    text = f"{check} {_pyrender_version()} double_sided {bool(double_sided)} render-model {VERSION}"
+    text = f"{check} double_sided {bool(double_sided)} render-model {VERSION}"  # (versions: in the check key)
     return hashlib.sha256(text.encode()).hexdigest()
 
 

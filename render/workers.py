@@ -161,11 +161,9 @@ def _renderer_for(recipe: Recipe):
             # (render/model_cache.py), else the file parsed
             double_sided = not in_library(m.path)
             key = model_cache.model_key(m.path, m.frame, double_sided)
-            lm = CHECKED.pop((m.path, m.frame), None)
-            cached = model_cache.recall(key) if lm is None else None
-            if cached is not None:
+            if (m.path, m.frame) not in CHECKED and (cached := model_cache.recall(key)) is not None:
                 return RenderModel(m.model_id, None, cached["vertices"], double_sided=double_sided, cached=cached)
-            lm = lm or take_checked(m.path, m.frame)
+            lm = take_checked(m.path, m.frame)
             verts = np.concatenate([g.vertices for g in lm.scene.geometry.values()])
             return RenderModel(m.model_id, lm.scene, verts, double_sided=double_sided, cache_key=key)
 
