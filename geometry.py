@@ -78,6 +78,8 @@ class _Numpy:
 
     @staticmethod
     def stack(xs, axis):
+        if axis in (0, -1) and all(np.ndim(x) == 0 for x in xs):  # scalars: the row np.stack makes, sooner
+            return np.array(xs)
         return np.stack(xs, axis)
 
     @staticmethod
@@ -175,6 +177,10 @@ def _backend(*xs):
     result torch (on that tensor's device); otherwise numpy.
     """
     global _TORCH
+    # the common case first (a renderer's scalars, float64 arrays): the same arrays the
+    # general path below returns, without its dtype search
+    if all(type(x) is float or (type(x) is np.ndarray and x.dtype == np.float64) for x in xs):
+        return (_NUMPY, *[x if type(x) is np.ndarray else np.array(x) for x in xs])
     tensors = [x for x in xs if _is_tensor(x)]
     if tensors:
         if _TORCH is None:
@@ -206,6 +212,8 @@ def _backend(*xs):
 def _mat(rows):
     """Assemble a (..., 3, 3) matrix from a 3x3 nested list of (...) arrays."""
     ops = _TORCH if _is_tensor(rows[0][0]) else _NUMPY
+    if ops is _NUMPY and rows[0][0].ndim == 0:  # one matrix: the same (3, 3) array as the stacks give
+        return np.array(rows)
     return ops.stack([ops.stack(r, -1) for r in rows], -2)
 
 

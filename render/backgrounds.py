@@ -65,8 +65,8 @@ class PhotoBackgrounds:
         self._cache[k] = arr
         return arr
 
-    def window(self, choice: float, window: tuple[float, float, float], size: tuple[int, int]) -> tuple[np.ndarray, dict]:
-        """(H, W, 3) uint8 background for an output of ``size`` = (width, height), and its description."""
+    def _pick(self, choice: float) -> tuple[int, np.ndarray]:
+        """(index, pixels) of photo number floor(choice * n), or of the next readable one."""
         n = len(self.photos)
         k = int(choice * n) % n
         for step in range(n):
@@ -75,26 +75,37 @@ class PhotoBackgrounds:
                 continue
             img = self._load(j)
             if img is not None:
-                break
-        else:
-            raise BackgroundError("every background photo is unreadable")
-        h, w = img.shape[:2]
-        out_w, out_h = size
-        aspect = out_w / out_h
-        scale = 0.5 + 0.5 * window[0]
-        win_h = max(1, int(round(min(h, w / aspect) * scale)))
-        win_w = max(1, int(round(win_h * aspect)))
-        win_w, win_h = min(win_w, w), min(win_h, h)
-        x0 = int(round((w - win_w) * window[1]))
-        y0 = int(round((h - win_h) * window[2]))
-        crop = Image.fromarray(img[y0:y0 + win_h, x0:x0 + win_w]).resize((out_w, out_h), Image.BILINEAR)
-        return np.asarray(crop), {"kind": "photo", "file": str(self.photos[j]), "window": [x0, y0, x0 + win_w, y0 + win_h]}
+                return j, img
+        raise BackgroundError("every background photo is unreadable")
+
+    def window(self, choice: float, window: tuple[float, float, float], size: tuple[int, int]) -> tuple[Image.Image, dict]:
+        """The background (an RGB PIL image of ``size`` = (width, height); ``np.asarray`` of it is
+        (height, width, 3) uint8) for an output of that size, and its description."""
+        j, img = self._pick(choice)
+        x0, y0, x1, y1 = window_box(img.shape[1], img.shape[0], size, window)
+        crop = Image.fromarray(img[y0:y1, x0:x1]).resize(size, Image.BILINEAR)
+        return crop, {"kind": "photo", "file": str(self.photos[j]), "window": [x0, y0, x1, y1]}
 
 
-def grey_background(level: float, size: tuple[int, int]) -> tuple[np.ndarray, dict]:
-    w, h = size
+def window_box(w: int, h: int, size: tuple[int, int], window: tuple[float, float, float]) -> tuple[int, int, int, int]:
+    """The integer window [x0, y0, x1, y1) of a w x h image that ``window`` = (scale, x, y) in
+    [0, 1)^3 picks: 50-100% of the shorter side (scale), with the aspect ratio of ``size`` =
+    (width, height), at position (x, y) of the room left."""
+    out_w, out_h = size
+    aspect = out_w / out_h
+    scale = 0.5 + 0.5 * window[0]
+    win_h = max(1, int(round(min(h, w / aspect) * scale)))
+    win_w = max(1, int(round(win_h * aspect)))
+    win_w, win_h = min(win_w, w), min(win_h, h)
+    x0 = int(round((w - win_w) * window[1]))
+    y0 = int(round((h - win_h) * window[2]))
+    return x0, y0, x0 + win_w, y0 + win_h
+
+
+def grey_background(level: float, size: tuple[int, int]) -> tuple[Image.Image, dict]:
+    """A uniform grey RGB PIL image of ``size`` = (width, height) at ``level`` (0-255), and its description."""
     v = int(np.clip(round(level), 0, 255))
-    return np.full((h, w, 3), v, np.uint8), {"kind": "grey", "level": v}
+    return Image.new("RGB", tuple(size), (v, v, v)), {"kind": "grey", "level": v}
 
 
 def procedural_background(seed: int, category_index: int, pattern: int, size: tuple[int, int]) -> np.ndarray:
@@ -127,20 +138,30 @@ def procedural_background(seed: int, category_index: int, pattern: int, size: tu
 
 
 class ProceduralBackgrounds(PhotoBackgrounds):
-    """A bank of ``patterns`` procedural clutter images (made on first use, at 1/4 of
-    ``side`` and enlarged), used like photos: random windows of a random pattern."""
+    """A bank of ``patterns`` procedural clutter images (made on first use), used like photos:
+    random windows of a random pattern.
+
+    Each pattern is painted at 1/4 of ``side`` (``procedural_background``) and stands for a
+    ``side`` x ``side`` image: a window is chosen in ``side`` pixels (``window_box``, as for a
+    photo, and so named in the label) and resampled once, bilinearly, straight from the
+    small pattern to the output size (an enlargement of 2-4x). Until issue 28 the pattern
+    was first enlarged to ``side`` and the window then shrunk from it: two resamplings of
+    the same smooth field (0.5 grey levels apart on average) at twice the cost."""
 
     def __init__(self, seed: int, category_index: int, side: int, patterns: int = 32):
         super().__init__([Path(f"procedural-{k:02d}") for k in range(patterns)])
         self.seed, self.category_index, self.side = int(seed), int(category_index), int(side)
+        self.small = max(16, self.side // 4)
 
-    def _load(self, k: int) -> np.ndarray:
+    def _load(self, k: int) -> Image.Image:
         if k not in self._cache:
-            small = max(16, self.side // 4)
-            img = procedural_background(self.seed, self.category_index, k, (small, small))
-            self._cache[k] = np.asarray(Image.fromarray(img).resize((self.side, self.side), Image.BILINEAR))
+            img = procedural_background(self.seed, self.category_index, k, (self.small, self.small))
+            self._cache[k] = Image.fromarray(img)
         return self._cache[k]
 
     def window(self, choice, window, size):
-        arr, info = super().window(choice, window, size)
-        return arr, {"kind": "procedural", "pattern": info["file"], "window": info["window"]}
+        j, pattern = self._pick(choice)
+        x0, y0, x1, y1 = window_box(self.side, self.side, size, window)
+        f = self.small / self.side  # side pixels -> pattern pixels (edges: 0 -> 0, side -> small)
+        image = pattern.resize(size, Image.BILINEAR, box=(x0 * f, y0 * f, x1 * f, y1 * f))
+        return image, {"kind": "procedural", "pattern": str(self.photos[j]), "window": [x0, y0, x1, y1]}

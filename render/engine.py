@@ -64,7 +64,7 @@ class EncodedSample:
     key: str
     files: dict[str, bytes]
     label: Label
-    image: np.ndarray  # (size, size, 3) uint8, as saved (before encoding)
+    image: Image.Image  # RGB, size x size, as saved (before encoding); np.asarray: (size, size, 3) uint8
 
 
 def _r(x, nd=6):
@@ -255,12 +255,12 @@ class SampleRenderer:
         points = spec.lights.points
         while len(pool) < len(points):
             pool.append(pyrender.Node(light=pyrender.PointLight(color=np.ones(3), intensity=1.0)))
-        if self._lights_in_scene != len(points):
-            for node in pool[:self._lights_in_scene]:
-                scene.remove_node(node)
-            for node in pool[:len(points)]:
-                scene.add_node(node)
-            self._lights_in_scene = len(points)
+        # only the tail changes (the scene's node sets keep insertion order: still 0, 1, ...)
+        for node in pool[len(points):self._lights_in_scene]:
+            scene.remove_node(node)
+        for node in pool[self._lights_in_scene:len(points)]:
+            scene.add_node(node)
+        self._lights_in_scene = len(points)
         scene.ambient_light = np.full(3, spec.lights.ambient)
         out = []
         for p, node in zip(points, pool):
@@ -271,7 +271,8 @@ class SampleRenderer:
                         "position": _r(pose[:3, 3])})
         return out
 
-    def _background(self, spec: SampleSpec) -> tuple[np.ndarray, dict]:
+    def _background(self, spec: SampleSpec) -> tuple[Image.Image, dict]:
+        """The sample's background (an RGB PIL image of the output size) and its description."""
         size = (self.size, self.size)
         if spec.background_kind == "grey":
             return grey_background(spec.grey, size)
@@ -337,21 +338,24 @@ class SampleRenderer:
         self.timings["samples"] += 1
         return EncodedSample(key=key, files=files, label=label, image=image)
 
-    def _composite(self, color: np.ndarray, mask: np.ndarray, bg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(image (size, size, 3) uint8, alpha (size, size)) of the render over ``bg``; with
+    def _composite(self, color: np.ndarray, mask: np.ndarray, bg: Image.Image) -> tuple[Image.Image, np.ndarray]:
+        """(image, alpha) of the render ``color`` (H, W, >= 3) uint8 over ``bg`` (a PIL image):
+        the image an RGB PIL image of the output size, alpha (size, size) in [0, 1]; with
         k x k supersampling, the k x k blocks averaged first."""
         k = self.ss
-        if k == 1:  # alpha is 0 or 1: the blend of the else branch would pick one side exactly
-            # (the mask repeated per channel: twice as fast here as np.where broadcasting it
-            # against the flipped read-back, the same pixels)
-            return np.where(np.repeat(mask[..., None], 3, axis=2), color[..., :3], bg), mask
+        if k == 1:  # alpha is 0 or 1: the blend of the else branch would pick one side exactly,
+            # as PIL's composite does with a 0/255 mask (the same pixels as numpy's where,
+            # and 3-4x faster here with the copies to and from PIL it saves)
+            stencil = Image.fromarray(mask.view(np.uint8) * np.uint8(255))
+            return Image.composite(Image.fromarray(color[..., :3]), bg, stencil), mask
+        bg = np.asarray(bg)
         n = self.size
         color = color[..., :3].astype(np.float32).reshape(n, k, n, k, 3).mean((1, 3))
         alpha = mask.astype(np.float32).reshape(n, k, n, k).mean((1, 3))
         # colours were averaged with black where empty: un-premultiply
         color = color / np.maximum(alpha, 1e-6)[..., None]
         image = color * alpha[..., None] + bg.astype(np.float32) * (1.0 - alpha[..., None])
-        return np.clip(np.round(image), 0, 255).astype(np.uint8), alpha
+        return Image.fromarray(np.clip(np.round(image), 0, 255).astype(np.uint8)), alpha
 
     def _label(self, spec: SampleSpec, key: str, model_id: str, camera: tuple, lights: list, bg_info,
                part_colours, part_textures) -> Label:
@@ -379,9 +383,10 @@ class SampleRenderer:
         self.renderer.close()
 
 
-def _encode(array: np.ndarray, fmt: str, quality: int = 90) -> bytes:
+def _encode(image: Image.Image | np.ndarray, fmt: str, quality: int = 90) -> bytes:
+    """The bytes of ``image`` (a PIL image or a uint8 array) as 'jpg' (at ``quality``) or 'png'."""
     buf = io.BytesIO()
-    im = Image.fromarray(array)
+    im = image if isinstance(image, Image.Image) else Image.fromarray(image)
     if fmt == "jpg":
         im.save(buf, format="JPEG", quality=quality, optimize=False)
     else:

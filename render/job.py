@@ -350,6 +350,12 @@ def _render_planned(config: RenderConfig, progress_bar: bool) -> dict[str, sh.Ma
             bar.write(f"resuming: {already} samples already rendered, {total} to go", file=sys.stderr)
         t0 = time.perf_counter()
         all_tasks = [t for _, tasks in plans.values() for t in tasks]
+        if not config.ray_address and 0 < len(all_tasks) < config.workers:
+            # a shard is one process's work: fewer shards than workers leave workers idle
+            k = len(all_tasks)
+            bar.write(f"--workers {config.workers}: {k} shard{'s' * (k > 1)} to render, so {k} "
+                      f"process{'es' * (k > 1)} will work; a smaller --shard-size (now {config.shard_size}) "
+                      "gives every worker shards of its own", file=sys.stderr)
 
         def finish(result, category):
             writers[category].add_shard(result["shard"], result["data"], result["members"], result["count"])

@@ -250,9 +250,34 @@ def test_unreadable_background_is_named_once(tmp_path, reference_dir, caplog):
     with caplog.at_level(logging.WARNING, logger="bindelta"):
         for _ in range(3):
             img, info = pb.window(0.0, (0.5, 0.5, 0.5), (32, 24))
-            assert img.shape == (24, 32, 3) and info["file"] == str(good)
+            assert np.asarray(img).shape == (24, 32, 3) and info["file"] == str(good)
     said = [r.getMessage() for r in caplog.records]
     assert len(said) == 1 and "bad.jpg" in said[0]
+
+
+def test_procedural_window_is_one_resample_of_the_two_step_window():
+    """A procedural background's window, resampled once from its small pattern, is the
+    window of the pattern enlarged to ``side`` and then shrunk (the way of before issue 28)
+    to within rounding: the same picture, the same window named in the label."""
+    from PIL import Image
+
+    from bindelta.render.backgrounds import ProceduralBackgrounds, window_box
+
+    bank = ProceduralBackgrounds(seed=3, category_index=6, side=448, patterns=4)
+    rng = np.random.default_rng(0)
+    gaps = []
+    for _ in range(40):
+        choice, window = float(rng.uniform()), tuple(rng.uniform(size=3))
+        image, info = bank.window(choice, window, (224, 224))
+        pattern = bank._load(int(choice * 4))
+        x0, y0, x1, y1 = window_box(448, 448, (224, 224), window)
+        enlarged = np.asarray(pattern.resize((448, 448), Image.BILINEAR))
+        before = np.asarray(Image.fromarray(enlarged[y0:y1, x0:x1]).resize((224, 224), Image.BILINEAR))
+        assert info == {"kind": "procedural", "pattern": f"procedural-{int(choice * 4):02d}", "window": [x0, y0, x1, y1]}
+        assert np.asarray(image).shape == (224, 224, 3)
+        gaps.append(np.abs(np.asarray(image, float) - before).mean())
+    # measured 0.5 grey levels on average; a window off by a pixel or a flipped axis is > 3
+    assert max(gaps) < 1.5, max(gaps)
 
 
 def test_missing_osmesa_names_the_install_command(monkeypatch):
@@ -464,3 +489,12 @@ def test_random_materials_keep_the_marker_finishes(library, tmp_path):
                 assert np.all(np.asarray(rgb) <= np.clip(np.asarray(own_rgb) * 1.4, 0, 1) + 0.02), (name, rgb, own_rgb)
                 assert np.all(np.asarray(rgb) >= np.asarray(own_rgb) * 0.6 - 0.02), (name, rgb, own_rgb)
     assert seen >= 12 * 4  # every car has headlights, tail lights, glass and tyres
+
+
+def test_more_workers_than_shards_says_so(library, tmp_path, capsys):
+    """--workers 2 on a job of one shard renders in one process, and says how to use both."""
+    job(tmp_path / "one", library, n=3, size=32, workers=2, shard_size=1000)
+    said = capsys.readouterr().err
+    assert "--workers 2: 1 shard to render, so 1 process will work" in said and "--shard-size (now 1000)" in said
+    job(tmp_path / "two", library, n=4, size=32, workers=2, shard_size=2)
+    assert "--workers" not in capsys.readouterr().err
