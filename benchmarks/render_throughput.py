@@ -34,8 +34,10 @@ each figure is the median (this machine's speed varies by 20% from run to run).
 
 Then, in one process after a warm-up shard: milliseconds per image by stage (the
 target: stages outside GL <= 25% of GL), for llvmpipe at 1 and at 2 threads
-(``LP_NUM_THREADS``), with the share of pixels on the object and the shader programs
-compiled after the first frames (target 0); and the start-up of
+(``LP_NUM_THREADS``), with the CPU time of all its threads (so how many cores one
+worker keeps busy, and the most two workers can then gain on two cores), the share of
+pixels on the object and the shader programs compiled after the first frames
+(target 0); and the start-up of
 ``bindelta render --n 1`` with the caches filled and with ``BINDELTA_CACHE=off`` (and
 whether it imported torch).
 
@@ -174,14 +176,17 @@ STAGES = textwrap.dedent('''
         cover.append(float((depth > 0).mean()))
         return color, depth
     renderer.renderer.render_intrinsics = counting
-    import time
-    t0 = time.perf_counter()
+    import resource, time
+    r0, t0 = resource.getrusage(resource.RUSAGE_SELF), time.perf_counter()
     render_shard(tasks[1])
     wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_SELF)
+    cpu = r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime  # every thread: llvmpipe's too
     t = dict(renderer.timings)
     k = t.pop("samples")
     t.pop("model first use", None)
     print(json.dumps({"ms": {name: 1000 * v / k for name, v in t.items()}, "wall_ms": 1000 * wall / k,
+                      "cpu_ms": 1000 * cpu / k,
                       "cover": sum(cover) / len(cover),
                       "compiles_after_warmup": None if compiled is None else compiles() - compiled}))
 ''')
@@ -244,6 +249,9 @@ def measure(n: int, size: int, stage_n: int, repeat: int) -> dict:
             "bindelta render, 1 worker, first job (every model parsed)": n / first_s}
     two_threads = stages[2]["ms"]
     gl = two_threads["gl render"]
+    # one worker already keeps more than one core busy (llvmpipe's second thread): two workers
+    # on two cores can then be at most 2 / (cores busy) times as fast as one
+    busy = stages[2]["cpu_ms"] / stages[2]["wall_ms"]
     return {
         "images_per_second": {k: round(v, 1) for k, v in rate.items()},
         "ratios": {
@@ -256,11 +264,14 @@ def measure(n: int, size: int, stage_n: int, repeat: int) -> dict:
                 rate["bindelta render, 2 workers"] / rate["bindelta render, 1 worker"], 2),
             "stages outside GL / GL, 2 threads (target <= 0.25)": round((sum(two_threads.values()) - gl) / gl, 2),
         },
+        "cores_busy_in_one_worker": {"CPU time / wall, 2 llvmpipe threads": round(busy, 2),
+                                     "the most 2 workers / 1 worker can be on 2 cores (2 / that)": round(2 / busy, 2)},
         "share_of_pixels_on_the_object": {"plain loop": round(plain["cover"], 3),
                                           "bindelta's views": round(stages[2]["cover"], 3)},
         "point_lights_per_image": {"plain loop": "1 directional", "bindelta's views": round(views["lights"], 2)},
         "ms_per_image_by_stage": {f"LP_NUM_THREADS={t}": {k: round(v, 2) for k, v in s["ms"].items()}
-                                  | {"wall (all stages)": round(s["wall_ms"], 2)} for t, s in stages.items()},
+                                  | {"wall (all stages)": round(s["wall_ms"], 2), "CPU time, every thread": round(
+                                      s["cpu_ms"], 2)} for t, s in stages.items()},
         "shader_programs_compiled_after_the_first_shard": max((s["compiles_after_warmup"] for s in stages.values()
                                                                if s["compiles_after_warmup"] is not None), default=None),
         "startup_seconds_render_n_1": round(start_s, 2),
@@ -287,6 +298,11 @@ def markdown(results: dict) -> str:
         lines += [f"| {k} | {v} |" for k, v in r["images_per_second"].items()]
         lines += ["", "| ratio | value |", "|---|---|"]
         lines += [f"| {k} | {v} |" for k, v in r["ratios"].items()]
+        if "cores_busy_in_one_worker" in r:
+            busy = r["cores_busy_in_one_worker"]
+            lines += ["", f"One worker keeps {busy['CPU time / wall, 2 llvmpipe threads']} cores busy (CPU time / wall "
+                          "of the stage run below, llvmpipe at 2 threads), so 2 workers on 2 cores can be at most "
+                          f"{busy['the most 2 workers / 1 worker can be on 2 cores (2 / that)']}x one worker."]
         ours = "bindelta's views"
         share, lights = r["share_of_pixels_on_the_object"], r["point_lights_per_image"][ours]
         lines += ["", f"Share of pixels on the object: plain loop {share['plain loop']}, {ours} {share[ours]} "
