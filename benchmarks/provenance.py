@@ -9,13 +9,17 @@ HERE = Path(__file__).resolve().parent
 
 def commit(where: Path | None = None) -> str:
     """The short hash of HEAD of the checkout holding ``where`` (default: this one), with
-    " with uncommitted changes" when tracked files differ."""
+    " with uncommitted changes" when tracked files differ (results files under
+    benchmarks/results/ aside: they are what the runs write, not what they measure, and a
+    run that follows another before its file is committed measures the same code)."""
     where = where or HERE
     try:
         head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=where, capture_output=True, text=True,
                               check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=where,
-                               capture_output=True, text=True).stdout.strip()
+        top = subprocess.run(["git", "rev-parse", "--show-toplevel"], cwd=where, capture_output=True, text=True,
+                             check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+                                ":(exclude)benchmarks/results"], cwd=top, capture_output=True, text=True).stdout.strip()
         return head + (" with uncommitted changes" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
