@@ -350,3 +350,25 @@ def test_gradients_match_finite_differences():
 
     args = tuple(torch.tensor(v, dtype=torch.float64, requires_grad=True) for v in ([10.0, 200.0], [5.0, -30.0], [3.0, 90.0]))
     assert torch.autograd.gradcheck(view, args)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_one_viewpoint_gives_the_bits_of_a_batch_of_one(dtype):
+    """The renderer's path (Python floats or one matrix: _backend's and stack's scalar fast
+    paths, _mat's one-matrix assembly) gives exactly the arrays of the batched path."""
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        a, e, t = (float(x) for x in rng.uniform([-360, -90, -180], [360, 90, 180]))
+        if dtype == np.float64:
+            one, batch = (a, e, t), tuple(np.array([x]) for x in (a, e, t))
+        else:
+            one = tuple(np.array(x, np.float32) for x in (a, e, t))
+            batch = tuple(x[None] for x in one)
+        R = g.viewpoint_to_rotation(*one)
+        assert R.dtype == dtype and R.shape == (3, 3)
+        assert R.tobytes() == g.viewpoint_to_rotation(*batch)[0].tobytes()
+        assert g.camera_centre(*one[:2], one[2] * 0 + 2.5).tobytes() == \
+            g.camera_centre(*batch[:2], batch[2] * 0 + 2.5)[0].tobytes()
+        assert g.so3_log(R).tobytes() == g.so3_log(R[None])[0].tobytes()
+        assert g.rotation_to_quaternion(R).tobytes() == g.rotation_to_quaternion(R[None])[0].tobytes()
+        assert g.so3_exp(g.so3_log(R)).tobytes() == g.so3_exp(g.so3_log(R[None]))[0].tobytes()

@@ -63,3 +63,28 @@ def test_kdes_round_trip_through_their_file_format_and_keep_the_outliers():
 
 def test_every_category_has_a_prior():
     assert set(PRIORS) == set(CATEGORIES)
+
+
+def test_composite_pastes_the_render_where_the_mask_is_set():
+    """SampleRenderer._composite without supersampling is the blend at alpha 0 or 1: the
+    render's pixels where the mask is set, the background's elsewhere (PIL's composite,
+    bit for bit what numpy's where gives), over a background given as a PIL image."""
+    from types import SimpleNamespace
+
+    from PIL import Image
+
+    from bindelta.render.engine import SampleRenderer
+
+    rng = np.random.default_rng(2)
+    color = np.flip(rng.integers(0, 256, (24, 24, 3), dtype=np.uint8), axis=0)  # a flipped read-back
+    mask = rng.uniform(size=(24, 24)) < 0.6
+    bg = rng.integers(0, 256, (24, 24, 3), dtype=np.uint8)
+    image, alpha = SampleRenderer._composite(SimpleNamespace(ss=1, size=24), color, mask, Image.fromarray(bg))
+    assert image.mode == "RGB" and image.size == (24, 24) and alpha is mask
+    assert np.array_equal(np.asarray(image), np.where(mask[..., None], color, bg))
+    # supersampled (k = 2): fully covered blocks keep the render's mean, empty ones the background
+    image2, alpha2 = SampleRenderer._composite(SimpleNamespace(ss=2, size=12), color, mask, Image.fromarray(bg[::2, ::2]))
+    full = mask.reshape(12, 2, 12, 2).all((1, 3))
+    assert np.allclose(alpha2[full], 1.0) and np.asarray(image2).shape == (12, 12, 3)
+    empty = ~mask.reshape(12, 2, 12, 2).any((1, 3))
+    assert np.array_equal(np.asarray(image2)[empty], bg[::2, ::2][empty])
