@@ -346,7 +346,7 @@ class SampleRenderer:
         if k == 1:  # alpha is 0 or 1: the blend of the else branch would pick one side exactly,
             # as PIL's composite does with a 0/255 mask (the same pixels as numpy's where,
             # and 3-4x faster here with the copies to and from PIL it saves)
-            stencil = Image.fromarray(mask.view(np.uint8) * np.uint8(255))
+            stencil = Image.fromarray(np.asarray(mask, bool).view(np.uint8) * np.uint8(255))
             return Image.composite(Image.fromarray(color[..., :3]), bg, stencil), mask
         bg = np.asarray(bg)
         n = self.size
