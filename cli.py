@@ -285,6 +285,9 @@ def render(
                                                 "per sample: domain randomisation) or textured (random colours, "
                                                 "then half the parts a procedural texture: noise, stripes, checker, "
                                                 "or a window of a --backgrounds photo)."),
+    single_colour: float = typer.Option(0.25, help="Under --materials random / textured, the share of samples "
+                                                   "whose every part takes one colour and no texture, as a CAD file "
+                                                   "without materials renders (0 to 1)."),
     symmetric_labels: str = typer.Option("canonical", help="canonical (a model with a rotational symmetry about its "
                                                            "up axis, a bottle or a dining table, is labelled at the "
                                                            "equivalent azimuth nearest 0, the image's only readable "
@@ -325,7 +328,8 @@ def render(
         categories=cats, n=n, out=out, models=str(models) if models else None, frame=frame, variants=variants,
         backgrounds=str(backgrounds) if backgrounds else None, size=size, seed=seed, workers=workers,
         force_workers=force_workers, ray_address=ray, shard_size=shard_size, save_masks=save_masks,
-        viewpoints=viewpoints, crop=crop, materials=materials, symmetric_labels=symmetric_labels,
+        viewpoints=viewpoints, crop=crop, materials=materials, single_colour=single_colour,
+        symmetric_labels=symmetric_labels,
         kde=str(kde) if kde else None,
         image_format=image_format, supersample=supersample,
         backend=backend,

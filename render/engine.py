@@ -32,7 +32,7 @@ from bindelta.geometry import (camera_centre, canonical_azimuth, extrinsics_from
                                so3_log, viewpoint_to_rotation)
 from bindelta.render.backend import import_pyrender
 from bindelta.render.backgrounds import ProceduralBackgrounds, grey_background
-from bindelta.render.recipe import MARKER_FINISHES, SampleSpec, random_colours
+from bindelta.render.recipe import MARKER_FINISHES, SampleSpec, random_colours, single_colour
 from bindelta.render.textures import box_uv, make_texture, random_textures
 from bindelta.shards import ABSENT, Label
 
@@ -167,11 +167,13 @@ class SampleRenderer:
         photos: a :class:`~bindelta.render.backgrounds.PhotoBackgrounds` or None.
         image_format: 'jpg' (quality ``jpeg_quality``) or 'png'. save_masks: also
             encode ``{key}.mask.png`` (8-bit alpha).
+        materials: render/recipe.py MATERIALS. single_colour: under random / textured, the
+            share of samples drawn in one colour (recipe.SINGLE_COLOUR_SHARE, recipe.single_colour).
     """
 
     def __init__(self, models: Sequence[RenderModel], size: int = 224, supersample: int = 1, photos=None,
                  image_format: str = "jpg", jpeg_quality: int = 90, save_masks: bool = False,
-                 backend: str | None = None, materials: str = "as-is"):
+                 backend: str | None = None, materials: str = "as-is", single_colour: float = 0.0):
         pyrender = import_pyrender(backend)
         import pyrender.renderer as _pr
 
@@ -199,6 +201,7 @@ class SampleRenderer:
         self._light_pool: list = []
         self._lights_in_scene = 0
         self.materials = materials
+        self.single_colour = float(single_colour)  # recipe.SINGLE_COLOUR_SHARE: the share of one-colour samples
         #: seconds spent per stage since construction (for benchmarks)
         self.timings: dict[str, float] = defaultdict(float)
 
@@ -291,11 +294,14 @@ class SampleRenderer:
         if self.materials not in ("random", "textured"):
             return None, None
         parts = self._parts_of(spec.model)
-        own, prims = parts.own_colours, parts.primitives
+        own, prims, own_textures = parts.own_colours, parts.primitives, parts.own_textures
         colours = random_colours(spec.material_seed, own, parts.kept)
         plan = random_textures(spec.material_seed, len(prims), self.photos is not None, parts.kept) \
             if self.materials == "textured" else [None] * len(prims)
-        for prim, rgb, base, own_texture, part in zip(prims, colours, own, parts.own_textures, plan):
+        one = single_colour(spec.material_seed, self.single_colour)
+        if one is not None:  # the whole model in one colour, as an uncoloured file renders
+            colours, plan, own_textures = [one] * len(prims), [None] * len(prims), [None] * len(prims)
+        for prim, rgb, base, own_texture, part in zip(prims, colours, own, own_textures, plan):
             if part is None:
                 prim.material.baseColorFactor = np.array([*rgb, base[3]], dtype=np.float32)
                 prim.material.baseColorTexture = own_texture

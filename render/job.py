@@ -37,7 +37,7 @@ from bindelta import shards as sh
 from bindelta.assets.lookup import CHECKED, ModelRef, resolve_models
 from bindelta.errors import BindeltaError
 from bindelta.render import workers
-from bindelta.render.recipe import CROPS, MATERIALS, SYMMETRIC_LABELS, VIEWPOINT_MODES
+from bindelta.render.recipe import CROPS, MATERIALS, SINGLE_COLOUR_SHARE, SYMMETRIC_LABELS, VIEWPOINT_MODES
 
 log = logging.getLogger(__name__)
 
@@ -67,6 +67,7 @@ class RenderConfig:
     viewpoints: str = "prior"
     crop: str = "truncated"
     materials: str = "as-is"
+    single_colour: float = SINGLE_COLOUR_SHARE  # under random / textured materials: render/recipe.py
     symmetric_labels: str = "canonical"  # render/recipe.py SYMMETRIC_LABELS
     kde: str | None = None
     image_format: str = "jpg"
@@ -100,6 +101,7 @@ class Recipe:
     backgrounds: str | None = None
     crop: str = "truncated"
     materials: str = "as-is"
+    single_colour: float = 0.0
     symmetric_labels: str = "canonical"
     viewpoint_kde: dict | None = field(default=None, hash=False)
     truncation_kde: dict | None = field(default=None, hash=False)
@@ -108,7 +110,13 @@ class Recipe:
     def renderer_key(self) -> tuple:
         """What a worker's SampleRenderer depends on (kept between shards of equal keys)."""
         return (self.category, tuple(m.path for m in self.models), self.size, self.supersample, self.image_format,
-                self.jpeg_quality, self.save_masks, self.photos, self.backend, self.materials, self.label_symmetry)
+                self.jpeg_quality, self.save_masks, self.photos, self.backend, self.materials, self.single_colour_share,
+                self.label_symmetry)
+
+    @property
+    def single_colour_share(self) -> float:
+        """The share of one-colour samples (render/recipe.py SINGLE_COLOUR_SHARE): 0 under as-is."""
+        return float(self.single_colour) if self.materials in ("random", "textured") else 0.0
 
     @property
     def label_symmetry(self) -> tuple:
@@ -133,6 +141,7 @@ class Recipe:
             "viewpoint_kde": kde_summary(self.viewpoint_kde), "truncation_kde": kde_summary(self.truncation_kde),
             **({"crop": self.crop} if self.crop != "truncated" else {}),
             **({"materials": self.materials} if self.materials != "as-is" else {}),
+            **({"single_colour": self.single_colour_share} if self.single_colour_share else {}),
             **({"label_symmetry": dict(self.label_symmetry)} if self.label_symmetry else {}),
         }
 
@@ -203,7 +212,7 @@ def recipe_for(config: RenderConfig, category: str) -> Recipe:
                   image_format=config.image_format, jpeg_quality=config.jpeg_quality, supersample=config.supersample,
                   save_masks=config.save_masks, shard_size=config.shard_size, models=tuple(refs),
                   photos=_photos(config), backend=config.backend, backgrounds=config.backgrounds, crop=config.crop,
-                  materials=config.materials, symmetric_labels=config.symmetric_labels, viewpoint_kde=vkde,
+                  materials=config.materials, single_colour=config.single_colour, symmetric_labels=config.symmetric_labels, viewpoint_kde=vkde,
                   truncation_kde=tkde)
 
 
@@ -295,6 +304,8 @@ def check_config(config: RenderConfig) -> RenderConfig:
               (config.image_format in ("jpg", "png"), f"unknown --format {config.image_format!r}; use jpg or png"),
               (config.crop in CROPS, f"unknown --crop {config.crop!r}; use {' or '.join(CROPS)}"),
               (config.materials in MATERIALS, f"unknown --materials {config.materials!r}; use {', '.join(MATERIALS)}"),
+              (0.0 <= config.single_colour <= 1.0,
+               f"--single-colour is a share of the samples: give a number from 0 to 1 (got {config.single_colour})"),
               (config.symmetric_labels in SYMMETRIC_LABELS,
                f"unknown --symmetric-labels {config.symmetric_labels!r}; use {' or '.join(SYMMETRIC_LABELS)}")]
     for ok, message in checks:

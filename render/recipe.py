@@ -279,6 +279,16 @@ SYMMETRIC_LABELS = ("canonical", "drawn")
 #: white "tail lights", so the one cue that separates a car's front from its back in a side
 #: or three-quarter view was noise in training (see docs/synthetic-to-real.md for the runs).
 MARKER_FINISHES = ("headlight", "taillight", "glass", "rubber", "screen")
+#: under --materials random / textured, the share of samples (``--single-colour``) whose every
+#: part, markers included, takes one colour and no texture: how a CAD file without materials
+#: renders (ModelNet's .off files carry none; a glTF may keep its colours in files beside it).
+#: Why (issue 23): with the marker finishes always kept, every training car had dark glass and
+#: tyres and every screen a dark face, and the real models that render in one colour were among
+#: the worst of the development set (the OpenMATERIAL coupe, whose glTF names its materials but
+#: gives them no colour: 103.5 degrees at the prior; the ModelNet chairs 42-44 at the prior, the
+#: ModelNet jet 39.2: benchmarks/results/transfer.md at 381de5d). Our choice; Render for CNN's
+#: ShapeNet models all came with their materials, and the paper is silent.
+SINGLE_COLOUR_SHARE = 0.25
 
 
 def random_colours(seed: int, originals: list, keep=None) -> list[tuple[float, float, float]]:
@@ -303,6 +313,24 @@ def random_colours(seed: int, originals: list, keep=None) -> list[tuple[float, f
             shift = rng.uniform(0.6, 1.4, 3)
         out.append(tuple(np.clip(np.asarray(rgb[:3], float) * shift, 0.0, 1.0)))
     return [tuple(round(float(c), 4) for c in rgb) for rgb in out]
+
+
+def single_colour(seed: int, share: float) -> tuple[float, float, float] | None:
+    """The one colour (RGB in [0, 1]) of every part of a ``--single-colour`` sample, or None
+    for a sample whose parts are coloured one by one (:func:`random_colours`). Drawn with
+    probability ``share`` from a stream of its own (``random_colours`` and the textures' draws
+    do not move): half the time a grey of value U(0.35, 0.95), as an uncoloured file renders
+    in a viewer's default material, else a colour uniform in HSV as :func:`random_colours`'."""
+    import colorsys
+
+    rng = np.random.default_rng([int(seed), 2])
+    if rng.uniform() >= share:
+        return None
+    if rng.uniform() < 0.5:
+        v = float(rng.uniform(0.35, 0.95))
+        return (round(v, 4),) * 3
+    rgb = colorsys.hsv_to_rgb(rng.uniform(), rng.uniform(0.0, 0.9), rng.uniform(0.15, 1.0))
+    return tuple(round(float(c), 4) for c in rgb)
 
 
 def draw_sample(seed: int, category: str, index: int, n_models: int, viewpoints: str = "prior",

@@ -176,7 +176,8 @@ def _renderer_for(recipe: Recipe):
         _WORKER["renderer"] = SampleRenderer(models, size=recipe.size, supersample=recipe.supersample,
                                              photos=photos, image_format=recipe.image_format,
                                              jpeg_quality=recipe.jpeg_quality, save_masks=recipe.save_masks,
-                                             backend=recipe.backend, materials=recipe.materials)
+                                             backend=recipe.backend, materials=recipe.materials,
+                                             single_colour=recipe.single_colour_share)
         _WORKER["key"] = recipe.renderer_key
     return _WORKER["renderer"]
 

@@ -513,7 +513,7 @@ def test_random_materials_keep_the_marker_finishes(library, tmp_path):
     for rgb, base in zip(kept[:2], own[:2]):
         ratio = np.asarray(rgb) / np.asarray(base)
         assert np.all(ratio > 0.6 - 1e-6) and np.all(ratio < 1.4 + 1e-6)
-    job(tmp_path / "x", library, n=12, shard_size=12, materials="textured")
+    job(tmp_path / "x", library, n=12, shard_size=12, materials="textured", single_colour=0.0)
     manifest = read_manifest(tmp_path / "x" / "car")
     lm = {mid: load_model(entry.path) for mid, entry in manifest.models.items()}
     names = {mid: [g.visual.material.name for g in m.scene.geometry.values()] for mid, m in lm.items()}
@@ -529,6 +529,49 @@ def test_random_materials_keep_the_marker_finishes(library, tmp_path):
                 assert np.all(np.asarray(rgb) <= np.clip(np.asarray(own_rgb) * 1.4, 0, 1) + 0.02), (name, rgb, own_rgb)
                 assert np.all(np.asarray(rgb) >= np.asarray(own_rgb) * 0.6 - 0.02), (name, rgb, own_rgb)
     assert seen >= 12 * 4  # every car has headlights, tail lights, glass and tyres
+
+
+def test_single_colour_samples(library, tmp_path):
+    """--single-colour P under --materials random / textured: about a share P of the samples draw
+    every part, markers included, in one colour and no texture (as a CAD file without materials
+    renders); every other sample keeps its bytes of --single-colour 0; as-is ignores it; a share
+    outside 0-1 is one line; resuming a folder under another share is refused."""
+    from bindelta.cli import render
+    from bindelta.render.recipe import SINGLE_COLOUR_SHARE, single_colour
+
+    import inspect
+
+    assert inspect.signature(render).parameters["single_colour"].default.default == SINGLE_COLOUR_SHARE
+    draws = [single_colour(s, 0.25) for s in range(400)]
+    drawn = [d for d in draws if d is not None]
+    assert 0.18 < len(drawn) / 400 < 0.32
+    assert 0.3 < sum(d[0] == d[1] == d[2] for d in drawn) / len(drawn) < 0.7  # half of them greys
+    assert all(0.0 <= c <= 1.0 for d in drawn for c in d)
+    assert all(single_colour(s, 0.0) is None and single_colour(s, 1.0) is not None for s in range(50))
+    job(tmp_path / "a", library, n=16, shard_size=16, materials="textured", single_colour=0.0)
+    job(tmp_path / "b", library, n=16, shard_size=16, materials="textured", single_colour=0.5)
+    one = kept = 0
+    for fa, fb in zip(samples(tmp_path / "a" / "car").values(), samples(tmp_path / "b" / "car").values()):
+        la, lb = json.loads(fa["json"]), json.loads(fb["json"])
+        if la["materials"] == lb["materials"]:
+            kept += 1
+            assert fa == fb
+            continue
+        one += 1
+        assert len({tuple(c) for c in lb["materials"]}) == 1 and set(lb["textures"]) == {None}
+        assert fa["jpg"] != fb["jpg"]
+        image = np.asarray(Image.open(io.BytesIO(fb["jpg"])).convert("RGB"), dtype=float)
+        assert image.std() > 5  # the model is drawn, shaded, over its background
+    assert one >= 3 and kept >= 3
+    with pytest.raises(RenderJobError, match="rendered with other settings .*single_colour"):
+        job(tmp_path / "b", library, n=16, shard_size=16, materials="textured", single_colour=0.25)
+    # as-is materials: the share changes nothing
+    job(tmp_path / "p", library, n=4, single_colour=0.0)
+    job(tmp_path / "q", library, n=4, single_colour=1.0)
+    assert tree_bytes(tmp_path / "p" / "car") == tree_bytes(tmp_path / "q" / "car")
+    with pytest.raises(RenderJobError, match="--single-colour is a share of the samples: give a number from 0 to 1"):
+        job(tmp_path / "bad", library, n=2, materials="random", single_colour=1.5)
+    assert not (tmp_path / "bad").exists() or not any((tmp_path / "bad").iterdir())
 
 
 def test_more_workers_than_shards_says_so(library, tmp_path, capsys):
