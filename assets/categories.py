@@ -423,8 +423,17 @@ def sample_aeroplane(rng) -> dict:
         "kind": kind,
         "fuselage_radius": _r({"jet": rng.uniform(0.035, 0.045), "glider": rng.uniform(0.028, 0.036)}.get(
             kind, rng.uniform(0.045, 0.06))),
+        # span for a fuselage of length 1. A propeller plane's and a biplane's wings are long for
+        # their fuselage: length / span in published specifications, propeller monoplanes
+        # Piper J-3 Cub 6.8/10.7 m = 0.64, DC-3 19.7/29.0 = 0.68, Cessna 172 8.3/11.0 = 0.75,
+        # Spitfire 9.1/11.2 = 0.81, P-51 9.8/11.3 = 0.87; biplanes Curtiss JN-4 8.3/13.3 = 0.63,
+        # Sopwith Camel 5.7/8.5 = 0.67, SPAD S.XIII 6.25/8.25 = 0.76, Fokker D.VII 6.95/8.9 = 0.78,
+        # Tiger Moth 7.3/8.9 = 0.82; airliners about 1.0-1.1 (A320 37.6/35.8), fighters 1.5 (F-16
+        # 15.1/9.96). The first library drew both at 0.9-1.2 and 0.8-1.0 (length / span 0.83-1.2):
+        # planes of a fighter's proportions (issue 23). Same draws as before, scaled.
         "span": _r({"jet": rng.uniform(0.6, 0.8), "glider": rng.uniform(1.4, 1.8), "bizjet": rng.uniform(0.75, 0.95),
-                    "biplane": rng.uniform(0.8, 1.0)}.get(kind, rng.uniform(0.9, 1.2))),
+                    "biplane": rng.uniform(1.05, 1.45)}.get(kind, rng.uniform(0.9, 1.2) * (1.25 if kind == "propeller"
+                                                                                          else 1.0))),
         "sweep_deg": _r(rng.uniform(20, 35) if kind not in ("propeller", "glider", "biplane") else rng.uniform(0, 8)),
         "root_chord": _r({"jet": rng.uniform(0.3, 0.4), "glider": rng.uniform(0.08, 0.11)}.get(
             kind, rng.uniform(0.18, 0.24))),
@@ -584,6 +593,15 @@ def sample_boat(rng) -> dict:
         params |= {"form": "carrier" if rng.uniform() < 0.5 else "destroyer",
                    "hull_colour": _r(list(_pick(rng, NAVY_GREYS))),
                    "island_frac": _r(rng.uniform(0.4, 0.7))}
+        # a carrier's proportions (drawn after the others): its flight deck is 1/8 to 1/4 of its
+        # length wide (Essex class 263 x 32.9 m: 1/8; Nimitz, with its angled deck, 333 x 76.8 m:
+        # 1/4.3) and 1.15-1.2 times the hull's beam (Essex: 32.9 / 28.3 m at the waterline); its
+        # profile is low, keel to flight deck about a tenth of the length. The first carriers'
+        # decks were 1/4-1/5 of the length wide and their hulls 1/6-1/8 deep (issue 23).
+        deck_ratio, low = rng.uniform(4.3, 8.3), rng.uniform(0.65, 0.8)
+        if params["form"] == "carrier":
+            params |= {"deck_width": _r(1.0 / deck_ratio), "beam": _r(1.0 / deck_ratio / 1.18),
+                       "depth": _r(params["depth"] * low)}
     return params
 
 
@@ -638,7 +656,7 @@ def build_boat(p) -> Model:
         if p["form"] == "carrier":
             # the flight deck overhangs the hull on both sides and narrows to the bow (-y); the island
             # stands at its starboard edge (-x, the ship's own right)
-            deck_w = B * 1.5
+            deck_w = p.get("deck_width", B * 1.5)
 
             def deck(w, ys, z):  # counter-clockwise seen from above
                 return [[w / 2, ys[0], z], [-w / 2, ys[0], z], [-w / 2, ys[1], z], [-w / 4, ys[2], z],

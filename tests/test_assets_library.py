@@ -158,6 +158,31 @@ def test_a_carriers_island_is_on_its_starboard_side():
         assert -0.15 < island[:, 1].mean() < 0.25, m.params  # a little forward of midships to aft
 
 
+def test_propeller_planes_and_biplanes_have_their_long_wings():
+    """A propeller monoplane's or a biplane's fuselage is 0.6-0.95 of its span (published
+    specifications, assets/categories.py sample_aeroplane); an airliner's about its span."""
+    ratios = {}
+    for k in range(140):
+        m = generate("aeroplane", k)
+        v = verts(m)
+        ratios.setdefault(m.params["kind"], []).append(np.ptp(v[:, 1]) / np.ptp(v[:, 0]))
+    for kind in ("propeller", "biplane"):
+        assert len(ratios[kind]) >= 5 and 0.55 < min(ratios[kind]) and max(ratios[kind]) < 0.95, (kind, ratios[kind])
+    assert 0.8 < np.median(ratios["airliner"]) < 1.25
+
+
+def test_carriers_are_long_low_and_narrow():
+    """A carrier's flight deck is 1/8.5-1/4.2 of its length wide (Essex class to Nimitz) and its
+    profile, keel to flight deck, at most an eighth of its length."""
+    carriers = [m for m in (generate("boat", k) for k in range(100)) if m.params.get("form") == "carrier"]
+    assert len(carriers) >= 5
+    for m in carriers:
+        deck = verts(m, "darkmetal")  # the flight deck's top
+        length = np.ptp(verts(m)[:, 1])
+        assert 1 / 8.5 < np.ptp(deck[:, 0]) / length < 1 / 4.2, m.params
+        assert (deck[:, 2].max() - verts(m)[:, 2].min()) / length < 1 / 8, m.params
+
+
 def test_every_chair_kind_is_built_upright_with_its_back_at_plus_y():
     """Each kind of CHAIR_KINDS appears among the library's 100 chairs, its back at +y and its
     left and right mirror images (the low-back captain's chair too: its top is the back board)."""
