@@ -56,10 +56,11 @@ demo: venv osmesa
 # `make transfer`: train on the bundled library, test on real CAD models made elsewhere (issue 23).
 # The recipe of benchmarks/real_cad.py on all 12 categories: the library's 100 models per category
 # (70 train; at least 4 kinds each, assets/sheets/), part colours and procedural textures redrawn per
-# render (--materials textured), photo-like augmentation in training (--augment), the ImageNet
+# render (--materials textured; a quarter of the renders in one colour, --single-colour's default, as
+# files without materials render), photo-like augmentation in training (--augment), the ImageNet
 # EfficientNet-Lite0 at 96 px, and for M_G+ the learning rate ramped up over the first steps after
 # its warm-up (--lr-ramp). 8 renders per category a batch (96 a step over 12 categories) keeps the
-# run near 32 minutes on this project's 2-core CPU (benchmarks/results/transfer.md). Test sets,
+# run at 32-52 minutes on this project's 2-core CPU (36.6 in the latest: benchmarks/results/transfer.md). Test sets,
 # ground-truth box crops (as Pascal3D+ cuts its test objects) over the SUN photos of
 # $(REFERENCE)/backgrounds (no training image shows a photo; without them the held-out set uses
 # procedural backgrounds and the real sets are skipped):
