@@ -212,8 +212,8 @@ def recipe_for(config: RenderConfig, category: str) -> Recipe:
                   image_format=config.image_format, jpeg_quality=config.jpeg_quality, supersample=config.supersample,
                   save_masks=config.save_masks, shard_size=config.shard_size, models=tuple(refs),
                   photos=_photos(config), backend=config.backend, backgrounds=config.backgrounds, crop=config.crop,
-                  materials=config.materials, single_colour=config.single_colour, symmetric_labels=config.symmetric_labels, viewpoint_kde=vkde,
-                  truncation_kde=tkde)
+                  materials=config.materials, single_colour=config.single_colour,
+                  symmetric_labels=config.symmetric_labels, viewpoint_kde=vkde, truncation_kde=tkde)
 
 
 def _model_entry(m: ModelRef) -> sh.ModelEntry:

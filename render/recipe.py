@@ -286,8 +286,11 @@ MARKER_FINISHES = ("headlight", "taillight", "glass", "rubber", "screen")
 #: tyres and every screen a dark face, and the real models that render in one colour were among
 #: the worst of the development set (the OpenMATERIAL coupe, whose glTF names its materials but
 #: gives them no colour: 103.5 degrees at the prior; the ModelNet chairs 42-44 at the prior, the
-#: ModelNet jet 39.2: benchmarks/results/transfer.md at 381de5d). Our choice; Render for CNN's
-#: ShapeNet models all came with their materials, and the paper is silent.
+#: ModelNet jet 39.2: benchmarks/results/transfer_earlier/lr5e-4_300+3x250steps_island_starboard.md).
+#: Our choice; Render for CNN's ShapeNet models all came with their materials, and the paper is
+#: silent. Measured (docs/synthetic-to-real.md, "Why a quarter of the renders in one colour"):
+#: those models mostly better, the real TVs worse at every azimuth (a one-colour flat panel's
+#: front and back differ only by its stand), the real-CAD means within one seed's noise.
 SINGLE_COLOUR_SHARE = 0.25
 
 
