@@ -294,6 +294,11 @@ MARKER_FINISHES = ("headlight", "taillight", "glass", "rubber", "screen")
 SINGLE_COLOUR_SHARE = 0.25
 
 
+def _hsv(rng: np.random.Generator) -> tuple[float, float, float]:
+    """A random part colour's draw, in HSV: hue uniform, saturation 0-0.9, value 0.15-1."""
+    return rng.uniform(), rng.uniform(0.0, 0.9), rng.uniform(0.15, 1.0)
+
+
 def random_colours(seed: int, originals: list, keep=None) -> list[tuple[float, float, float]]:
     """The ``--materials random`` colours (RGB in [0, 1]) of parts whose own colours are
     ``originals``: each part with probability 1/2 a colour drawn uniformly in HSV (value
@@ -307,7 +312,7 @@ def random_colours(seed: int, originals: list, keep=None) -> list[tuple[float, f
     out = []
     for rgb, kept in zip(originals, keep):
         if rng.uniform() < 0.5:
-            hsv = (rng.uniform(), rng.uniform(0.0, 0.9), rng.uniform(0.15, 1.0))
+            hsv = _hsv(rng)
             if not kept:
                 out.append(colorsys.hsv_to_rgb(*hsv))
                 continue
@@ -326,13 +331,15 @@ def single_colour(seed: int, share: float) -> tuple[float, float, float] | None:
     in a viewer's default material, else a colour uniform in HSV as :func:`random_colours`'."""
     import colorsys
 
+    if share <= 0:
+        return None
     rng = np.random.default_rng([int(seed), 2])
     if rng.uniform() >= share:
         return None
     if rng.uniform() < 0.5:
         v = float(rng.uniform(0.35, 0.95))
         return (round(v, 4),) * 3
-    rgb = colorsys.hsv_to_rgb(rng.uniform(), rng.uniform(0.0, 0.9), rng.uniform(0.15, 1.0))
+    rgb = colorsys.hsv_to_rgb(*_hsv(rng))
     return tuple(round(float(c), 4) for c in rgb)
 
 
