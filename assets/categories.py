@@ -602,7 +602,40 @@ def sample_boat(rng) -> dict:
         if params["form"] == "carrier":
             params |= {"deck_width": _r(1.0 / deck_ratio), "beam": _r(1.0 / deck_ratio / 1.18),
                        "depth": _r(params["depth"] * low)}
+    if kind in ("ship", "warship"):  # drawn last, so the small boats keep their draws
+        # A ship's hull, not a planing boat's (issue 23): the stem rakes forward from a deep
+        # forefoot (its head 0.3-0.9 depths ahead of its foot: 15-40 degree rakes, cargo ships to
+        # destroyers), the keel runs level to the stern's last 15-30% of the length, then rises
+        # (the run, to the propellers) to a transom 0.4-0.65 of the depth above it. A carrier's
+        # flight deck overhangs the hull at both ends: Essex class 266 m deck on a 250 m
+        # waterline, the bow's overhang the larger. Chosen after the development set's carrier
+        # (../shared/reference/real_cad) was read at its half turn in 39-55% of its renders:
+        # the library's boats all had the motorboat's profile, a long rising bow and a square
+        # transom at the keel, which is a ship's profile turned end for end.
+        params |= {"stem_rake": _r(rng.uniform(0.3, 0.9)), "run": _r(rng.uniform(0.15, 0.3)),
+                   "transom": _r(rng.uniform(0.4, 0.65))}
+        if params.get("form") == "carrier":
+            params |= {"bow_overhang": _r(rng.uniform(0.03, 0.08)), "stern_overhang": _r(rng.uniform(0.01, 0.04))}
     return params
+
+
+def _ship_hull(p, L: float, B: float, D: float, zd: float, zc: float) -> list[np.ndarray]:
+    """A ship's hull sections, bow (-y) to stern (+y): the raked stem from its head to a deep
+    forefoot, the full sections, the run rising aft to the transom (see ``sample_boat``)."""
+    y0 = -L / 2 + L * p.get("bow_overhang", 0.0)
+    y1 = L / 2 - L * p.get("stern_overhang", 0.0)
+    length = y1 - y0
+    yb = y0 + length * p["bow_frac"]
+    y_run = y1 - length * p["run"]
+    zt, zf = D * p["transom"], D * 0.03  # the transom's and the forefoot's keel heights
+    return [
+        _hull_ring(y0, 0.01, zd, zd * 0.7, zd * 0.85, sheer=D * 0.2),
+        _hull_ring(y0 + D * p["stem_rake"], B * 0.3, zd, zf, max(zc, zf + D * 0.2), sheer=D * 0.15),
+        _hull_ring(yb, B, zd, 0.0, zc),
+        _hull_ring(y_run, B, zd, 0.0, zc),
+        _hull_ring((y_run + y1) / 2, B * 0.97, zd, zt * 0.3, max(zc, zt * 0.3 + D * 0.15)),
+        _hull_ring(y1, B * 0.85, zd, zt, max(zc, zt + D * 0.15)),
+    ]
 
 
 def build_boat(p) -> Model:
@@ -613,13 +646,16 @@ def build_boat(p) -> Model:
     L = 1.0
     zk, zc, zd = 0.0, D * 0.45, D
     yb = -L / 2 + L * p["bow_frac"]
-    rings = [
-        _hull_ring(-L / 2, 0.01, zd, zd * 0.55, zd * 0.8, sheer=D * 0.25),
-        _hull_ring(-L / 2 + L * p["bow_frac"] * 0.35, B * 0.6, zd, zk + D * 0.15, zc + D * 0.1, sheer=D * 0.12),
-        _hull_ring(yb, B, zd, zk, zc),
-        _hull_ring(L / 2 - 0.05, B * 0.95, zd, zk + D * 0.08, zc),
-        _hull_ring(L / 2, B * 0.9, zd, zk + D * 0.25, zc),
-    ]
+    if "stem_rake" in p:  # a ship's hull (ships and warships)
+        rings = _ship_hull(p, L, B, D, zd, zc)
+    else:  # a small boat's planing hull: the bow rising from the keel, a square transom
+        rings = [
+            _hull_ring(-L / 2, 0.01, zd, zd * 0.55, zd * 0.8, sheer=D * 0.25),
+            _hull_ring(-L / 2 + L * p["bow_frac"] * 0.35, B * 0.6, zd, zk + D * 0.15, zc + D * 0.1, sheer=D * 0.12),
+            _hull_ring(yb, B, zd, zk, zc),
+            _hull_ring(L / 2 - 0.05, B * 0.95, zd, zk + D * 0.08, zc),
+            _hull_ring(L / 2, B * 0.9, zd, zk + D * 0.25, zc),
+        ]
     m.add(loft(rings, hull))
     m.add(box([0.0, 0.05, zd + 0.004], [B * 0.8, L * 0.7, 0.008], wood if p["kind"] != "warship" else hull))  # deck
     kind = p["kind"]
@@ -662,8 +698,8 @@ def build_boat(p) -> Model:
                 return [[w / 2, ys[0], z], [-w / 2, ys[0], z], [-w / 2, ys[1], z], [-w / 4, ys[2], z],
                         [w / 4, ys[2], z], [w / 2, ys[1], z]]
 
-            m.add(panel(deck(deck_w, (L * 0.48, -L * 0.22, -L * 0.48), zd + D * 0.12), D * 0.2, grey))
-            m.add(panel(deck(deck_w * 0.97, (L * 0.47, -L * 0.22, -L * 0.47), zd + D * 0.224), 0.004, "darkmetal"))
+            m.add(panel(deck(deck_w, (L * 0.5, -L * 0.22, -L * 0.5), zd + D * 0.12), D * 0.2, grey))
+            m.add(panel(deck(deck_w * 0.97, (L * 0.49, -L * 0.22, -L * 0.49), zd + D * 0.224), 0.004, "darkmetal"))
             yi = -L / 2 + L * p["island_frac"]
             xi = -(deck_w / 2 - B * 0.12)
             m.add(box([xi, yi, zd + D * 0.75], [B * 0.2, L * 0.12, D * 1.0], grey))

@@ -183,6 +183,30 @@ def test_carriers_are_long_low_and_narrow():
         assert (deck[:, 2].max() - verts(m)[:, 2].min()) / length < 1 / 8, m.params
 
 
+def test_ships_have_a_ships_hull_and_carriers_an_overhanging_deck():
+    """Ships and warships (not the small boats): the stem rakes forward from a deep forefoot (the
+    keel within 0.05 depths of the bottom less than a depth aft of the stem's head), and the
+    run rises aft to a transom at least 0.35 depths above the keel. A carrier's flight deck
+    overhangs its hull at both ends."""
+    boats = [generate("boat", k) for k in range(100)]
+    ships = [m for m in boats if m.params["kind"] in ("ship", "warship")]
+    assert len(ships) >= 10 and sum(m.params.get("form") == "carrier" for m in ships) >= 5
+    for m in ships:
+        D = m.params["depth"]
+        hull = verts(m, "hull")
+        hull = hull[hull[:, 2] < D]  # the hull below its deck line (a warship's deck plate shares the material)
+        bow, stern, keel = hull[:, 1].min(), hull[:, 1].max(), hull[:, 2].min()
+        assert hull[hull[:, 1] < bow + D][:, 2].min() - keel < 0.05 * D, m.params
+        assert hull[hull[:, 1] > stern - 1e-9][:, 2].min() - keel > 0.35 * D, m.params
+        if m.params.get("form") == "carrier":
+            deck = verts(m, "superstructure")
+            assert deck[:, 1].min() < bow - 0.025 and deck[:, 1].max() > stern + 0.005, m.params
+    for m in boats:  # the small boats keep the planing hull: the bow rises from the keel far aft of the stem
+        if m.params["kind"] not in ("ship", "warship"):
+            hull = verts(m, "hull")
+            assert "stem_rake" not in m.params and hull[hull[:, 1] < hull[:, 1].min() + 0.05][:, 2].min() > 0.1 * m.params["depth"]
+
+
 def test_every_chair_kind_is_built_upright_with_its_back_at_plus_y():
     """Each kind of CHAIR_KINDS appears among the library's 100 chairs, its back at +y and its
     left and right mirror images (the low-back captain's chair too: its top is the back board)."""
