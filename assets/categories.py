@@ -1269,7 +1269,7 @@ def sample_tvmonitor(rng) -> dict:
     aspect = _pick(rng, [16 / 9, 16 / 10]) if not crt else 4 / 3
     width = {"flat": rng.uniform(0.8, 1.4), "monitor": rng.uniform(0.5, 0.7), "crt": rng.uniform(0.4, 0.6),
              "crt_monitor": rng.uniform(0.3, 0.4)}[kind]
-    return {
+    params = {
         "kind": kind,
         "width": _r(width),
         "aspect": _r(aspect),
@@ -1279,11 +1279,24 @@ def sample_tvmonitor(rng) -> dict:
         "stand": _pick(rng, ["feet", "pedestal"]) if kind == "flat" else "pedestal",
         "casing": _r(list(_pick(rng, [(0.05, 0.05, 0.06), (0.12, 0.12, 0.13), (0.6, 0.6, 0.62), (0.85, 0.85, 0.83)]))),
     }
+    if not crt:  # drawn last, so the CRTs keep their draws
+        # A flat screen's rear housing (issue 23): the panel is thin at its edges and the
+        # electronics and the stand's mount sit in a tapered housing on its back, 60-95% of the
+        # panel wide at its base and 0.5-2.5 panel depths deep. It is what tells a one-colour
+        # flat screen's back from its front: --single-colour renders draw the screen in the
+        # casing's colour, and with a plain slab for a back the development set's flat TV
+        # (../shared/reference/real_cad, whose back is such a housing) was read from the
+        # wrong side in 36-40% of its renders at every azimuth.
+        base_w, base_h = rng.uniform(0.6, 0.95), rng.uniform(0.55, 0.9)
+        params["housing"] = _r([base_w, base_h, base_w * rng.uniform(0.55, 0.85), base_h * rng.uniform(0.55, 0.85),
+                                rng.uniform(0.5, 2.5)])
+    return params
 
 
 def build_tvmonitor(p) -> Model:
-    """Screen faces -y; a flat panel's back is plain casing, so front and back differ
-    only by the screen's finish (nearly mirror-symmetric, as real flat screens)."""
+    """Screen faces -y. A flat panel's back carries a tapered rear housing (``housing``: its
+    base's width and height as fractions of the panel's, its back face's, and its depth in
+    panel depths), so its front and back differ in shape as well as in the screen's finish."""
     m = Model("tvmonitor", p)
     casing = m.colour("casing", p["casing"], 0.4, 50.0)
     W = p["width"]
@@ -1305,11 +1318,15 @@ def build_tvmonitor(p) -> Model:
     else:
         m.add(box([0.0, 0.0, zc], [W + 2 * bz, dep, Hs + 2 * bz], casing))
         m.add(box([0.0, -dep / 2 - 0.002, zc], [W, 0.004, Hs], "screen"))
+        if "housing" in p:
+            bw, bh, tw, th, hd = p["housing"]
+            m.add(loft([rounded_rect_y(dep / 2 - 0.001, W * bw, zc - Hs * bh / 2, zc + Hs * bh / 2, 0.01),
+                        rounded_rect_y(dep / 2 + dep * hd, W * tw, zc - Hs * th / 2, zc + Hs * th / 2, 0.01)], casing))
         if p["stand"] == "feet":
             m.add_pair(box([W * 0.4, 0.0, stand_h / 2], [0.04, 0.25, stand_h], casing))
             m.add_pair(box([W * 0.4, 0.0, 0.005], [0.06, 0.3, 0.01], casing))
         else:
-            neck_h = zc - Hs / 2
+            neck_h = zc - Hs / 2 if "housing" not in p else zc  # up into the housing, where there is one
             m.add(box([0.0, dep / 2 + 0.02, neck_h / 2 + 0.01], [0.08, 0.03, neck_h], casing))
             m.add(box([0.0, 0.02, 0.01], [W * 0.35, 0.22, 0.02], casing))
     return m

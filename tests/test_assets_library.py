@@ -207,6 +207,22 @@ def test_ships_have_a_ships_hull_and_carriers_an_overhanging_deck():
             assert "stem_rake" not in m.params and hull[hull[:, 1] < hull[:, 1].min() + 0.05][:, 2].min() > 0.1 * m.params["depth"]
 
 
+def test_flat_screens_have_a_rear_housing():
+    """A flat TV's or monitor's back is not a mirror of its front: above its stand, the casing
+    behind the panel is a housing whose back face is more than 0.3 of the panel wide and
+    0.4-2.6 panel depths behind it,
+    so a one-colour render (the screen in the casing's colour) still shows which side is which."""
+    flats = [m for m in (generate("tvmonitor", k) for k in range(100)) if m.params["kind"] in ("flat", "monitor")]
+    assert len(flats) >= 20
+    for m in flats:
+        W, dep = m.params["width"], m.params["depth"]
+        casing = verts(m, "casing")
+        panel_bottom = casing[np.abs(casing[:, 1]) < dep / 2 + 1e-9][:, 2].min()
+        behind = casing[(casing[:, 1] > dep / 2 + 0.005) & (casing[:, 2] > panel_bottom + 1e-3)]
+        assert len(behind) and np.ptp(behind[:, 0]) > 0.3 * W, m.params
+        assert 0.4 * dep < behind[:, 1].max() - dep / 2 < 2.6 * dep, m.params
+
+
 def test_every_chair_kind_is_built_upright_with_its_back_at_plus_y():
     """Each kind of CHAIR_KINDS appears among the library's 100 chairs, its back at +y and its
     left and right mirror images (the low-back captain's chair too: its top is the back board)."""
