@@ -60,7 +60,8 @@ demo: venv osmesa
 # files without materials render), photo-like augmentation in training (--augment), the ImageNet
 # EfficientNet-Lite0 at 96 px, and for M_G+ the learning rate ramped up over the first steps after
 # its warm-up (--lr-ramp). 8 renders per category a batch (96 a step over 12 categories) keeps the
-# run at 32-52 minutes on this project's 2-core CPU (36.6 in the latest: benchmarks/results/transfer.md). Test sets,
+# run at 32-64 minutes on this project's 2-core CPU (64.2 in the latest, on a day its training ran at 27-30 img/s
+# against 46-56 in the 36.6-minute run before: benchmarks/results/transfer.md). Test sets,
 # ground-truth box crops (as Pascal3D+ cuts its test objects) over the SUN photos of
 # $(REFERENCE)/backgrounds (no training image shows a photo; without them the held-out set uses
 # procedural backgrounds and the real sets are skipped):
