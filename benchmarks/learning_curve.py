@@ -16,16 +16,23 @@ proportions in the same B steps (one warm-up epoch of M_S+ and 3 epochs of its o
 appendix: "1 epoch of training over the models M_S and M_S+"). One trial (seed 0) at every
 budget but the longest, ``--trials-longest`` (seeds 0, 1, ...) there.
 
-Resumable: every run lives under ``--work`` (outside the checkout by default, so that a later
-session on the same machine can continue); a finished run is skipped, an interrupted one
-resumes exactly (bindelta train --resume). Each invocation rewrites
-``benchmarks/results/learning_curve.{md,json,png}`` with what is finished so far, the command,
-the commit, the machine and the wall time summed over invocations; ``complete`` says whether
-every planned run is in.
+Resumable across sessions and machines: each trial (a budget, a model, a seed) is a unit. Its
+result (the mean and per-category MedErr and Acc_pi/6 on the held-out renders, its commit and its
+wall time) is written into ``benchmarks/results/learning_curve.json`` as soon as it is in, with a
+fingerprint of the training data (the sha256 of every rendered shard), so a later invocation,
+on a fresh checkout too, keeps every trial made on the same renders and trains only the missing
+ones; a trial made on other renders (another library, another recipe) is dropped, not mixed in.
+An interrupted trial resumes exactly from its ``--work`` folder while that folder is there
+(bindelta train --resume). ``--max-minutes`` starts no trial that would end later than that,
+by the time per step of the trials already in. Each invocation rewrites
+``benchmarks/results/learning_curve.{md,json,png}`` with what is finished so far, the commits, the
+machine and the wall time summed over invocations; ``complete`` says whether every planned trial
+is in.
 """
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import platform
@@ -36,10 +43,11 @@ from pathlib import Path
 import torch
 
 from bindelta.evaluate.evaluator import evaluate_run
+from bindelta.evaluate.metrics import combine_trials
 from bindelta.evaluate.report import references
 from bindelta.render.job import RenderConfig, run_render_job
 from bindelta.train.models import get_spec
-from bindelta.train.trainer import TrainConfig, train_trials
+from bindelta.train.trainer import TrainConfig, train
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -56,15 +64,37 @@ def schedule(name: str, budget: int) -> dict:
     return {"epochs": 3, "steps_per_epoch": per, "init_steps": None, "total": 3 * per}
 
 
-def finished(run: Path, trials: int) -> bool:
-    """Whether every trial of ``run`` has trained to its end."""
-    from bindelta.train.checkpoint import CheckpointError, read_checkpoint
+def data_fingerprint(data: Path, categories: list[str]) -> str:
+    """16 hex digits of the sha256 over every shard's sha256 of the renders (each category's
+    manifest.json): two trials with the same fingerprint trained and tested on the same bytes."""
+    h = hashlib.sha256()
+    for c in categories:
+        for shard in json.loads((data / c / "manifest.json").read_text())["shards"]:
+            h.update(shard["sha256"].encode())
+    return h.hexdigest()[:16]
 
-    paths = [run] if trials == 1 else [run / f"trial-{k}" for k in range(trials)]
-    try:
-        return all(read_checkpoint(p).get("finished") for p in paths)
-    except CheckpointError:
-        return False
+
+def kept_trials(previous: dict | None, fingerprint: str) -> tuple[list[dict], float, list[str]]:
+    """(trial records, wall seconds, commits) of an earlier results file made on the same renders;
+    nothing from a file made on other renders or without per-trial records (an older format)."""
+    if not previous or previous.get("data") != fingerprint or "trial_results" not in previous:
+        return [], 0.0, []
+    return list(previous["trial_results"]), float(previous.get("wall_seconds", 0.0)), list(previous.get("commits", []))
+
+
+def cells(records: list[dict]) -> dict:
+    """{model: {str(budget): cell}} from the trial records: one trial as it is, several as their
+    mean and std (evaluate.metrics.combine_trials, as bindelta eval combines --trials)."""
+    by: dict = {}
+    for r in sorted(records, key=lambda r: r["trial"]):
+        by.setdefault(r["model"], {}).setdefault(str(r["budget"]), []).append(r)
+    out: dict = {}
+    for name, budgets in by.items():
+        for b, rs in budgets.items():
+            c = combine_trials(rs) if len(rs) > 1 else {"mean": rs[0]["mean"], "per_category": rs[0]["per_category"]}
+            out.setdefault(name, {})[b] = {"mean": c["mean"], "per_category": c["per_category"], "trials": len(rs),
+                                           "schedule": rs[0]["schedule"]}
+    return out
 
 
 def plot(results: dict, refs: dict, budgets: list, path: Path) -> None:
@@ -94,45 +124,60 @@ def plot(results: dict, refs: dict, budgets: list, path: Path) -> None:
     plt.close(fig)
 
 
-def write(args, results: dict, refs: dict, budgets: list, plan: list, seconds: float, commits: list) -> None:
-    done = sum(1 for b, n, k in plan if str(b) in results.get(n, {}) and results[n][str(b)]["trials"] > k)
+def write(args, records: list[dict], refs: dict, budgets: list, plan: list, seconds: float, commits: list,
+          fingerprint: str) -> None:
+    """learning_curve.{md,json,png} from the trial records (the json holds them: the resume state)."""
+    results = cells(records)
+    have = {(r["budget"], r["model"], r["trial"]) for r in records}
+    done = sum(1 for unit in plan if unit in have)
     complete = done == len(plan)
+    planned = {(b, n): sum(1 for pb, pn, _ in plan if (pb, pn) == (b, n)) for b, n, _ in plan}
     cmd = " ".join([Path(sys.executable).name, *sys.argv])
     machine = (torch.cuda.get_device_name(0) if torch.cuda.is_available()
                else f"{platform.platform()}, {os.cpu_count()} cores, no GPU")
+    per_trial = sorted(records, key=lambda r: (r["budget"], r["model"], r["trial"]))
     md = ["# Learning curve: R_E, R_G, C and M_G+ (benchmarks/learning_curve.py)", "",
           f"Command: `{cmd}`", "", f"Commits (one per invocation, as each started): {', '.join(commits)}", "",
           f"Machine: {machine}, torch {torch.__version__}", "",
+          f"Training data: {args.n} renders per category of {args.categories} (seed 0, 64 px), "
+          f"fingerprint {fingerprint} (the sha256 over its shards' sha256).", "",
           f"Wall time: {seconds / 60:.1f} minutes over all invocations so far. "
-          f"Runs finished: {done} of {len(plan)} planned" + ("" if complete else " (PARTIAL: the missing cells are "
-                                                              "runs not made yet)") + ".", "",
+          f"Trials finished: {done} of {len(plan)} planned" + ("" if complete else " (PARTIAL: the missing cells are "
+                                                                "trials not made yet)") + ".", "",
           "Mean MedErr (degrees) / mean Acc_pi/6 over the 4 categories on the held-out models' renders; "
           "± the std over trials where there are several.", ""]
     header = "| model | " + " | ".join(f"{b} steps" for b in budgets) + " |"
     md += [header, "|---|" + "---|" * len(budgets)]
     for name in args.models.split(","):
-        cells = []
+        row = []
         for b in budgets:
             r = results.get(name, {}).get(str(b))
             if r is None:
-                cells.append("-")
+                row.append("-")
                 continue
-            m = r["mean"]
-            std = f" ± {m['mederr_deg_std']:.1f}" if r["trials"] > 1 else ""
-            cells.append(f"{m['mederr_deg']:.1f}{std} / {m['acc']:.3f} ({r['trials']} trial{'s' if r['trials'] > 1 else ''})")
-        md.append(f"| {name} | " + " | ".join(cells) + " |")
-    c = refs["constant"]["mean"]
-    md += ["", f"Reference: the best image-independent guess {c['mederr_deg']:.1f} / {c['acc']:.3f}; a random "
-               f"rotation {refs['random']['mean']['mederr_deg']:.1f} / {refs['random']['mean']['acc']:.3f}.", "",
-           "![learning curve](learning_curve.png)", ""]
+            m, n, want = r["mean"], r["trials"], planned.get((b, name), r["trials"])
+            std = f" ± {m['mederr_deg_std']:.1f}" if n > 1 else ""
+            count = f"{n} trial{'s' if n > 1 else ''}" + (f" of {want}" if n < want else "")
+            row.append(f"{m['mederr_deg']:.1f}{std} / {m['acc']:.3f} ({count})")
+        md.append(f"| {name} | " + " | ".join(row) + " |")
+    if refs:
+        c = refs["constant"]["mean"]
+        md += ["", f"Reference: the best image-independent guess {c['mederr_deg']:.1f} / {c['acc']:.3f}; a random "
+                   f"rotation {refs['random']['mean']['mederr_deg']:.1f} / {refs['random']['mean']['acc']:.3f}."]
+    md += ["", "Every trial (seed = trial; the commit it was made at; its wall time, training and evaluation):", "",
+           "| steps | model | trial | MedErr | Acc_pi/6 | commit | minutes |", "|---|---|---|---|---|---|---|"]
+    md += [f"| {r['budget']} | {r['model']} | {r['trial']} | {r['mean']['mederr_deg']:.1f} | {r['mean']['acc']:.3f} | "
+           f"{r['commit']} | {r['seconds'] / 60:.1f} |" for r in per_trial]
+    md += ["", "![learning curve](learning_curve.png)", ""]
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "learning_curve.md").write_text("\n".join(md) + "\n")
     (RESULTS / "learning_curve.json").write_text(json.dumps(
         {"command": cmd, "commits": commits, "machine": machine, "wall_seconds": round(seconds, 1),
          "complete": complete, "runs_done": done, "runs_planned": len(plan), "budgets": budgets, "args": vars(args),
-         "results": results, "references": refs}, indent=1) + "\n")
-    plot(results, refs, budgets, RESULTS / "learning_curve.png")
-    print(f"wrote {RESULTS / 'learning_curve.md'}: {done} of {len(plan)} runs", flush=True)
+         "data": fingerprint, "results": results, "references": refs, "trial_results": per_trial}, indent=1) + "\n")
+    if results and refs:
+        plot(results, refs, budgets, RESULTS / "learning_curve.png")
+    print(f"wrote {RESULTS / 'learning_curve.md'}: {done} of {len(plan)} trials", flush=True)
 
 
 def main():
@@ -144,50 +189,64 @@ def main():
     ap.add_argument("--n", type=int, default=1500, help="renders per category")
     ap.add_argument("--work", default="~/.cache/bindelta/learning_curve",
                     help="where the renders and runs are kept (outside the checkout; ~ is expanded)")
+    ap.add_argument("--max-minutes", type=float, default=None,
+                    help="start no trial expected to end later than this many minutes after the start "
+                         "(by the seconds per step of the trials already in)")
     ap.add_argument("--report-only", action="store_true",
-                    help="train nothing: rewrite the results from the runs already finished")
+                    help="train nothing: rewrite the report from the trials already in the results file")
     args = ap.parse_args()
     budgets = sorted(int(b) for b in args.budgets.split(","))
     names = args.models.split(",")
     cats = args.categories.split(",")
     work = Path(args.work).expanduser()
-    timing_file = work / "seconds.json"
     t0 = time.perf_counter()
+    data = work / "data"
     run_render_job(RenderConfig(categories=cats, n=args.n, size=64, seed=0, shard_size=min(args.n, 1000),
-                                out=work / "data", workers=min(os.cpu_count() or 1, 16)), progress_bar=False)
-    state = json.loads(timing_file.read_text()) if timing_file.is_file() else {}
-    before = state.get("seconds", 0.0)
-    commits = state.get("commits", []) + [commit()]
+                                out=data, workers=min(os.cpu_count() or 1, 16)), progress_bar=False)
+    fingerprint = data_fingerprint(data, cats)
+    previous_file = RESULTS / "learning_curve.json"
+    previous = json.loads(previous_file.read_text()) if previous_file.is_file() else None
+    records, before, commits = kept_trials(previous, fingerprint)
+    if previous and not records:
+        print(f"note: {previous_file} holds no trials on these renders (fingerprint {fingerprint}): starting over",
+              flush=True)
+    refs = previous.get("references") if records else None
+    if not args.report_only:
+        commits = commits + [commit()]
 
-    def elapsed() -> float:
-        return before + time.perf_counter() - t0
+    def elapsed() -> float:  # a report-only invocation adds no time
+        return before + (0.0 if args.report_only else time.perf_counter() - t0)
 
-    plan = [(b, n, k) for b in budgets for n in names
-            for k in range(args.trials_longest if b == budgets[-1] else 1)]
-    refs = None
-    results: dict = {}
-    for b in budgets:
-        trials = args.trials_longest if b == budgets[-1] else 1
-        for name in names:
-            s = schedule(name, b)
-            run = work / f"steps-{b}" / name
-            cfg = TrainConfig.resolve(name, str(run), "quick", rendered=str(work / "data"), categories=cats,
-                                      epochs=s["epochs"], steps_per_epoch=s["steps_per_epoch"],
-                                      init_steps=s["init_steps"], rendered_per_category=16, workers=0,
-                                      cache_images=True)
-            t = time.perf_counter()
-            if args.report_only and not finished(run, trials):
-                continue
-            train_trials(cfg, trials=trials, resume=True)
-            m = evaluate_run(run, "rendered", work / "data", pictures=False)
-            m.pop("table", None)
-            results.setdefault(name, {})[str(b)] = {"mean": m["mean"], "per_category": m["per_category"],
-                                                   "trials": trials, "schedule": s}
-            refs = refs or references(run, "rendered")
-            timing_file.write_text(json.dumps({"seconds": elapsed(), "commits": commits}))
-            print(f"{b} steps {name}: MedErr {m['mean']['mederr_deg']:.2f} Acc {m['mean']['acc']:.4f} "
-                  f"({time.perf_counter() - t:.0f} s)", flush=True)
-            write(args, results, refs, budgets, plan, elapsed(), commits)
+    # the plan: every budget's models, the longest budget's trials last, so that each session adds whole columns
+    plan = [(b, n, k) for b in budgets for k in range(args.trials_longest if b == budgets[-1] else 1) for n in names]
+    have = {(r["budget"], r["model"], r["trial"]) for r in records}
+    for b, name, k in plan:
+        if (b, name, k) in have or args.report_only:
+            continue
+        s = schedule(name, b)
+        if args.max_minutes is not None and records:
+            per_step = sum(r["seconds"] for r in records) / sum(r["schedule"]["total"] for r in records)
+            if time.perf_counter() - t0 + per_step * s["total"] > 60 * args.max_minutes:
+                print(f"stopping: {b} steps {name} trial {k} (about {per_step * s['total'] / 60:.0f} minutes) "
+                      f"would end after --max-minutes {args.max_minutes:g}", flush=True)
+                break
+        run = work / f"steps-{b}" / name / f"trial-{k}"
+        # trial k has seed k, as bindelta train --trials gives OUT/trial-k the seed seed + k
+        cfg = TrainConfig.resolve(name, str(run), "quick", rendered=str(data), categories=cats,
+                                  epochs=s["epochs"], steps_per_epoch=s["steps_per_epoch"],
+                                  init_steps=s["init_steps"], rendered_per_category=16, workers=0,
+                                  cache_images=True, seed=k)
+        t = time.perf_counter()
+        train(cfg, resume=True)
+        m = evaluate_run(run, "rendered", data, pictures=False)
+        refs = refs or references(run, "rendered")
+        records.append({"budget": b, "model": name, "trial": k, "seed": k, "commit": commit(),
+                        "seconds": round(time.perf_counter() - t, 1), "schedule": s,
+                        "mean": m["mean"], "per_category": m["per_category"]})
+        print(f"{b} steps {name} trial {k}: MedErr {m['mean']['mederr_deg']:.2f} Acc {m['mean']['acc']:.4f} "
+              f"({time.perf_counter() - t:.0f} s)", flush=True)
+        write(args, records, refs, budgets, plan, elapsed(), commits, fingerprint)
+    write(args, records, refs, budgets, plan, elapsed(), commits, fingerprint)
 
 
 if __name__ == "__main__":

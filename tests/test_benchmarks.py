@@ -1,0 +1,55 @@
+"""The benchmark scripts' own bookkeeping (benchmarks/): what makes their results resumable.
+
+benchmarks/learning_curve.py keeps its per-trial results in benchmarks/results/learning_curve.json
+as the state a later session resumes from: trials on the same renders are kept, trials on other
+renders (another library or recipe) are dropped, several trials of a cell are combined as
+bindelta eval combines --trials.
+"""
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import learning_curve  # noqa: E402
+
+
+def _record(budget, model, trial, mederr, acc):
+    per_cat = {c: {"n": 10, "mederr_deg": mederr + d, "acc": acc, "flip": 0.1} for c, d in (("car", -1.0), ("chair", 1.0))}
+    return {"budget": budget, "model": model, "trial": trial, "seed": trial, "commit": "abc1234", "seconds": 60.0,
+            "schedule": {"total": budget}, "mean": {"mederr_deg": mederr, "acc": acc, "flip": 0.1},
+            "per_category": per_cat}
+
+
+def _manifest(folder: Path, category: str, shas: list[str]) -> None:
+    (folder / category).mkdir(parents=True)
+    (folder / category / "manifest.json").write_text(json.dumps({"shards": [{"sha256": s} for s in shas]}))
+
+
+def test_the_data_fingerprint_follows_every_shards_bytes(tmp_path):
+    _manifest(tmp_path / "a", "car", ["11", "22"])
+    _manifest(tmp_path / "b", "car", ["11", "23"])
+    fa = learning_curve.data_fingerprint(tmp_path / "a", ["car"])
+    assert len(fa) == 16 and fa != learning_curve.data_fingerprint(tmp_path / "b", ["car"])
+
+
+def test_trials_on_other_renders_or_in_the_old_format_are_not_kept():
+    recs = [_record(300, "C", 0, 30.0, 0.5)]
+    same = {"data": "f" * 16, "trial_results": recs, "wall_seconds": 120.0, "commits": ["abc1234"]}
+    assert learning_curve.kept_trials(same, "f" * 16) == (recs, 120.0, ["abc1234"])
+    assert learning_curve.kept_trials(same, "e" * 16) == ([], 0.0, [])
+    old_format = {"results": {"C": {"300": {}}}, "wall_seconds": 5000.0, "commits": ["7ac703b"]}
+    assert learning_curve.kept_trials(old_format, "f" * 16) == ([], 0.0, [])
+    assert learning_curve.kept_trials(None, "f" * 16) == ([], 0.0, [])
+
+
+def test_a_cells_trials_are_combined_as_mean_and_std():
+    cells = learning_curve.cells([_record(3000, "R_G", 1, 20.0, 0.6), _record(3000, "R_G", 0, 10.0, 0.8),
+                                  _record(300, "R_G", 0, 50.0, 0.2)])
+    long = cells["R_G"]["3000"]
+    assert long["trials"] == 2 and long["mean"]["mederr_deg"] == pytest.approx(15.0)
+    assert long["mean"]["mederr_deg_std"] == pytest.approx(5.0) and long["mean"]["acc"] == pytest.approx(0.7)
+    assert long["per_category"]["car"]["mederr_deg"] == pytest.approx(14.0)
+    assert cells["R_G"]["300"]["trials"] == 1 and cells["R_G"]["300"]["mean"]["mederr_deg"] == 50.0
