@@ -1,7 +1,8 @@
 """The regression baselines' verdict: R_E, R_G, C and M_G+ over a learning curve.
 
     .venv/bin/python benchmarks/learning_curve.py [--budgets 300,1000,3000] [--trials-longest 3]
-        [--models R_E,R_G,C,M_G+] [--work ~/.cache/bindelta/learning_curve]
+        [--models R_E,R_G,C,M_G+] [--work ~/.cache/bindelta/learning_curve] [--max-minutes M]
+        [--report-only]
 
 The question (issue 22, point 9): on the synthetic benchmark R_G was the worst model at 300
 steps, so the paper's findings (3) "R_G beats C on MedErr" and (4) "R_G beats R_E" did not
