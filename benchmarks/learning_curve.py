@@ -247,6 +247,9 @@ def main():
         print(f"{b} steps {name} trial {k}: MedErr {m['mean']['mederr_deg']:.2f} Acc {m['mean']['acc']:.4f} "
               f"({time.perf_counter() - t:.0f} s)", flush=True)
         write(args, records, refs, budgets, plan, elapsed(), commits, fingerprint)
+    if not records:  # an earlier file on other renders is replaced only by a trial on these
+        print(f"no trial on these renders yet: {previous_file} is left as it is", flush=True)
+        return
     write(args, records, refs, budgets, plan, elapsed(), commits, fingerprint)
 
 
