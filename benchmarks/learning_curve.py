@@ -39,6 +39,7 @@ import os
 import platform
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 import torch
@@ -132,7 +133,7 @@ def write(args, records: list[dict], refs: dict, budgets: list, plan: list, seco
     have = {(r["budget"], r["model"], r["trial"]) for r in records}
     done = sum(1 for unit in plan if unit in have)
     complete = done == len(plan)
-    planned = {(b, n): sum(1 for pb, pn, _ in plan if (pb, pn) == (b, n)) for b, n, _ in plan}
+    planned = Counter((b, n) for b, n, _ in plan)  # trials planned per cell
     cmd = " ".join([Path(sys.executable).name, *sys.argv])
     machine = (torch.cuda.get_device_name(0) if torch.cuda.is_available()
                else f"{platform.platform()}, {os.cpu_count()} cores, no GPU")
