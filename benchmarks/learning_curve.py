@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/learning_curve.py [--budgets 300,1000,3000] [--trials-longest 3]
         [--models R_E,R_G,C,M_G+] [--work ~/.cache/bindelta/learning_curve] [--max-minutes M]
-        [--report-only]
+        [--jobs N] [--report-only]
 
 The question (issue 22, point 9): on the synthetic benchmark R_G was the worst model at 300
 steps, so the paper's findings (3) "R_G beats C on MedErr" and (4) "R_G beats R_E" did not
@@ -25,7 +25,9 @@ on a fresh checkout too, keeps every trial made on the same renders and trains o
 ones; a trial made on other renders (another library, another recipe) is dropped, not mixed in.
 An interrupted trial resumes exactly from its ``--work`` folder while that folder is there
 (bindelta train --resume). ``--max-minutes`` starts no trial that would end later than that,
-by the time per step of the trials already in. Each invocation rewrites
+by the time per step of the trials already in. ``--jobs 2`` runs two trials at once, each in its
+own process with half the cores' torch threads (a trial's numbers depend on its seed, not on
+how many ran beside it, but for float rounding: the record says its threads). Each invocation rewrites
 ``benchmarks/results/learning_curve.{md,json,png}`` with what is finished so far, the commits, the
 machine and the wall time summed over invocations; ``complete`` says whether every planned trial
 is in.
@@ -35,11 +37,13 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import multiprocessing
 import os
 import platform
 import sys
 import time
 from collections import Counter
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 import torch
@@ -166,10 +170,12 @@ def write(args, records: list[dict], refs: dict, budgets: list, plan: list, seco
         c = refs["constant"]["mean"]
         md += ["", f"Reference: the best image-independent guess {c['mederr_deg']:.1f} / {c['acc']:.3f}; a random "
                    f"rotation {refs['random']['mean']['mederr_deg']:.1f} / {refs['random']['mean']['acc']:.3f}."]
-    md += ["", "Every trial (seed = trial; the commit it was made at; its wall time, training and evaluation):", "",
-           "| steps | model | trial | MedErr | Acc_pi/6 | commit | minutes |", "|---|---|---|---|---|---|---|"]
+    md += ["", "Every trial (seed = trial; the commit it was made at; its wall time, training and evaluation; "
+           "its torch threads, default: torch's own, the machine's cores, one trial at a time):", "",
+           "| steps | model | trial | MedErr | Acc_pi/6 | commit | minutes | torch threads |",
+           "|---|---|---|---|---|---|---|---|"]
     md += [f"| {r['budget']} | {r['model']} | {r['trial']} | {r['mean']['mederr_deg']:.1f} | {r['mean']['acc']:.3f} | "
-           f"{r['commit']} | {r['seconds'] / 60:.1f} |" for r in per_trial]
+           f"{r['commit']} | {r['seconds'] / 60:.1f} | {r.get('threads', 'default')} |" for r in per_trial]
     md += ["", "![learning curve](learning_curve.png)", ""]
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "learning_curve.md").write_text("\n".join(md) + "\n")
@@ -180,6 +186,25 @@ def write(args, records: list[dict], refs: dict, budgets: list, plan: list, seco
     if results and refs:
         plot(results, refs, budgets, RESULTS / "learning_curve.png")
     print(f"wrote {RESULTS / 'learning_curve.md'}: {done} of {len(plan)} trials", flush=True)
+
+
+def run_trial(b: int, name: str, k: int, s: dict, work: str, cats: list[str], threads: int) -> dict:
+    """Train and evaluate one trial (a budget, a model, seed ``k``) in this process with ``threads``
+    torch threads; its record."""
+    torch.set_num_threads(threads)
+    data = Path(work) / "data"
+    run = Path(work) / f"steps-{b}" / name / f"trial-{k}"
+    # trial k has seed k, as bindelta train --trials gives OUT/trial-k the seed seed + k
+    cfg = TrainConfig.resolve(name, str(run), "quick", rendered=str(data), categories=cats,
+                              epochs=s["epochs"], steps_per_epoch=s["steps_per_epoch"],
+                              init_steps=s["init_steps"], rendered_per_category=16, workers=0,
+                              cache_images=True, seed=k)
+    t = time.perf_counter()
+    train(cfg, resume=True)
+    m = evaluate_run(run, "rendered", data, pictures=False)
+    return {"budget": b, "model": name, "trial": k, "seed": k, "commit": commit(),
+            "seconds": round(time.perf_counter() - t, 1), "schedule": s, "threads": threads,
+            "mean": m["mean"], "per_category": m["per_category"]}
 
 
 def main():
@@ -194,6 +219,10 @@ def main():
     ap.add_argument("--max-minutes", type=float, default=None,
                     help="start no trial expected to end later than this many minutes after the start "
                          "(by the seconds per step of the trials already in)")
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="trials at once, each in its own process with cores / jobs torch threads (on this "
+                         "project's 2-core CPU two 1-thread trials each step as fast as one 2-thread trial: "
+                         "benchmarks/results/learning_curve.md)")
     ap.add_argument("--report-only", action="store_true",
                     help="train nothing: rewrite the report from the trials already in the results file")
     args = ap.parse_args()
@@ -222,32 +251,36 @@ def main():
     # the plan: every budget's models, the longest budget's trials last, so that each session adds whole columns
     plan = [(b, n, k) for b in budgets for k in range(args.trials_longest if b == budgets[-1] else 1) for n in names]
     have = {(r["budget"], r["model"], r["trial"]) for r in records}
-    for b, name, k in plan:
-        if (b, name, k) in have or args.report_only:
-            continue
-        s = schedule(name, b)
-        if args.max_minutes is not None and records:
-            per_step = sum(r["seconds"] for r in records) / sum(r["schedule"]["total"] for r in records)
-            if time.perf_counter() - t0 + per_step * s["total"] > 60 * args.max_minutes:
-                print(f"stopping: {b} steps {name} trial {k} (about {per_step * s['total'] / 60:.0f} minutes) "
-                      f"would end after --max-minutes {args.max_minutes:g}", flush=True)
+    todo = [] if args.report_only else [c for c in plan if c not in have]
+    threads = max(1, (os.cpu_count() or 1) // args.jobs)
+    # a trial a process (spawned, so that each sets its own torch threads before any work)
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=args.jobs, mp_context=context) as pool:
+        running: dict = {}
+        while todo or running:
+            while todo and len(running) < args.jobs:
+                b, name, k = todo[0]
+                s = schedule(name, b)
+                if args.max_minutes is not None and records:
+                    per_step = sum(r["seconds"] for r in records) / sum(r["schedule"]["total"] for r in records)
+                    if time.perf_counter() - t0 + per_step * s["total"] > 60 * args.max_minutes:
+                        print(f"stopping: {b} steps {name} trial {k} (about {per_step * s['total'] / 60:.0f} minutes) "
+                              f"would end after --max-minutes {args.max_minutes:g}", flush=True)
+                        todo = []
+                        break
+                todo.pop(0)
+                running[pool.submit(run_trial, b, name, k, s, str(work), cats, threads)] = (b, name, k)
+            if not running:
                 break
-        run = work / f"steps-{b}" / name / f"trial-{k}"
-        # trial k has seed k, as bindelta train --trials gives OUT/trial-k the seed seed + k
-        cfg = TrainConfig.resolve(name, str(run), "quick", rendered=str(data), categories=cats,
-                                  epochs=s["epochs"], steps_per_epoch=s["steps_per_epoch"],
-                                  init_steps=s["init_steps"], rendered_per_category=16, workers=0,
-                                  cache_images=True, seed=k)
-        t = time.perf_counter()
-        train(cfg, resume=True)
-        m = evaluate_run(run, "rendered", data, pictures=False)
-        refs = refs or references(run, "rendered")
-        records.append({"budget": b, "model": name, "trial": k, "seed": k, "commit": commit(),
-                        "seconds": round(time.perf_counter() - t, 1), "schedule": s,
-                        "mean": m["mean"], "per_category": m["per_category"]})
-        print(f"{b} steps {name} trial {k}: MedErr {m['mean']['mederr_deg']:.2f} Acc {m['mean']['acc']:.4f} "
-              f"({time.perf_counter() - t:.0f} s)", flush=True)
-        write(args, records, refs, budgets, plan, elapsed(), commits, fingerprint)
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for fut in done:
+                b, name, k = running.pop(fut)
+                rec = fut.result()
+                refs = refs or references(work / f"steps-{b}" / name / f"trial-{k}", "rendered")
+                records.append(rec)
+                print(f"{b} steps {name} trial {k}: MedErr {rec['mean']['mederr_deg']:.2f} "
+                      f"Acc {rec['mean']['acc']:.4f} ({rec['seconds']:.0f} s, {threads} threads)", flush=True)
+                write(args, records, refs, budgets, plan, elapsed(), commits, fingerprint)
     if not records:  # an earlier file on other renders is replaced only by a trial on these
         print(f"no trial on these renders yet: {previous_file} is left as it is", flush=True)
         return
