@@ -31,11 +31,16 @@ def machine() -> str:
 
     cpu = "unknown CPU"
     try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
+        info = dict(li.split(":", 1) for li in Path("/proc/cpuinfo").read_text().split("\n\n")[0].splitlines()
+                    if ":" in li)
+        info = {k.strip(): v.strip() for k, v in info.items()}
+        flags = info.get("flags", "").split()
+        # the widest vector instructions, which decide the CPU kernels torch runs and so the float
+        # rounding of a training run: two processors of one name can differ here, and the same
+        # code and seed then train to other weights (docs/benchmarks.md, the demo)
+        isa = "AVX-512" if "avx512f" in flags else "AVX2" if "avx2" in flags else "no AVX2"
+        cpu = f"{info.get('model name', cpu)} (family {info.get('cpu family', '?')} model {info.get('model', '?')}, {isa})"
+    except (OSError, ValueError):
         pass
     mem = ""
     try:
