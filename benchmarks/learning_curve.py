@@ -221,8 +221,8 @@ def main():
                          "(by the seconds per step of the trials already in)")
     ap.add_argument("--jobs", type=int, default=1,
                     help="trials at once, each in its own process with cores / jobs torch threads (on this "
-                         "project's 2-core CPU two 1-thread trials each step as fast as one 2-thread trial: "
-                         "benchmarks/results/learning_curve.md)")
+                         "project's 2-core CPU two 1-thread trials each step about as fast as one 2-thread "
+                         "trial alone: benchmarks/results/learning_curve.md, per trial)")
     ap.add_argument("--report-only", action="store_true",
                     help="train nothing: rewrite the report from the trials already in the results file")
     args = ap.parse_args()
