@@ -131,14 +131,13 @@ def plot(results: dict, refs: dict, budgets: list, path: Path) -> None:
 
 
 def write(args, records: list[dict], refs: dict, budgets: list, plan: list, seconds: float, commits: list,
-          fingerprint: str) -> None:
+          fingerprint: str, cmd: str) -> None:
     """learning_curve.{md,json,png} from the trial records (the json holds them: the resume state)."""
     results = cells(records)
     have = {(r["budget"], r["model"], r["trial"]) for r in records}
     done = sum(1 for unit in plan if unit in have)
     complete = done == len(plan)
     planned = Counter((b, n) for b, n, _ in plan)  # trials planned per cell
-    cmd = " ".join([Path(sys.executable).name, *sys.argv])
     machine = (torch.cuda.get_device_name(0) if torch.cuda.is_available()
                else f"{platform.platform()}, {os.cpu_count()} cores, no GPU")
     per_trial = sorted(records, key=lambda r: (r["budget"], r["model"], r["trial"]))
@@ -188,9 +187,10 @@ def write(args, records: list[dict], refs: dict, budgets: list, plan: list, seco
     print(f"wrote {RESULTS / 'learning_curve.md'}: {done} of {len(plan)} trials", flush=True)
 
 
-def run_trial(b: int, name: str, k: int, s: dict, work: str, cats: list[str], threads: int) -> dict:
+def run_trial(b: int, name: str, k: int, s: dict, work: str, cats: list[str], threads: int, code: str) -> dict:
     """Train and evaluate one trial (a budget, a model, seed ``k``) in this process with ``threads``
-    torch threads; its record."""
+    torch threads; its record. ``code``: the commit this invocation started at, whose code the
+    trial runs (HEAD may have moved on by the time it ends)."""
     torch.set_num_threads(threads)
     data = Path(work) / "data"
     run = Path(work) / f"steps-{b}" / name / f"trial-{k}"
@@ -202,7 +202,7 @@ def run_trial(b: int, name: str, k: int, s: dict, work: str, cats: list[str], th
     t = time.perf_counter()
     train(cfg, resume=True)
     m = evaluate_run(run, "rendered", data, pictures=False)
-    return {"budget": b, "model": name, "trial": k, "seed": k, "commit": commit(),
+    return {"budget": b, "model": name, "trial": k, "seed": k, "commit": code,
             "seconds": round(time.perf_counter() - t, 1), "schedule": s, "threads": threads,
             "mean": m["mean"], "per_category": m["per_category"]}
 
@@ -244,6 +244,9 @@ def main():
     refs = previous.get("references") if records else None
     if not args.report_only:
         commits = commits + [commit()]
+    # the command that made the trials (a report-only invocation keeps the last one's)
+    cmd = (previous["command"] if args.report_only and records and previous.get("command")
+           else " ".join([Path(sys.executable).name, *sys.argv]))
 
     def elapsed() -> float:  # a report-only invocation adds no time
         return before + (0.0 if args.report_only else time.perf_counter() - t0)
@@ -269,7 +272,7 @@ def main():
                         todo = []
                         break
                 todo.pop(0)
-                running[pool.submit(run_trial, b, name, k, s, str(work), cats, threads)] = (b, name, k)
+                running[pool.submit(run_trial, b, name, k, s, str(work), cats, threads, commits[-1])] = (b, name, k)
             if not running:
                 break
             done, _ = wait(running, return_when=FIRST_COMPLETED)
@@ -280,11 +283,11 @@ def main():
                 records.append(rec)
                 print(f"{b} steps {name} trial {k}: MedErr {rec['mean']['mederr_deg']:.2f} "
                       f"Acc {rec['mean']['acc']:.4f} ({rec['seconds']:.0f} s, {threads} threads)", flush=True)
-                write(args, records, refs, budgets, plan, elapsed(), commits, fingerprint)
+                write(args, records, refs, budgets, plan, elapsed(), commits, fingerprint, cmd)
     if not records:  # an earlier file on other renders is replaced only by a trial on these
         print(f"no trial on these renders yet: {previous_file} is left as it is", flush=True)
         return
-    write(args, records, refs, budgets, plan, elapsed(), commits, fingerprint)
+    write(args, records, refs, budgets, plan, elapsed(), commits, fingerprint, cmd)
 
 
 if __name__ == "__main__":
