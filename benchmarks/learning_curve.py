@@ -226,6 +226,8 @@ def main():
     ap.add_argument("--report-only", action="store_true",
                     help="train nothing: rewrite the report from the trials already in the results file")
     args = ap.parse_args()
+    if args.jobs < 1:
+        ap.error(f"--jobs {args.jobs}: give 1 or more trials at once")
     budgets = sorted(int(b) for b in args.budgets.split(","))
     names = args.models.split(",")
     cats = args.categories.split(",")
