@@ -57,7 +57,7 @@ from bindelta.train.trainer import TrainConfig, train
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from provenance import commit  # noqa: E402
+from provenance import commit, machine as provenance_machine  # noqa: E402
 RESULTS = HERE / "results"
 
 
@@ -138,8 +138,7 @@ def write(args, records: list[dict], refs: dict, budgets: list, plan: list, seco
     done = sum(1 for unit in plan if unit in have)
     complete = done == len(plan)
     planned = Counter((b, n) for b, n, _ in plan)  # trials planned per cell
-    machine = (torch.cuda.get_device_name(0) if torch.cuda.is_available()
-               else f"{platform.platform()}, {os.cpu_count()} cores, no GPU")
+    machine = f"{provenance_machine()}, {platform.platform()}"
     per_trial = sorted(records, key=lambda r: (r["budget"], r["model"], r["trial"]))
     md = ["# Learning curve: R_E, R_G, C and M_G+ (benchmarks/learning_curve.py)", "",
           f"Command: `{cmd}`", "", f"Commits (one per invocation, as each started): {', '.join(commits)}", "",

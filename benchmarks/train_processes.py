@@ -2,9 +2,9 @@
 
     .venv/bin/python benchmarks/train_processes.py [--steps 40] [--processes 2] [--n 120]
 
-The question: on this project's 2-core CPU one training process with torch's two threads steps
-hardly faster than with one (the quick preset's EfficientNet-Lite0 at 64 px: 0.53 s against 0.50
-s a step of 64 images, benchmarks/results/learning_curve.md), so half the machine idles through
+The question: on this project's 2-core CPU one training process makes little use of torch's
+second thread (benchmarks/results/learning_curve.md, per trial: two one-thread trials at once
+took about as long a step as one two-thread trial alone), so half the machine idles through
 `make transfer`'s training, its longest stage. Does `torchrun --nproc_per_node 2`, each process
 one torch thread and half of every batch (DistributedDataParallel averaging the gradients over
 gloo), train the same run faster?
