@@ -58,10 +58,11 @@ demo: venv osmesa
 # (70 train; at least 4 kinds each, assets/sheets/), part colours and procedural textures redrawn per
 # render (--materials textured; a quarter of the renders in one colour, --single-colour's default, as
 # files without materials render), photo-like augmentation in training (--augment), the ImageNet
-# EfficientNet-Lite0 at 96 px, and for M_G+ the learning rate ramped up over the first steps after
-# its warm-up (--lr-ramp). 8 renders per category a batch (96 a step over 12 categories) keeps the
-# run at 32-64 minutes on this project's 2-core CPU (64.2 in the latest, on a day its training ran at 27-30 img/s
-# against 46-56 in the 36.6-minute run before: benchmarks/results/transfer.md). Test sets,
+# EfficientNet-Lite0 at 128 px, and for M_G+ the learning rate ramped up over the first steps after
+# its warm-up (--lr-ramp). 6 renders per category a batch (72 a step over 12 categories) keeps the
+# run as long as the 96 px recipe at 8 a category was (62.9 minutes against 64.2 on 2026-12-21's
+# machine; the 96 px recipe took 32-38 minutes on the faster machine of 2026-12-18:
+# benchmarks/results/transfer.md, docs/synthetic-to-real.md). Test sets,
 # ground-truth box crops (as Pascal3D+ cuts its test objects) over the SUN photos of
 # $(REFERENCE)/backgrounds (no training image shows a photo; without them the held-out set uses
 # procedural backgrounds and the real sets are skipped):
@@ -78,10 +79,17 @@ TRANSFER_CATEGORIES := all
 REFERENCE ?= ../shared/reference
 REAL_CAD := $(REFERENCE)/real_cad
 TRANSFER_N := 2000
-TRANSFER_SIZE := 96
+# 128 px at 6 a category, not 96 px at 8: the same steps and minutes, the held-out library 11.51
+# against 13.34 (aeroplane 23.4 against 38.2), the real-CAD prior mean 40.38 against 43.74, every
+# azimuth 31.06 against 30.27 (benchmarks/results/transfer.md against
+# transfer_earlier/lr5e-4_300+3x250steps_96px_ship_hull.md; docs/synthetic-to-real.md). The
+# paper's batch is 8 a category (4 real + 4 rendered, its appendix "Implementation details") at
+# the authors' 224 px (train/trainer.py's paper preset); this CPU affords neither, and 64 px had
+# cost the library 15 degrees (benchmarks/results/real_cad.md).
+TRANSFER_SIZE := 128
 TRANSFER_TEST_N := 150
 TRANSFER_REAL_N := 80
-TRANSFER_PER_CATEGORY := 8
+TRANSFER_PER_CATEGORY := 6
 TRANSFER_STEPS := 250
 TRANSFER_INIT := 300
 TRANSFER_RAMP := 100

@@ -9,7 +9,7 @@ took about as long a step as one two-thread trial alone), so half the machine id
 one torch thread and half of every batch (DistributedDataParallel averaging the gradients over
 gloo), train the same run faster?
 
-Both runs: `bindelta train M_G+` with make transfer's settings (the quick preset at 96 px, 8
+Both runs: `bindelta train M_G+` with the settings make transfer had then (the quick preset at 96 px, 8
 renders a category a batch over all 12 categories, --augment, decoded images cached in each
 process) on the same renders (``--n`` a category, --materials textured, made here first), a few
 warm-up steps and one main epoch of ``--steps`` steps, no validation. Measured in the same run:
