@@ -87,6 +87,8 @@ TRANSFER_N := 2000
 # the authors' 224 px (train/trainer.py's paper preset); this CPU affords neither, and 64 px had
 # cost the library 15 degrees (benchmarks/results/real_cad.md).
 TRANSFER_SIZE := 128
+# the share of training renders in one colour (render/recipe.py SINGLE_COLOUR_SHARE, its reason)
+TRANSFER_SINGLE_COLOUR := 0.25
 TRANSFER_TEST_N := 150
 TRANSFER_REAL_N := 80
 TRANSFER_PER_CATEGORY := 6
@@ -112,7 +114,8 @@ transfer: venv osmesa
 	@mkdir -p $(TRANSFER) && test -f $(TRANSFER)/.started || date +%s > $(TRANSFER)/.started
 	@echo "== 1/5 render $(TRANSFER_N) training images of each of the 12 categories (random colours and textures, resumable)"
 	$(BIN)/bindelta render --category $(TRANSFER_CATEGORIES) --n $(TRANSFER_N) --size $(TRANSFER_SIZE) --shard-size 500 \
-	  --workers 2 --materials textured --out $(TRANSFER)/data --preview $(TRANSFER)/render_preview.png --overwrite
+	  --workers 2 --materials textured --single-colour $(TRANSFER_SINGLE_COLOUR) --out $(TRANSFER)/data \
+	  --preview $(TRANSFER)/render_preview.png --overwrite
 	@echo "== 2/5 test sets: the held-out library models, every real CAD model at the prior and at every azimuth, the real chair"
 	$(BIN)/bindelta render --category $(TRANSFER_CATEGORIES) --n $(TRANSFER_TEST_N) $(TRANSFER_TEST) --out $(TRANSFER)/test-library
 	@if [ -d $(REAL_CAD) ] && [ -n "$(TRANSFER_BG)" ]; then \

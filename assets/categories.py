@@ -570,19 +570,34 @@ def _hull_ring(y, width, z_deck, z_keel, z_chine, sheer=0.0) -> np.ndarray:
 #: island is at -x and 7% forward of midships, was then read at its half turn in 45% of its
 #: renders: docs/synthetic-to-real.md.) Real carriers put the island from a little forward of
 #: midships to well aft, so the library draws it anywhere in that range.
-BOAT_KINDS = ["motorboat", "sailboat", "ship", "rowboat", "warship"]
+#: Three kinds more (issue 23), after six real boats of another collection (Quaternius' CC0 ship
+#: pack: an open boat, a sailing dinghy, a cruise ship, an inflatable, a galleon, a longship) were
+#: read at 65-121 degrees while the library's own boats in one colour were read at 21.5
+#: (docs/synthetic-to-real.md, "Why a ferry, an inflatable and a tall ship"): a passenger ship
+#: or ferry (decks of windows stepping back from the bow over most of the length, funnels aft),
+#: an inflatable (a U of tubes round a rounded bow, open at the stern over a transom and its
+#: outboard) and a tall ship (high sides, a stern castle, two or three masts of square sails, a
+#: bowsprit). Photos of boats (Pascal3D+'s PASCAL VOC and ImageNet boats) show all three; the
+#: small boats' beam now reaches half their length, as dinghies' does.
+BOAT_KINDS = ["motorboat", "sailboat", "ship", "rowboat", "warship", "ferry", "inflatable", "tallship"]
+#: ships (a ship's hull: raked stem, deep forefoot, the run rising to a transom), not small boats
+SHIP_KINDS = ("ship", "warship", "ferry", "tallship")
 #: warship greys (the hull; the superstructure is the same grey a little lighter)
 NAVY_GREYS = [(0.42, 0.45, 0.48), (0.55, 0.57, 0.6), (0.35, 0.37, 0.4), (0.62, 0.63, 0.64)]
 
 
 def sample_boat(rng) -> dict:
     kind = _pick(rng, BOAT_KINDS)
-    beam = {"ship": rng.uniform(0.16, 0.2), "rowboat": rng.uniform(0.35, 0.42),
-            "warship": rng.uniform(0.13, 0.17)}.get(kind, rng.uniform(0.28, 0.36))
+    # beam / length: a cargo ship 1/6-1/5, a destroyer 1/8-1/6, a ferry 1/6-1/4.5, a tall ship
+    # 1/4.5-1/3.3, a rowing dinghy 1/2.9-1/2 (Quaternius' open boat: 1/1.9), an inflatable 1/2.5-1/2
+    beam = {"ship": rng.uniform(0.16, 0.2), "rowboat": rng.uniform(0.35, 0.5),
+            "warship": rng.uniform(0.13, 0.17), "ferry": rng.uniform(0.16, 0.22),
+            "tallship": rng.uniform(0.22, 0.3), "inflatable": rng.uniform(0.4, 0.5)}.get(kind, rng.uniform(0.28, 0.4))
     params = {
         "kind": kind,
         "beam": _r(beam),
-        "depth": _r(rng.uniform(0.12, 0.18) if kind not in ("ship", "warship") else rng.uniform(0.1, 0.14)),
+        "depth": _r(rng.uniform(0.12, 0.18) if kind not in SHIP_KINDS else
+                    rng.uniform(0.16, 0.22) if kind == "tallship" else rng.uniform(0.1, 0.14)),
         "bow_frac": _r(rng.uniform(0.25, 0.4)),
         "hull_colour": _r(list(_pick(rng, [(0.92, 0.92, 0.92), (0.70, 0.10, 0.10), (0.10, 0.20, 0.45),
                                            (0.15, 0.15, 0.15), (0.20, 0.45, 0.30)]))),
@@ -602,7 +617,16 @@ def sample_boat(rng) -> dict:
         if params["form"] == "carrier":
             params |= {"deck_width": _r(1.0 / deck_ratio), "beam": _r(1.0 / deck_ratio / 1.18),
                        "depth": _r(params["depth"] * low)}
-    if kind in ("ship", "warship"):  # drawn last, so the small boats keep their draws
+    if kind == "ferry":  # 2-4 decks of windows, each deck 0.45-0.65 hull depths high; 1-2 funnels
+        params |= {"decks": int(rng.integers(2, 5)), "deck_height": _r(rng.uniform(0.45, 0.65)),
+                   "superstructure_from": _r(rng.uniform(0.12, 0.25)), "funnels": int(rng.integers(1, 3)),
+                   "superstructure_colour": _r(list(_pick(rng, [(0.95, 0.95, 0.95), (0.9, 0.9, 0.86), (0.75, 0.77, 0.8)])))}
+    elif kind == "inflatable":  # tubes of 0.07-0.1 of the length in radius (Quaternius' 0.09)
+        params |= {"tube_radius": _r(rng.uniform(0.07, 0.1))}
+    elif kind == "tallship":  # 2-3 masts of 2-3 square sails, 0.55-0.8 of the length high
+        params |= {"masts": int(rng.integers(2, 4)), "sails_per_mast": int(rng.integers(2, 4)),
+                   "mast_height": _r(rng.uniform(0.55, 0.8)), "hull_colour": _r(list(_pick(rng, WOODS + [(0.12, 0.12, 0.12)])))}
+    if kind in SHIP_KINDS:  # drawn last, so the small boats keep their draws
         # A ship's hull, not a planing boat's (issue 23): the stem rakes forward from a deep
         # forefoot (its head 0.3-0.9 depths ahead of its foot: 15-40 degree rakes, cargo ships to
         # destroyers), the keel runs level to the stern's last 15-30% of the length, then rises
@@ -646,7 +670,9 @@ def build_boat(p) -> Model:
     L = 1.0
     zk, zc, zd = 0.0, D * 0.45, D
     yb = -L / 2 + L * p["bow_frac"]
-    if "stem_rake" in p:  # a ship's hull (ships and warships)
+    if p["kind"] == "inflatable":
+        return _inflatable(m, p, hull, wood)
+    if "stem_rake" in p:  # a ship's hull (SHIP_KINDS)
         rings = _ship_hull(p, L, B, D, zd, zc)
     else:  # a small boat's planing hull: the bow rising from the keel, a square transom
         rings = [
@@ -713,10 +739,60 @@ def build_boat(p) -> Model:
             m.add(cylinder([0.0, -0.02, zd + D * 0.9], [0.0, -0.02, zd + D * 2.4], 0.005, "metal", 8))  # mast
             m.add(cylinder([0.0, -0.3, zd], [0.0, -0.3, zd + D * 0.3], B * 0.22, grey, 14))  # gun turret
             m.add(cylinder([0.0, -0.3, zd + D * 0.18], [0.0, -0.42, zd + D * 0.22], 0.006, "darkmetal", 8))  # barrel
+    elif kind == "ferry":
+        # decks of windows from superstructure_from of the length behind the bow to near the
+        # stern, each one higher stepping back 4% of the length at the front and 2% aft; the
+        # bridge's windows face forward on the top deck; the funnels stand aft of midships
+        sup = m.colour("superstructure", p["superstructure_colour"], 0.3, 30.0)
+        h = D * p["deck_height"]
+        for i in range(p["decks"]):
+            ya, yb = -L / 2 + L * (p["superstructure_from"] + 0.04 * i), L / 2 - L * (0.06 + 0.02 * i)
+            w, zc_i = B * (0.9 - 0.06 * i), zd + h * (i + 0.5)
+            m.add(box([0.0, (ya + yb) / 2, zc_i], [w, yb - ya, h], sup))
+            m.add_pair(box([w / 2 + 0.001, (ya + yb) / 2, zc_i + h * 0.08], [0.003, (yb - ya) * 0.92, h * 0.32], "glass"))
+        m.add(box([0.0, ya - 0.001, zc_i + h * 0.08], [w * 0.85, 0.003, h * 0.32], "glass"))  # the bridge
+        top = zd + h * p["decks"]
+        for f in range(p["funnels"]):
+            yf = -L / 2 + L * (0.62 + 0.13 * f)
+            m.add(cylinder([0.0, yf, top - 0.005], [0.0, yf, top + D * 0.7], B * 0.13, hull, 14))
+    elif kind == "tallship":
+        # a stern castle and a forecastle; masts fore (0.28 of the length), main (0.47) and, with
+        # three, mizzen (0.66); square sails across the ship, narrower up the mast; a bowsprit
+        m.add(box([0.0, L / 2 - L * 0.1, zd + D * 0.35], [B * 0.85, L * 0.2, D * 0.7], wood))
+        m.add(box([0.0, -L / 2 + L * 0.2, zd + D * 0.15], [B * 0.7, L * 0.12, D * 0.3], wood))
+        ys, main = ([0.28, 0.47, 0.66], 1) if p["masts"] == 3 else ([0.3, 0.58], 0)
+        for j, f in enumerate(ys):
+            ym = -L / 2 + L * f
+            hm = L * p["mast_height"] * (1.0 if j == main else 0.88)
+            m.add(cylinder([0.0, ym, zd], [0.0, ym, zd + hm], 0.007, wood, 10))
+            n = p["sails_per_mast"]
+            for k in range(n):
+                z0, z1 = zd + D * 0.6 + (hm - D * 0.6) * k / n, zd + D * 0.6 + (hm - D * 0.6) * (k + 0.9) / n
+                w0, w1 = B * (1.9 - 0.35 * k), B * (1.9 - 0.35 * (k + 0.9))
+                m.add(panel([[-w0 / 2, ym + 0.012, z0], [w0 / 2, ym + 0.012, z0], [w1 / 2, ym + 0.012, z1],
+                             [-w1 / 2, ym + 0.012, z1]], 0.004, "sail"))
+        m.add(cylinder([0.0, -L / 2 + 0.01, zd + D * 0.2], [0.0, -L / 2 - L * 0.14, zd + D * 0.9], 0.006, wood, 8))
     else:  # rowboat: thwarts and oars
         for y in (-0.15, 0.05, 0.3):
             m.add(box([0.0, y, zd * 0.75], [B * 0.85, 0.05, 0.01], wood))
         m.add_pair(tube([[B * 0.45, 0.05, zd + 0.01], [B * 1.1, 0.1, zd - 0.02]], 0.005, wood))
+    return m
+
+
+def _inflatable(m: Model, p: dict, hull: str, wood: str) -> Model:
+    """An inflatable: a U of tubes (``tube_radius`` of the length) round a rounded bow (-y),
+    its two ends running past a transom at the stern (+y) that carries an outboard; a floor
+    and a thwart inside. Keel (the tubes' bottom) at z = 0."""
+    B, r, L = p["beam"], p["tube_radius"], 1.0
+    half = B / 2 - r  # the tubes' centre lines
+    yc = -L / 2 + B / 2  # the bow semicircle's centre
+    bow = [[half * np.cos(a), yc - half * np.sin(a), r] for a in np.linspace(0.0, np.pi, 9)]
+    m.add(tube([[half, L / 2, r]] + bow + [[-half, L / 2, r]], r, hull))
+    yt = L / 2 - 1.3 * r
+    m.add(box([0.0, (yc + yt) / 2, r * 0.3], [2 * half, yt - yc, r * 0.3], wood))  # the floor
+    m.add(box([0.0, 0.02, r * 1.3], [2 * half, 0.06, 0.02], wood))  # a thwart
+    m.add(box([0.0, yt, r * 1.1], [2 * half, 0.02, r * 1.6], wood))  # the transom
+    m.add(box([0.0, yt + 0.04, r * 1.4], [B * 0.16, 0.06, r * 2.4], "darkmetal"))  # the outboard
     return m
 
 

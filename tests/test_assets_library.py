@@ -8,6 +8,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from bindelta import CATEGORIES
+from bindelta.assets.categories import SHIP_KINDS
 from bindelta.assets.library import build_library, generate, library_models, read_manifest
 from bindelta.assets.loaders import load_model
 
@@ -184,12 +185,12 @@ def test_carriers_are_long_low_and_narrow():
 
 
 def test_ships_have_a_ships_hull_and_carriers_an_overhanging_deck():
-    """Ships and warships (not the small boats): the stem rakes forward from a deep forefoot (the
+    """Ships (SHIP_KINDS, not the small boats): the stem rakes forward from a deep forefoot (the
     keel within 0.05 depths of the bottom less than a depth aft of the stem's head), and the
     run rises aft to a transom at least 0.35 depths above the keel. A carrier's flight deck
     overhangs its hull at both ends."""
     boats = [generate("boat", k) for k in range(100)]
-    ships = [m for m in boats if m.params["kind"] in ("ship", "warship")]
+    ships = [m for m in boats if m.params["kind"] in SHIP_KINDS]
     assert len(ships) >= 10 and sum(m.params.get("form") == "carrier" for m in ships) >= 5
     for m in ships:
         D = m.params["depth"]
@@ -202,7 +203,7 @@ def test_ships_have_a_ships_hull_and_carriers_an_overhanging_deck():
             deck = verts(m, "superstructure")
             assert deck[:, 1].min() < bow - 0.025 and deck[:, 1].max() > stern + 0.005, m.params
     for m in boats:  # the small boats keep the planing hull: the bow rises from the keel far aft of the stem
-        if m.params["kind"] not in ("ship", "warship"):
+        if m.params["kind"] not in SHIP_KINDS + ("inflatable",):
             hull = verts(m, "hull")
             assert "stem_rake" not in m.params and hull[hull[:, 1] < hull[:, 1].min() + 0.05][:, 2].min() > 0.1 * m.params["depth"]
 
