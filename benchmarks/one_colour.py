@@ -80,7 +80,7 @@ def write(results: Path, name: str, checkpoint: Path, figures: dict, n: int, siz
         "",
         *([note, ""] if note else []),
         f"The library's held-out models of each category: of {n} renders a category over its 100 models, the "
-        f"{figures[a][cats[0]]['n']} of its 30 held-out ones; every azimuth, box crops, the same poses in both "
+        f"{figures[a][cats[0]]['n']} renders of its 30 held-out models; every azimuth, box crops, the same poses in both "
         "columns. flip: the share of errors above 150 degrees.",
         "",
         f"| category | MedErr, {a} | flip | MedErr, {b} | flip |",

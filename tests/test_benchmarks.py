@@ -53,3 +53,19 @@ def test_a_cells_trials_are_combined_as_mean_and_std():
     assert long["mean"]["mederr_deg_std"] == pytest.approx(5.0) and long["mean"]["acc"] == pytest.approx(0.7)
     assert long["per_category"]["car"]["mederr_deg"] == pytest.approx(14.0)
     assert cells["R_G"]["300"]["trials"] == 1 and cells["R_G"]["300"]["mean"]["mederr_deg"] == 50.0
+
+
+def test_the_colour_benchmark_sets_each_category_in_colour_beside_one_colour(tmp_path):
+    """benchmarks/one_colour.py writes one row a category: MedErr and flips as the library colours
+    its models, then in one colour, and the means over the categories (as evaluated)."""
+    import one_colour
+
+    a, b = one_colour.COLOURINGS
+    figures = {a: {"car": {"mederr_deg": 7.5, "flip": 0.02, "n": 45}, "bus": {"mederr_deg": 10.3, "flip": 0.11, "n": 45}},
+               b: {"car": {"mederr_deg": 11.0, "flip": 0.27, "n": 45}, "bus": {"mederr_deg": 13.2, "flip": 0.22, "n": 45}}}
+    one_colour.write(tmp_path, "oc", Path("runs/x/M_G+"), figures, 150, 128, "a note")
+    md = (tmp_path / "oc.md").read_text()
+    assert "| car | 7.5 | 2% | 11.0 | 27% |" in md and "| bus | 10.3 | 11% | 13.2 | 22% |" in md
+    assert "| mean | 8.90 | | 12.10 | |" in md and "the 45 renders of its 30 held-out models" in md and "a note" in md
+    saved = json.loads((tmp_path / "oc.json").read_text())
+    assert saved["per_category"] == figures and saved["mean_mederr_deg"] == pytest.approx({a: 8.9, b: 12.1})
