@@ -62,7 +62,7 @@ demo: venv osmesa
 # its warm-up (--lr-ramp). 6 renders per category a batch (72 a step over 12 categories) keeps the
 # run as long as the 96 px recipe at 8 a category was (62.9 minutes against 64.2 on 2026-12-21's
 # machine; the 96 px recipe took 32-38 minutes on the faster machine of 2026-12-18:
-# benchmarks/results/transfer.md, docs/synthetic-to-real.md). Test sets,
+# benchmarks/results/transfer_earlier/lr5e-4_300+3x250steps_128px.md, docs/synthetic-to-real.md). Test sets,
 # ground-truth box crops (as Pascal3D+ cuts its test objects) over the SUN photos of
 # $(REFERENCE)/backgrounds (no training image shows a photo; without them the held-out set uses
 # procedural backgrounds and the real sets are skipped):
@@ -81,13 +81,17 @@ REAL_CAD := $(REFERENCE)/real_cad
 TRANSFER_N := 2000
 # 128 px at 6 a category, not 96 px at 8: the same steps and minutes, the held-out library 11.51
 # against 13.34 (aeroplane 23.4 against 38.2), the real-CAD prior mean 40.38 against 43.74, every
-# azimuth 31.06 against 30.27 (benchmarks/results/transfer.md against
+# azimuth 31.06 against 30.27 (transfer_earlier/lr5e-4_300+3x250steps_128px.md against
 # transfer_earlier/lr5e-4_300+3x250steps_96px_ship_hull.md; docs/synthetic-to-real.md). The
 # paper's batch is 8 a category (4 real + 4 rendered, its appendix "Implementation details") at
 # the authors' 224 px (train/trainer.py's paper preset); this CPU affords neither, and 64 px had
 # cost the library 15 degrees (benchmarks/results/real_cad.md).
 TRANSFER_SIZE := 128
-# the share of training renders in one colour (render/recipe.py SINGLE_COLOUR_SHARE, its reason)
+# the share of training renders in one colour (render/recipe.py SINGLE_COLOUR_SHARE, its reason).
+# 0.5 was no better in the real-CAD means (37.73 / 30.14 against 36.05 / 31.53, one seed each:
+# benchmarks/results/transfer_earlier/lr5e-4_300+3x250steps_128px_half_one_colour.md against
+# benchmarks/results/transfer.md), though the held-out library's cars flip in one colour
+# (benchmarks/results/one_colour_boat_kinds.md)
 TRANSFER_SINGLE_COLOUR := 0.25
 TRANSFER_TEST_N := 150
 TRANSFER_REAL_N := 80
