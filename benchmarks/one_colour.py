@@ -23,40 +23,31 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from provenance import commit, machine  # noqa: E402
+from real_cad import REFERENCE, render  # noqa: E402
 
-REFERENCE = Path(os.environ.get("BINDELTA_REFERENCE", HERE.parents[1] / "shared" / "reference"))
 #: the two renderings: name -> render options (the same seed: the same models and poses)
 COLOURINGS = {"as the library colours them": {"materials": "as-is"},
               "one colour": {"materials": "random", "single_colour": 1.0}}
 
 
-def render(out: Path, n: int, size: int, **materials) -> Path:
-    """The held-out library models of every category at every azimuth (resumable)."""
-    from bindelta import CATEGORIES
-    from bindelta.render.job import RenderConfig, run_render_job
-
-    photos = REFERENCE / "backgrounds"
-    run_render_job(RenderConfig(categories=list(CATEGORIES), n=n, size=size, out=out, shard_size=1000,
-                                workers=min(2, os.cpu_count() or 1), seed=1, crop="box", viewpoints="azimuth",
-                                backgrounds=str(photos) if photos.is_dir() else None, **materials),
-                   progress_bar=False)
-    return out
-
-
 def measure(checkpoint: Path, work: Path, n: int, size: int) -> dict:
     """{colouring: {category: {"mederr_deg", "flip", "n"}}} of the checkpoint on both renderings."""
+    from bindelta import CATEGORIES
     from bindelta.evaluate.evaluator import evaluate_run
 
     out = {}
     for k, (name, materials) in enumerate(COLOURINGS.items()):
-        data = render(work / f"test-{'as-is' if k == 0 else 'one-colour'}-{size}px", n, size, **materials)
+        # the held-out library models of every category at every azimuth (resumable)
+        photos = REFERENCE / "backgrounds"
+        data = render(work / f"test-{'as-is' if k == 0 else 'one-colour'}-{size}px", CATEGORIES, n, size, seed=1,
+                      crop="box", viewpoints="azimuth", backgrounds=str(photos) if photos.is_dir() else None,
+                      **materials)
         m = evaluate_run(checkpoint, "rendered", data, out=work / f"eval-{data.name}", models="test",
                          pictures=False, overwrite=True)
         out[name] = {c: {key: v[key] for key in ("mederr_deg", "flip", "n")} for c, v in m["per_category"].items()}
