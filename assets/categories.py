@@ -122,17 +122,6 @@ def sample_car(rng) -> dict:
                            "pickup": rng.uniform(0.2, 0.25)}.get(style, rng.uniform(0.24, 0.32))),
         "body_frac": _r(rng.uniform(0.52, 0.6)),
         "paint": _r(list(_pick(rng, PAINTS))),
-        # the bonnet slopes down to the nose, the boot lid does not: a car's front end stands
-        # lower than its tail (drawn last, so the other parameters keep their draws). The drop
-        # from the windscreen's base to the nose, of the body's side height (clearance to belt
-        # line, ~0.7 m on a sedan): about 0.1-0.18 m on saloons, hatchbacks and coupes, less on
-        # an SUV's or pickup's upright bonnet, a van's short one sloping into the windscreen.
-        # Added because the library's bonnet and boot were level alike, and a car in one colour
-        # (the OpenMATERIAL coupe, the ModelNet-like files) showed its ends only by their lamps:
-        # one library car in four was read from the wrong end in one colour against one in
-        # fifty in colour (benchmarks/results/one_colour_boat_kinds.md).
-        "nose_drop": _r({"suv": rng.uniform(0.03, 0.1), "pickup": rng.uniform(0.03, 0.1),
-                         "van": rng.uniform(0.05, 0.15)}.get(style, rng.uniform(0.12, 0.25))),
     }
 
 
@@ -144,23 +133,17 @@ def build_car(p) -> Model:
     zb = c + (H - c) * p["body_frac"]  # belt line
     r = 0.08 * W
     y0, y1 = -L / 2, L / 2
-    style = p["style"]
-    ws0 = y0 + L * p["bonnet_frac"]  # the windscreen's base
-
-    def drop(y):  # how far the bonnet's top lies below the belt line at y: none from the windscreen back
-        return (zb - c) * p.get("nose_drop", 0.0) * max(0.0, (ws0 - y) / (ws0 - y0))
-
-    bonnet = [rounded_rect_y(ws0, W, c, zb, r)] if ws0 > y0 + 0.4 else []
     m.add(loft([
-        rounded_rect_y(y0, W * 0.88, c + 0.12, zb - 0.12 - drop(y0), r),
-        rounded_rect_y(y0 + 0.12, W * 0.97, c + 0.02, zb - 0.03 - drop(y0 + 0.12), r),
-        rounded_rect_y(y0 + 0.35, W, c, zb - drop(y0 + 0.35), r),
-        *bonnet,
+        rounded_rect_y(y0, W * 0.88, c + 0.12, zb - 0.12, r),
+        rounded_rect_y(y0 + 0.12, W * 0.97, c + 0.02, zb - 0.03, r),
+        rounded_rect_y(y0 + 0.35, W, c, zb, r),
         rounded_rect_y(y1 - 0.3, W, c, zb, r),
         rounded_rect_y(y1 - 0.08, W * 0.97, c + 0.03, zb - 0.02, r),
         rounded_rect_y(y1, W * 0.9, c + 0.1, zb - 0.08, r),
     ], paint))
     # greenhouse: windscreen, roof, rear window (glass), with a painted roof panel
+    style = p["style"]
+    ws0 = y0 + L * p["bonnet_frac"]
     roof_top = H
     rear_end = {"hatchback": y1 - 0.12, "suv": y1 - 0.12, "wagon": y1 - 0.15, "van": y1 - 0.06,
                 "pickup": ws0 + 0.45 * L}.get(style, y1 - L * 0.2)
@@ -193,8 +176,8 @@ def build_car(p) -> Model:
         m.add_pair(box([W / 2 - 0.01, y, rw + 0.02], [0.04, 2 * rw + 0.18, 2 * rw * 0.8], "black"))
     # lights, grille, bumpers, plate: break the front/back symmetry like a real car
     zl = zb - 0.15
-    m.add_pair(box([W * 0.33, y0 + 0.04, zl - drop(y0)], [W * 0.2, 0.1, 0.1], "headlight"))
-    m.add(box([0.0, y0 + 0.05, zl - 0.03 - drop(y0)], [W * 0.36, 0.1, 0.14], "black"))
+    m.add_pair(box([W * 0.33, y0 + 0.04, zl], [W * 0.2, 0.1, 0.1], "headlight"))
+    m.add(box([0.0, y0 + 0.05, zl - 0.03], [W * 0.36, 0.1, 0.14], "black"))
     m.add_pair(box([W * 0.36, y1 - 0.03, zl + 0.02], [W * 0.18, 0.08, 0.1], "taillight"))
     m.add(box([0.0, y0 + 0.07, c + 0.1], [W * 0.92, 0.16, 0.14], "darkmetal"))
     m.add(box([0.0, y1 - 0.05, c + 0.1], [W * 0.92, 0.12, 0.14], "darkmetal"))
@@ -657,21 +640,6 @@ def sample_boat(rng) -> dict:
                    "transom": _r(rng.uniform(0.4, 0.65))}
         if params.get("form") == "carrier":
             params |= {"bow_overhang": _r(rng.uniform(0.03, 0.08)), "stern_overhang": _r(rng.uniform(0.01, 0.04))}
-    if params.get("form") == "carrier":  # drawn last, so the other boats keep their draws
-        # The flight deck's planform at its two ends. Until now every library carrier's deck ran
-        # full width to a squared stern and narrowed to half its width over its forward quarter
-        # (a Nimitz's outline), so the deck's wide end always marked the stern. The development
-        # set's ShapeNet carrier (a WWII straight-deck carrier) narrows at both ends: measured on
-        # its top-view silhouette, to 0.8 of the full width over its last 10% at the bow and to
-        # 0.7 over its last 8% at the stern, rounded; it was read with its near end as its
-        # stern, true azimuths 20-70 predicted at 210-250 (docs/synthetic-to-real.md, "Why a
-        # ship's hull"). Real carriers hold both outlines: rounded ends at bow and stern (the
-        # Yorktown and Essex classes), a square stern and a bow narrowing over a quarter of the
-        # length or more (the Nimitz and Ford classes, Kuznetsov, Queen Elizabeth). So each
-        # end's width and taper length are drawn over that range, and the outline no longer
-        # tells the ends apart by itself: the island's side, the hull's stem and run must.
-        params |= {"deck_bow_width": _r(rng.uniform(0.45, 0.85)), "deck_taper": _r(rng.uniform(0.08, 0.35)),
-                   "deck_stern_width": _r(rng.uniform(0.55, 1.0)), "deck_stern_taper": _r(rng.uniform(0.03, 0.12))}
     return params
 
 
@@ -748,22 +716,16 @@ def build_boat(p) -> Model:
     elif kind == "warship":
         grey = m.colour("superstructure", [min(1.0, c * 1.08) for c in p["hull_colour"]], 0.3, 30.0)
         if p["form"] == "carrier":
-            # the flight deck overhangs the hull on both sides and narrows to both ends; the island
+            # the flight deck overhangs the hull on both sides and narrows to the bow (-y); the island
             # stands at its starboard edge (-x, the ship's own right)
             deck_w = p.get("deck_width", B * 1.5)
 
-            # the deck's width at each end (of its full width) and the share of the length over
-            # which it narrows to it (sample_boat); files drawn before those: a Nimitz's outline
-            bow_w, stern_w = p.get("deck_bow_width", 0.5), p.get("deck_stern_width", 1.0)
-            bow_taper, stern_taper = p.get("deck_taper", 0.28), p.get("deck_stern_taper", 0.0)
+            def deck(w, ys, z):  # counter-clockwise seen from above
+                return [[w / 2, ys[0], z], [-w / 2, ys[0], z], [-w / 2, ys[1], z], [-w / 4, ys[2], z],
+                        [w / 4, ys[2], z], [w / 2, ys[1], z]]
 
-            def deck(w, y_stern, y_bow, z):  # a convex octagon, counter-clockwise seen from above
-                ya, yb = y_stern - L * stern_taper, y_bow + L * bow_taper
-                return [[w * stern_w / 2, y_stern, z], [-w * stern_w / 2, y_stern, z], [-w / 2, ya, z], [-w / 2, yb, z],
-                        [-w * bow_w / 2, y_bow, z], [w * bow_w / 2, y_bow, z], [w / 2, yb, z], [w / 2, ya, z]]
-
-            m.add(panel(deck(deck_w, L * 0.5, -L * 0.5, zd + D * 0.12), D * 0.2, grey))
-            m.add(panel(deck(deck_w * 0.97, L * 0.49, -L * 0.49, zd + D * 0.224), 0.004, "darkmetal"))
+            m.add(panel(deck(deck_w, (L * 0.5, -L * 0.22, -L * 0.5), zd + D * 0.12), D * 0.2, grey))
+            m.add(panel(deck(deck_w * 0.97, (L * 0.49, -L * 0.22, -L * 0.49), zd + D * 0.224), 0.004, "darkmetal"))
             yi = -L / 2 + L * p["island_frac"]
             xi = -(deck_w / 2 - B * 0.12)
             m.add(box([xi, yi, zd + D * 0.75], [B * 0.2, L * 0.12, D * 1.0], grey))
