@@ -579,12 +579,7 @@ def _hull_ring(y, width, z_deck, z_keel, z_chine, sheer=0.0) -> np.ndarray:
 #: outboard) and a tall ship (high sides, a stern castle, two or three masts of square sails, a
 #: bowsprit). Photos of boats (Pascal3D+'s PASCAL VOC and ImageNet boats) show all three; the
 #: small boats' beam now reaches half their length, as dinghies' does.
-#: The warship is listed twice (as "city" buses and "dining" chairs are), so that about one boat
-#: in nine is a carrier (half the warships) rather than one in sixteen: the development set's one
-#: boat is a carrier, and the library's six carriers (four of them in training) left it at 69-139
-#: degrees in every variant of stop 43's probe (docs/synthetic-to-real.md, "A carrier's deck
-#: narrowing at both ends"): a test of whether they were too few, chosen on the development set.
-BOAT_KINDS = ["motorboat", "sailboat", "ship", "rowboat", "warship", "ferry", "inflatable", "tallship", "warship"]
+BOAT_KINDS = ["motorboat", "sailboat", "ship", "rowboat", "warship", "ferry", "inflatable", "tallship"]
 #: ships (a ship's hull: raked stem, deep forefoot, the run rising to a transom), not small boats
 SHIP_KINDS = ("ship", "warship", "ferry", "tallship")
 #: warship greys (the hull; the superstructure is the same grey a little lighter)
@@ -645,21 +640,6 @@ def sample_boat(rng) -> dict:
                    "transom": _r(rng.uniform(0.4, 0.65))}
         if params.get("form") == "carrier":
             params |= {"bow_overhang": _r(rng.uniform(0.03, 0.08)), "stern_overhang": _r(rng.uniform(0.01, 0.04))}
-    if params.get("form") == "carrier":  # drawn last, so the other boats keep their draws
-        # The flight deck's planform at its two ends. Until now every library carrier's deck ran
-        # full width to a squared stern and narrowed to half its width over its forward quarter
-        # (a Nimitz's outline), so the deck's wide end always marked the stern. The development
-        # set's ShapeNet carrier (a WWII straight-deck carrier) narrows at both ends: measured on
-        # its top-view silhouette, to 0.8 of the full width over its last 10% at the bow and to
-        # 0.7 over its last 8% at the stern, rounded; it was read with its near end as its
-        # stern, true azimuths 20-70 predicted at 210-250 (docs/synthetic-to-real.md, "Why a
-        # ship's hull"). Real carriers hold both outlines: rounded ends at bow and stern (the
-        # Yorktown and Essex classes), a square stern and a bow narrowing over a quarter of the
-        # length or more (the Nimitz and Ford classes, Kuznetsov, Queen Elizabeth). So each
-        # end's width and taper length are drawn over that range, and the outline no longer
-        # tells the ends apart by itself: the island's side, the hull's stem and run must.
-        params |= {"deck_bow_width": _r(rng.uniform(0.45, 0.85)), "deck_taper": _r(rng.uniform(0.08, 0.35)),
-                   "deck_stern_width": _r(rng.uniform(0.55, 1.0)), "deck_stern_taper": _r(rng.uniform(0.03, 0.12))}
     return params
 
 
@@ -736,22 +716,16 @@ def build_boat(p) -> Model:
     elif kind == "warship":
         grey = m.colour("superstructure", [min(1.0, c * 1.08) for c in p["hull_colour"]], 0.3, 30.0)
         if p["form"] == "carrier":
-            # the flight deck overhangs the hull on both sides and narrows to both ends; the island
+            # the flight deck overhangs the hull on both sides and narrows to the bow (-y); the island
             # stands at its starboard edge (-x, the ship's own right)
             deck_w = p.get("deck_width", B * 1.5)
 
-            # the deck's width at each end (of its full width) and the share of the length over
-            # which it narrows to it (sample_boat); files drawn before those: a Nimitz's outline
-            bow_w, stern_w = p.get("deck_bow_width", 0.5), p.get("deck_stern_width", 1.0)
-            bow_taper, stern_taper = p.get("deck_taper", 0.28), p.get("deck_stern_taper", 0.0)
+            def deck(w, ys, z):  # counter-clockwise seen from above
+                return [[w / 2, ys[0], z], [-w / 2, ys[0], z], [-w / 2, ys[1], z], [-w / 4, ys[2], z],
+                        [w / 4, ys[2], z], [w / 2, ys[1], z]]
 
-            def deck(w, y_stern, y_bow, z):  # a convex octagon, counter-clockwise seen from above
-                ya, yb = y_stern - L * stern_taper, y_bow + L * bow_taper
-                return [[w * stern_w / 2, y_stern, z], [-w * stern_w / 2, y_stern, z], [-w / 2, ya, z], [-w / 2, yb, z],
-                        [-w * bow_w / 2, y_bow, z], [w * bow_w / 2, y_bow, z], [w / 2, yb, z], [w / 2, ya, z]]
-
-            m.add(panel(deck(deck_w, L * 0.5, -L * 0.5, zd + D * 0.12), D * 0.2, grey))
-            m.add(panel(deck(deck_w * 0.97, L * 0.49, -L * 0.49, zd + D * 0.224), 0.004, "darkmetal"))
+            m.add(panel(deck(deck_w, (L * 0.5, -L * 0.22, -L * 0.5), zd + D * 0.12), D * 0.2, grey))
+            m.add(panel(deck(deck_w * 0.97, (L * 0.49, -L * 0.22, -L * 0.49), zd + D * 0.224), 0.004, "darkmetal"))
             yi = -L / 2 + L * p["island_frac"]
             xi = -(deck_w / 2 - B * 0.12)
             m.add(box([xi, yi, zd + D * 0.75], [B * 0.2, L * 0.12, D * 1.0], grey))
