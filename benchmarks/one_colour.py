@@ -42,9 +42,9 @@ def measure(checkpoint: Path, work: Path, n: int, size: int) -> dict:
     from bindelta.evaluate.evaluator import evaluate_run
 
     out = {}
+    photos = REFERENCE / "backgrounds"
     for k, (name, materials) in enumerate(COLOURINGS.items()):
         # the held-out library models of every category at every azimuth (resumable)
-        photos = REFERENCE / "backgrounds"
         data = render(work / f"test-{'as-is' if k == 0 else 'one-colour'}-{size}px", CATEGORIES, n, size, seed=1,
                       crop="box", viewpoints="azimuth", backgrounds=str(photos) if photos.is_dir() else None,
                       **materials)
