@@ -105,9 +105,15 @@ TRANSFER_SEED := 0
 # main steps 100-250, and came back to 0.72 only as the rate decayed: runs/transfer's
 # metrics.jsonl, docs/synthetic-to-real.md)
 TRANSFER_LR := 5e-4
+# the backbone's stem and first 3 of its 7 stages keep their ImageNet weights (train/trainer.py
+# TrainConfig.freeze_stages; the authors train every weight on real and rendered images, this
+# trains on renders alone, where Hinterstoisser et al. 2018 keep pretrained features fixed): a
+# step 1.5x faster on this CPU (benchmarks/train_step.py --freeze-stages 3)
+TRANSFER_FREEZE := 3
 TRANSFER_MODELS := M_G+
 TRANSFER_RESULTS := benchmarks/results
 TRANSFER_TRAIN = --preset quick --size $(TRANSFER_SIZE) --rendered-per-category $(TRANSFER_PER_CATEGORY) --lr $(TRANSFER_LR) \
+  --freeze-stages $(TRANSFER_FREEZE) \
   --lr-decay 0.3 --workers 0 --cache-images --augment --steps-per-epoch $(TRANSFER_STEPS) --epochs 3 --seed $(TRANSFER_SEED) --resume
 TRANSFER_BG = $(if $(wildcard $(REFERENCE)/backgrounds),--backgrounds $(REFERENCE)/backgrounds,)
 TRANSFER_TEST = --size $(TRANSFER_SIZE) --shard-size 1000 --workers 2 --seed 1 --crop box $(TRANSFER_BG)

@@ -507,6 +507,9 @@ def train(
                                                       "the bundled or cached ones)."),
     pretrained: bool = typer.Option(True, help="Start from ImageNet weights when they are here (--no-pretrained: "
                                                "random)."),
+    freeze_stages: Optional[int] = typer.Option(None, help="Keep the backbone's stem and its first N stages of "
+                                                           "blocks at their ImageNet weights (default 0: every "
+                                                           "weight trains, as the authors)."),
     size: Optional[int] = typer.Option(None, help="Input image side."),
     lr: Optional[float] = typer.Option(None, help="Adam learning rate."),
     lr_decay: Optional[float] = typer.Option(None, help="Learning-rate factor per epoch."),

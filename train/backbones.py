@@ -82,14 +82,53 @@ class Normalize(nn.Module):
         return (x - self.mean) / self.std
 
 
+def stages(net: nn.Module) -> list[list[nn.Module]]:
+    """The network's stem, then its stages of blocks, in input order: timm's EfficientNet
+    ``[conv_stem, bn1]``, then each of ``blocks`` (7 for EfficientNet-Lite); torchvision's
+    ResNet ``[conv1, bn1]``, then ``layer1`` ... ``layer4``."""
+    if hasattr(net, "conv_stem") and hasattr(net, "blocks"):
+        return [[net.conv_stem, net.bn1]] + [[stage] for stage in net.blocks]
+    if hasattr(net, "conv1") and hasattr(net, "layer4"):
+        return [[net.conv1, net.bn1]] + [[getattr(net, f"layer{i}")] for i in range(1, 5)]
+    raise BackboneError(f"{type(net).__name__}: its stages are not known, so none can be frozen")
+
+
 class FeatureNetwork(nn.Module):
-    """``normalize`` then ``net``: images (B, 3, H, W) uint8 or [0, 1] -> features (B, D)."""
+    """``normalize`` then ``net``: images (B, 3, H, W) uint8 or [0, 1] -> features (B, D).
+
+    ``freeze(n)`` keeps the stem and the first n stages of blocks (:func:`stages`) at the
+    weights they have (the ImageNet ones, when called before training): no gradients,
+    and their BatchNorm layers stay in eval mode, normalising with the running
+    statistics they came with, whatever ``train()`` says.
+    """
 
     def __init__(self, spec: Backbone, net: nn.Module):
         super().__init__()
         self.name, self.dim = spec.name, spec.features
         self.normalize = Normalize(spec.mean, spec.std)
         self.net = net
+        self.frozen_stages = 0
+
+    def frozen_modules(self) -> list[nn.Module]:
+        if not self.frozen_stages:
+            return []
+        return [m for stage in stages(self.net)[: self.frozen_stages + 1] for m in stage]
+
+    def freeze(self, n: int) -> "FeatureNetwork":
+        """Freeze the stem and the first ``n`` stages (0: nothing, every weight trains)."""
+        count = len(stages(self.net)) - 1
+        if not 0 <= n <= count:
+            raise BackboneError(f"--freeze-stages {n}: {self.name} has {count} stages after its stem; give 0 to {count}")
+        self.frozen_stages = n
+        for m in self.frozen_modules():
+            m.requires_grad_(False)
+        return self.train(self.training)
+
+    def train(self, mode: bool = True) -> "FeatureNetwork":
+        super().train(mode)
+        for m in self.frozen_modules():
+            m.eval()
+        return self
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
         return self.net(self.normalize(images))

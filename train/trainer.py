@@ -87,12 +87,24 @@ class TrainingFailure(TrainingError, BindeltaFailure):
     saying what happened and what was kept; exit code 1."""
 
 
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and math.isfinite(x)
+
+
 @dataclass
 class TrainConfig:
     """Everything a run depends on (``config.json``; compared on ``--resume``).
 
     alpha: a number, "adaptive" (the authors' later weighting,
     :class:`bindelta.train.losses.RegressionWeight`) or None (the paper's per model).
+    freeze_stages: the backbone's stem and first ``freeze_stages`` stages of blocks keep
+    their ImageNet weights and BatchNorm statistics (:meth:`bindelta.train.backbones.
+    FeatureNetwork.freeze`); 0, both presets' value, trains every weight, as the authors
+    (75c8f74 learnGeodesicBDModel_multires.py: ``optim.Adam(model.parameters(), ...)``
+    over the whole ResNet-50). Training on renders alone, Hinterstoisser et al. (ECCV
+    workshops 2018, "On pre-trained image features and synthetic images for deep
+    learning") keep the pretrained features fixed, so that they do not adapt to the look
+    of renders; ``make transfer`` freezes the first stages (its Makefile says why).
     kmeans: K (None: the model's). init_steps: the M_S / M_S+ warm-up of M_G / M_G+
     (None: one epoch). lr_ramp: the learning rate rises linearly over the first
     ``lr_ramp`` steps of the main phase (0: none, both presets and the authors' scripts; see
@@ -114,6 +126,7 @@ class TrainConfig:
     backbone: str = "efficientnet_lite0"
     weights: str | None = None
     pretrained: bool = True
+    freeze_stages: int = 0
     size: int = 64
     epochs: int = 3
     steps_per_epoch: int | None = None
@@ -162,12 +175,12 @@ class TrainConfig:
         if self.model not in MODELS:  # the model's spec itself is looked up once, in setup
             raise ModelError(f"unknown model {self.model!r}; valid: {', '.join(MODELS)} (bindelta train --list)")
 
-        def finite(x) -> bool:
-            return isinstance(x, (int, float)) and math.isfinite(x)
-
+        finite = _finite
         rules = [
             (self.backbone in BACKBONES, f"unknown --backbone {self.backbone!r}; valid: {', '.join(BACKBONES)}"),
             (self.size >= 16, f"--size must be at least 16 pixels (got {self.size})"),
+            (isinstance(self.freeze_stages, int) and self.freeze_stages >= 0,
+             f"--freeze-stages must be 0 or more stages (got {self.freeze_stages})"),
             (self.epochs >= 1, f"--epochs must be at least 1 (got {self.epochs})"),
             (self.steps_per_epoch is None or self.steps_per_epoch >= 1,
              f"--steps-per-epoch must be at least 1 (got {self.steps_per_epoch})"),
@@ -397,6 +410,8 @@ def resolved_settings(cfg: TrainConfig, sampler, dataset, K, weights, present, r
             "steps_per_epoch": len(sampler), "epoch": epoch_rule(cfg, sampler), "batch": sampler.batch_size,
             "samples": {"real": len(dataset.real), "rendered": len(dataset.rendered)},
             "real_variants": dataset.real.variants if len(dataset.real) else None,
+            "frozen": (f"the backbone's stem and its first {cfg.freeze_stages} stages (weights and BatchNorm "
+                       f"statistics as loaded)" if cfg.freeze_stages else "nothing: every weight trains"),
             "phases": [p.to_json() for p in run_phases], "backbone_weights": weights["file"], "backbone_weights_sha256": weights["sha256"],
             "backbone_weights_torchvision": weights["torchvision"], "categories": present,
             "reductions": REDUCTIONS, "forward": forward_rule(dataset),
@@ -472,6 +487,7 @@ def _backbone(cfg: TrainConfig, state: dict | None):
 
     try:
         features, weights_from = build(cfg.backbone, cfg.weights, pretrained=cfg.pretrained and state is None)
+        features.freeze(cfg.freeze_stages)
     except BackboneError as exc:
         raise TrainingError(str(exc)) from exc
     if weights_from == "random" and state is None and cfg.pretrained and cfg.preset == "paper":
