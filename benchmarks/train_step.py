@@ -1,6 +1,7 @@
 """Training step throughput per model, and the cost of the per-category heads.
 
     .venv/bin/python benchmarks/train_step.py [--preset paper|quick] [--models all] [--steps 3] [--device cpu]
+        [--size PX] [--rendered-per-category N] [--freeze-stages N]
 
 For each model: images/s of a full training step (forward, loss, backward, Adam) at
 the preset's backbone, image size and batch (paper: ResNet-50, 224 px, 96 = 4 real + 4
@@ -9,6 +10,11 @@ benchmark). Head overhead: the step time of M_P+ (192 per-bin delta networks and
 bin networks, batched, every head on the whole batch for the authors' whole-batch
 BatchNorm) over the step time of the same backbone with one bare Linear(2048, 3), same
 batch. Target: <= 1.10 at the paper preset.
+
+--freeze-stages N times every model a second time with the backbone's stem and first N
+stages frozen (``bindelta train --freeze-stages``: no gradients there, BatchNorm in eval
+mode) and prints its speed-up over the same model training every weight, in the same run.
+Inputs are channels_last, as the trainer gives them (train/trainer.py ``setup``).
 """
 from __future__ import annotations
 
@@ -48,9 +54,14 @@ def main():
     ap.add_argument("--models", default="all")
     ap.add_argument("--steps", type=int, default=2)
     ap.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    ap.add_argument("--size", type=int, default=None, help="image side (default: the preset's)")
+    ap.add_argument("--rendered-per-category", type=int, default=None, help="default: the preset's")
+    ap.add_argument("--freeze-stages", type=int, default=0, help="also time each model with N stages frozen")
     args = ap.parse_args()
     t_start = time.perf_counter()
-    p = PRESETS[args.preset]
+    p = dict(PRESETS[args.preset])
+    p.update({k: v for k, v in (("size", args.size), ("rendered_per_category", args.rendered_per_category))
+              if v is not None})
     device = torch.device(args.device)
     per_cat = (p["real_per_category"] or 0) + p["rendered_per_category"]
     B, size = per_cat * len(CATEGORIES), p["size"]
@@ -60,8 +71,7 @@ def main():
     y = torch.randn(B, 3, device=device)
     R = so3_exp(y)
     cuda = device.type == "cuda"
-    if cuda:
-        x = x.to(memory_format=torch.channels_last)
+    x = x.contiguous(memory_format=torch.channels_last)
 
     def make_step(forward, params, compute_loss):
         opt = torch.optim.Adam(params, lr=1e-4)
@@ -76,9 +86,7 @@ def main():
         return step
 
     feats = build(p["backbone"], pretrained=False)[0]
-    bare = torch.nn.Sequential(feats, torch.nn.Linear(feats.dim, 3)).to(device)
-    if cuda:
-        bare = bare.to(memory_format=torch.channels_last)
+    bare = torch.nn.Sequential(feats, torch.nn.Linear(feats.dim, 3)).to(device, memory_format=torch.channels_last)
     t_bare = timed(make_step(lambda: {"y": bare(x)}, bare.parameters(), lambda o: ((o["y"] - y) ** 2).mean()),
                    args.steps, device)
 
@@ -86,33 +94,43 @@ def main():
     rows = [("backbone + bare Linear", round(B / t_bare, 2), round(t_bare * 1000, 1), 1.0)]
     print(f"training step, preset {args.preset} ({p['backbone']}, {size} px, batch {B}) on {device}")
     print(f"  {'backbone + bare Linear':<24}{B / t_bare:9.1f} img/s   {t_bare * 1000:9.1f} ms/step")
-    ratio = None
+    ratio, speedups = None, {}
     for name in names:
         spec = MODELS[name]
-        net = PoseNet(spec, backbone=p["backbone"], features=build(p["backbone"], pretrained=False)[0]).to(device).train()
-        if cuda:
-            net = net.to(memory_format=torch.channels_last)
         dic = None
         if spec.head != "regression":
             c = torch.randn(spec.K, 3, device=device)
             dic = DictionaryTensors(c, so3_exp(c), 10.0)
         t = make_targets(R, y, dic)
-        dt = timed(make_step(lambda: net(x, cats), net.parameters(), lambda o: loss(spec, o, t, dic, spec.alpha)[0]),
-                   args.steps, device)
-        print(f"  {name:<24}{B / dt:9.1f} img/s   {dt * 1000:9.1f} ms/step   {dt / t_bare:5.2f}x bare")
-        rows.append((name, round(B / dt, 2), round(dt * 1000, 1), round(dt / t_bare, 2)))
+        times = {}
+        for frozen in sorted({0, args.freeze_stages}):
+            features = build(p["backbone"], pretrained=False)[0].freeze(frozen)
+            net = PoseNet(spec, backbone=p["backbone"], features=features).to(device, memory_format=torch.channels_last)
+            net.train()
+            dt = times[frozen] = timed(make_step(lambda: net(x, cats), [q for q in net.parameters() if q.requires_grad],
+                                                 lambda o: loss(spec, o, t, dic, spec.alpha)[0]), args.steps, device)
+            label = name if not frozen else f"{name}, {frozen} stages frozen"
+            print(f"  {label:<24}{B / dt:9.1f} img/s   {dt * 1000:9.1f} ms/step   {dt / t_bare:5.2f}x bare")
+            rows.append((label, round(B / dt, 2), round(dt * 1000, 1), round(dt / t_bare, 2)))
+        if args.freeze_stages:
+            speedups[name] = round(times[0] / times[args.freeze_stages], 2)
+            print(f"  {name}: {speedups[name]:.2f}x faster with {args.freeze_stages} stages frozen")
         if name == "M_P+":
-            ratio = dt / t_bare
+            ratio = times[0] / t_bare
 
     if ratio is not None:
         print(f"head overhead (M_P+ / bare Linear): {ratio:.3f} (target <= 1.10 at the paper preset)")
-    write_results(f"train_step_{args.preset}",
+    custom = (args.size, args.rendered_per_category) != (None, None) or args.freeze_stages
+    note = "Target: M_P+ <= 1.10x the bare step at the paper preset."
+    if args.freeze_stages:
+        note += (f" With {args.freeze_stages} stages frozen, each model's step is "
+                 + ", ".join(f"{n} {v:.2f}x" for n, v in speedups.items()) + " faster than training every weight.")
+    write_results(f"train_step_{args.preset}" + (f"_{size}px_batch{B}_freeze{args.freeze_stages}" if custom else ""),
                   {"preset": args.preset, "backbone": p["backbone"], "size": size, "batch": B, "device": str(device),
-                   "steps_timed": args.steps, "rows": {r[0]: {"img_per_s": r[1], "ms_per_step": r[2], "x_bare": r[3]}
-                                                       for r in rows}},
+                   "steps_timed": args.steps, "freeze_stages": args.freeze_stages, "speedup_frozen": speedups,
+                   "rows": {r[0]: {"img_per_s": r[1], "ms_per_step": r[2], "x_bare": r[3]} for r in rows}},
                   rows, (f"{args.preset}: {p['backbone']}, {size} px, batch {B}, {device}", "img/s", "ms/step",
-                         "x bare"), time.perf_counter() - t_start,
-                  note="Target: M_P+ <= 1.10x the bare step at the paper preset.")
+                         "x bare"), time.perf_counter() - t_start, note=note)
 
 
 if __name__ == "__main__":

@@ -111,6 +111,33 @@ def flip_analysis(run: Path, test: str) -> dict:
     return out
 
 
+def end_analysis(run: Path, test: str, data: Path) -> dict:
+    """{real model: {n, right, wrong, across}}: of its renders in ``data`` (the test set's
+    labels give each image's model), how many M_G+ reads with its azimuth within 45 degrees
+    of the truth (the right end), within 45 degrees of the truth's half turn (the wrong
+    end: the object seen front for back) and in between (across); the first trial of
+    RUN/eval-TEST/predictions.jsonl. Tells a front-back confusion, which an error of 150
+    degrees or more counts only in part, from an object that is not read at all."""
+    from bindelta import geometry as g
+    from bindelta.data.rendered import load_rendered
+
+    if not data.is_dir():
+        return {}
+    model_of = {r.id: r.model_id for r in load_rendered(data)}
+    out: dict = {}
+    for p in first_trial(run, test):
+        mid = model_of.get(p["id"])
+        if mid is None:
+            continue
+        c = out.setdefault(mid, {"n": 0, "right": 0, "wrong": 0, "across": 0})
+        a_true = g.rotation_to_viewpoint(np.asarray(p["rotation_gt"]))[0]
+        a_pred = g.rotation_to_viewpoint(np.asarray(p["rotation"]))[0]
+        off = abs((float(a_pred - a_true) + 180.0) % 360.0 - 180.0)
+        c["n"] += 1
+        c["right" if off <= 45.0 else "wrong" if off >= 135.0 else "across"] += 1
+    return out
+
+
 #: the turns about the object's up axis (degrees) that leave a category's shape as it is:
 #: a bottle (a solid of revolution) every turn, a dining table (front-back symmetric) a half turn
 SYMMETRIES = {"bottle": np.arange(0.0, 360.0, 1.0), "diningtable": np.array([0.0, 180.0])}
@@ -277,7 +304,22 @@ def main() -> None:
                     md.append(f"| {t} | {c} | {v['flips']} / {v['n']} | {q['front']} | {q['right']} | {q['back']} | "
                               f"{q['left']} | {v['topk_right']} |")
         md.append("")
-        results[model] = {**r, "targets": targets, "flips": flips, "training_curve": curve}
+        ends = {t: end_analysis(work / model, t, work / f"test-{t}") for t in ("real-prior", "real-azimuth")}
+        if any(ends.values()):
+            md += ["### Which end each real model is read from", "",
+                   "Per real model and viewpoint distribution: the share of its renders whose predicted azimuth is "
+                   "within 45 degrees of the truth (right end), within 45 degrees of the truth's half turn (wrong "
+                   "end: front for back) or in between (across).", "",
+                   "| model | prior: right end | wrong end | across | every azimuth: right end | wrong end | across |",
+                   "|---|---|---|---|---|---|---|"]
+            for mid in sorted(set(ends["real-prior"]) | set(ends["real-azimuth"])):
+                row = []
+                for t in ("real-prior", "real-azimuth"):
+                    v = ends[t].get(mid)
+                    row += [fmt(v[k] / v["n"], pct=True) if v else "-" for k in ("right", "wrong", "across")]
+                md.append(f"| {mid} | " + " | ".join(row) + " |")
+            md.append("")
+        results[model] = {**r, "targets": targets, "flips": flips, "ends": ends, "training_curve": curve}
     started = work / ".started"
     seconds = newest - float(started.read_text().strip()) if started.is_file() else None
     machine = (torch.cuda.get_device_name(0) if torch.cuda.is_available()

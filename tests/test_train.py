@@ -237,3 +237,25 @@ def test_every_kth_keeps_each_category_evenly():
     picked = every_kth(samples, 4)
     assert [s.i for s in picked if s.category == "car"] == [0, 3, 6, 9] and sum(s.category == "sofa" for s in picked) == 1
     assert np.isclose(len(picked), 5)
+
+
+def test_a_run_with_frozen_stages_keeps_them_as_built_and_says_so(one_batch_data, tmp_path):
+    """--freeze-stages 2 through the trainer: the checkpoint's stem and first two ResNet
+    stages are the network the run started from (seed 0), later stages trained."""
+    from bindelta.train.backbones import build
+
+    cfg = tiny_config(tmp_path, "M_G+", one_batch_data, kmeans=4, epochs=1, freeze_stages=2)
+    train(cfg)
+    torch.manual_seed(cfg.seed)  # setup builds the backbone right after seeding
+    start = build("resnet18", pretrained=False)[0].state_dict()
+    model = read_checkpoint(tmp_path / "M_G+" / "checkpoint.pt")["model"]
+    frozen = [k for k in start if k.startswith(("net.conv1", "net.bn1", "net.layer1", "net.layer2"))
+              and "num_batches" not in k]
+    assert frozen and all(torch.equal(start[k], model[f"features.{k}"]) for k in frozen)
+    assert not torch.equal(start["net.layer4.1.conv2.weight"], model["features.net.layer4.1.conv2.weight"])
+    resolved = json.loads((tmp_path / "M_G+" / "config.json").read_text())["resolved"]
+    assert resolved["frozen"].startswith("the backbone's stem and its first 2 stages")
+    out = run_cli(["train", "M_G+", "--rendered", str(one_batch_data), "--out", str(tmp_path / "bad"),
+                   "--backbone", "resnet18", "--no-pretrained", "--freeze-stages", "5"])
+    assert out.returncode == 2 and "--freeze-stages 5: resnet18 has 4 stages after its stem; give 0 to 4" in out.stderr
+    assert not (tmp_path / "bad" / "checkpoint.pt").exists()

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from bindelta.train.backbones import BACKBONES, BackboneError, build, describe, get_backbone, lite_state_dict
+from bindelta.train.backbones import BACKBONES, BackboneError, build, describe, get_backbone, lite_state_dict, stages
 from cli_runner import run_cli
 
 REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference"
@@ -103,3 +103,41 @@ def test_resnet_weights_from_a_file_never_downloaded(tmp_path, monkeypatch):
 def test_registry_names():
     assert {"efficientnet_lite0", "resnet18", "resnet50"} <= set(BACKBONES)
     assert get_backbone("resnet50").features == 2048
+
+
+@pytest.mark.parametrize("name,count", [("efficientnet_lite0", 7), ("resnet18", 4)])
+def test_frozen_stages_keep_their_weights_and_batchnorm_statistics(name, count):
+    """One SGD step on a frozen network: the stem and its first 2 stages (weights, BatchNorm
+    running statistics) are as built, the rest moved; train() leaves their BatchNorm in eval."""
+    torch.manual_seed(0)
+    features = build(name, pretrained=False)[0].freeze(2)
+    assert features.frozen_stages == 2
+    before = {k: v.clone() for k, v in features.state_dict().items()}
+    features.train()
+    frozen = {id(m) for m in features.frozen_modules()}
+    norms = [m for m in features.modules() if isinstance(m, torch.nn.BatchNorm2d)]
+    frozen_norms = [m for m in norms if any(m is n for f in features.frozen_modules() for n in f.modules())]
+    assert frozen_norms and all(not m.training for m in frozen_norms)
+    assert any(m.training for m in norms if m not in frozen_norms)
+    trainable = [p for p in features.parameters() if p.requires_grad]
+    assert 0 < len(trainable) < len(list(features.parameters()))
+    opt = torch.optim.SGD(trainable, lr=0.1)
+    features(torch.randint(0, 256, (4, 3, 64, 64), dtype=torch.uint8)).pow(2).mean().backward()
+    opt.step()
+    after = features.state_dict()
+    stem_and_two = tuple(f"net.{n}" for n in (["conv_stem", "bn1", "blocks.0.", "blocks.1."] if name.startswith("eff")
+                                              else ["conv1", "bn1", "layer1.", "layer2."]))
+    kept = [k for k in after if k.startswith(stem_and_two) and "num_batches" not in k]
+    moved = [k for k in after if not k.startswith(stem_and_two) and after[k].is_floating_point()]
+    assert kept and all(torch.equal(before[k], after[k]) for k in kept)
+    assert any(not torch.equal(before[k], after[k]) for k in moved)
+    assert len(frozen) == len(features.frozen_modules()) and len(stages(features.net)) == count + 1
+
+
+def test_freezing_more_stages_than_the_network_has_is_one_line():
+    features = build("efficientnet_lite0", pretrained=False)[0]
+    with pytest.raises(BackboneError, match=r"--freeze-stages 8: efficientnet_lite0 has 7 stages after its stem; "
+                                            r"give 0 to 7"):
+        features.freeze(8)
+    assert all(p.requires_grad for p in features.parameters())  # nothing half frozen
+    assert features.freeze(0).frozen_modules() == []
