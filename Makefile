@@ -105,11 +105,13 @@ TRANSFER_SEED := 0
 # main steps 100-250, and came back to 0.72 only as the rate decayed: runs/transfer's
 # metrics.jsonl, docs/synthetic-to-real.md)
 TRANSFER_LR := 5e-4
-# the backbone's stem and first 3 of its 7 stages keep their ImageNet weights (train/trainer.py
-# TrainConfig.freeze_stages; the authors train every weight on real and rendered images, this
-# trains on renders alone, where Hinterstoisser et al. 2018 keep pretrained features fixed): a
-# step 1.5x faster on this CPU (benchmarks/train_step.py --freeze-stages 3)
-TRANSFER_FREEZE := 3
+# 0: every backbone weight trains, as the authors'. 3 (the stem and 3 of EfficientNet-Lite0's 7
+# stages at their ImageNet weights, train/trainer.py TrainConfig.freeze_stages) made the step 1.91x
+# faster (benchmarks/results/train_step_quick_128px_batch72_freeze3.md) and make transfer 43 minutes
+# instead of 57-60, but the real-CAD means were 37.44 / 36.33 and 43.20 / 43.30 at two training
+# seeds against 36.05 / 31.53 (transfer_earlier/lr5e-4_300+3x250steps_128px_freeze3{,_seed1}.md
+# against transfer.md; docs/synthetic-to-real.md): not adopted
+TRANSFER_FREEZE := 0
 TRANSFER_MODELS := M_G+
 TRANSFER_RESULTS := benchmarks/results
 TRANSFER_TRAIN = --preset quick --size $(TRANSFER_SIZE) --rendered-per-category $(TRANSFER_PER_CATEGORY) --lr $(TRANSFER_LR) \

@@ -104,7 +104,7 @@ class TrainConfig:
     over the whole ResNet-50). Training on renders alone, Hinterstoisser et al. (ECCV
     workshops 2018, "On pre-trained image features and synthetic images for deep
     learning") keep the pretrained features fixed, so that they do not adapt to the look
-    of renders; ``make transfer`` freezes the first stages (its Makefile says why).
+    of renders. ``make transfer`` measured 3 and trains every weight (its Makefile says why).
     kmeans: K (None: the model's). init_steps: the M_S / M_S+ warm-up of M_G / M_G+
     (None: one epoch). lr_ramp: the learning rate rises linearly over the first
     ``lr_ramp`` steps of the main phase (0: none, both presets and the authors' scripts; see
