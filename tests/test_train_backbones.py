@@ -141,3 +141,6 @@ def test_freezing_more_stages_than_the_network_has_is_one_line():
         features.freeze(8)
     assert all(p.requires_grad for p in features.parameters())  # nothing half frozen
     assert features.freeze(0).frozen_modules() == []
+    features.freeze(3).freeze(1)  # a second freeze replaces the first
+    assert features.frozen_stages == 1 and features.net.blocks[0][0].conv_dw.weight.requires_grad is False
+    assert features.net.blocks[1][0].conv_pw.weight.requires_grad and features.net.blocks[2].training

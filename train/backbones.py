@@ -118,7 +118,10 @@ class FeatureNetwork(nn.Module):
         """Freeze the stem and the first ``n`` stages (0: nothing, every weight trains)."""
         count = len(stages(self.net)) - 1
         if not 0 <= n <= count:
-            raise BackboneError(f"--freeze-stages {n}: {self.name} has {count} stages after its stem; give 0 to {count}")
+            raise BackboneError(f"--freeze-stages {n}: {self.name} has {count} stages after its stem; "
+                                f"give 0 to {count}")
+        for m in self.frozen_modules():  # those of an earlier freeze train again
+            m.requires_grad_(True)
         self.frozen_stages = n
         for m in self.frozen_modules():
             m.requires_grad_(False)

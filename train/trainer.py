@@ -175,7 +175,6 @@ class TrainConfig:
         if self.model not in MODELS:  # the model's spec itself is looked up once, in setup
             raise ModelError(f"unknown model {self.model!r}; valid: {', '.join(MODELS)} (bindelta train --list)")
 
-        finite = _finite
         rules = [
             (self.backbone in BACKBONES, f"unknown --backbone {self.backbone!r}; valid: {', '.join(BACKBONES)}"),
             (self.size >= 16, f"--size must be at least 16 pixels (got {self.size})"),
@@ -186,12 +185,12 @@ class TrainConfig:
              f"--steps-per-epoch must be at least 1 (got {self.steps_per_epoch})"),
             (self.init_steps is None or self.init_steps >= 1, f"--init-steps must be at least 1 (got {self.init_steps})"),
             (isinstance(self.lr_ramp, int) and self.lr_ramp >= 0, f"--lr-ramp must be 0 or more steps (got {self.lr_ramp})"),
-            (finite(self.lr) and self.lr > 0, f"--lr must be a positive number (got {self.lr})"),
-            (finite(self.lr_decay) and 0 < self.lr_decay <= 1, f"--lr-decay must be in (0, 1] (got {self.lr_decay})"),
-            (self.alpha is None or self.alpha == "adaptive" or (finite(self.alpha) and self.alpha >= 0),
+            (_finite(self.lr) and self.lr > 0, f"--lr must be a positive number (got {self.lr})"),
+            (_finite(self.lr_decay) and 0 < self.lr_decay <= 1, f"--lr-decay must be in (0, 1] (got {self.lr_decay})"),
+            (self.alpha is None or self.alpha == "adaptive" or (_finite(self.alpha) and self.alpha >= 0),
              f"--alpha must be a number >= 0 or 'adaptive' (got {self.alpha})"),
             (self.kmeans is None or self.kmeans >= 2, f"--kmeans must be at least 2 (got {self.kmeans})"),
-            (finite(self.gamma) and self.gamma > 0, f"--gamma must be a positive number (got {self.gamma})"),
+            (_finite(self.gamma) and self.gamma > 0, f"--gamma must be a positive number (got {self.gamma})"),
             (self.real_per_category >= 0 and self.rendered_per_category >= 0,
              "--real-per-category and --rendered-per-category must be 0 or more"),
             (not self.rendered or self.rendered_per_category >= 1,
