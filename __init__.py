@@ -8,7 +8,20 @@ Stages (one sub-package each; each reads only what the stage before it wrote):
 ``bindelta.data`` (datasets) -> ``bindelta.train`` (models) -> ``bindelta.evaluate``
 (metrics). ``bindelta.geometry`` holds the rotation and camera conventions they share.
 """
+import os as _os
+
 __version__ = "0.1.0"
+
+# Transparent huge pages for torch's CPU tensors of 2 MB and more: c10's CPU allocator
+# madvises them MADV_HUGEPAGE when THP_MEM_ALLOC_ENABLE is 1, read once as torch loads, so it
+# is set here, before any stage imports torch (a value the user set is kept; imported after
+# torch, bindelta changes nothing). Without it every step of training takes its activations
+# and gradients as fresh 4 KB pages: 38.5 million page faults in 80 steps of make transfer's
+# M_G+, a third of the CPU time in the kernel. With it the same steps run 1.30x faster on
+# this project's 2-core CPU, to the same weights bit for bit
+# (benchmarks/results/cpu_allocator.md, benchmarks/cpu_allocator.py). CUDA memory is not
+# affected.
+_os.environ.setdefault("THP_MEM_ALLOC_ENABLE", "1")
 
 CATEGORIES = (
     "aeroplane", "bicycle", "boat", "bottle", "bus", "car",
