@@ -259,3 +259,30 @@ def test_a_run_with_frozen_stages_keeps_them_as_built_and_says_so(one_batch_data
                    "--backbone", "resnet18", "--no-pretrained", "--freeze-stages", "5"])
     assert out.returncode == 2 and "--freeze-stages 5: resnet18 has 4 stages after its stem; give 0 to 4" in out.stderr
     assert not (tmp_path / "bad" / "checkpoint.pt").exists()
+
+
+def test_import_bindelta_puts_torch_on_huge_pages_unless_the_user_chose():
+    """``import bindelta`` sets THP_MEM_ALLOC_ENABLE=1 before torch loads (bindelta/__init__.py);
+    a value the user set stays."""
+    code = "import os, bindelta; print(os.environ['THP_MEM_ALLOC_ENABLE'])"
+    env = {k: v for k, v in os.environ.items() if k != "THP_MEM_ALLOC_ENABLE"}
+    assert subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                          check=True).stdout.strip() == "1"
+    assert subprocess.run([sys.executable, "-c", code], env={**env, "THP_MEM_ALLOC_ENABLE": "0"},
+                          capture_output=True, text=True, check=True).stdout.strip() == "0"
+
+
+def test_huge_pages_train_to_the_same_weights_bit_for_bit(one_batch_data, tmp_path):
+    """The same `bindelta train` with torch's CPU tensors on 4 KB pages (THP_MEM_ALLOC_ENABLE=0)
+    and on huge pages (1, bindelta's): only where the memory lies changes, not one weight."""
+    states = []
+    for thp in ("0", "1"):
+        out = subprocess.run([sys.executable, "-m", "bindelta.cli", "train", "M_G+", "--rendered", str(one_batch_data),
+                              "--out", str(tmp_path / thp), "--init-steps", "3", "--steps-per-epoch", "3", "--epochs", "1",
+                              "--workers", "0", "--size", "32", "--kmeans", "4", "--backbone", "resnet18",
+                              "--no-pretrained", "--rendered-per-category", "4", "--augment", "--val", "none"],
+                             capture_output=True, text=True, timeout=600, env=dict(os.environ, THP_MEM_ALLOC_ENABLE=thp))
+        assert out.returncode == 0, out.stderr[-3000:]
+        states.append(read_checkpoint(tmp_path / thp)["model"])
+    assert states[0].keys() == states[1].keys()
+    assert all(torch.equal(states[0][k], states[1][k]) for k in states[0])
