@@ -2,8 +2,8 @@
 
     .venv/bin/python benchmarks/cpu_allocator.py [--steps 40] [--init-steps 5] [--n 60] [--repeats 1]
 
-The question: `make transfer`'s training spent a third of its CPU time in the kernel (time(1):
-16 min 41 s of system time beside 56 min 49 s of user time in a 40-minute run). Every step
+The question: `make transfer`'s training spent a large share of its CPU time in the kernel
+(time(1)'s system time beside its user time; this benchmark measures both). Every step
 allocates the backbone's activations and the per-bin heads' gradients afresh (tens of
 megabytes each); glibc hands blocks that large to the kernel as new mappings, and every 4 KB
 page of them faults, zeroed, the first time it is touched. torch's CPU allocator (c10
@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import os
 import resource
-import subprocess
 import sys
 import tempfile
 import time
@@ -34,7 +33,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from provenance import write_results  # noqa: E402
-from train_processes import BIN, train  # noqa: E402
+from train_processes import render, train  # noqa: E402
 
 SETTINGS = {0: "4 KB pages (THP_MEM_ALLOC_ENABLE=0, torch's default)",
             1: "transparent huge pages (THP_MEM_ALLOC_ENABLE=1, bindelta's)"}
@@ -80,9 +79,7 @@ def main():
     with tempfile.TemporaryDirectory(prefix="bindelta-cpu-allocator-") as tmp:
         work = Path(tmp)
         data = work / "data"
-        subprocess.run([str(BIN / "bindelta"), "render", "--category", "all", "--n", str(args.n), "--size",
-                        str(args.size), "--materials", "textured", "--workers", str(os.cpu_count() or 1),
-                        "--shard-size", "500", "--out", str(data)], check=True, stdout=subprocess.DEVNULL)
+        render(data, args)
         for r in range(args.repeats):
             for thp in ((0, 1) if r % 2 == 0 else (1, 0)):
                 runs[thp].append(measured_train(data, work / f"thp{thp}-{r}", args, thp))

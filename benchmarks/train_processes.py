@@ -37,6 +37,13 @@ from provenance import write_results  # noqa: E402
 BIN = Path(sys.executable).parent
 
 
+def render(data: Path, args) -> None:
+    """``args.n`` textured renders a category of all 12 at ``args.size`` px into ``data``."""
+    subprocess.run([str(BIN / "bindelta"), "render", "--category", "all", "--n", str(args.n), "--size",
+                    str(args.size), "--materials", "textured", "--workers", str(os.cpu_count() or 1),
+                    "--shard-size", "500", "--out", str(data)], check=True, stdout=subprocess.DEVNULL)
+
+
 def train(cmd_prefix: list[str], data: Path, out: Path, args, env: dict) -> dict:
     """Wall seconds and the main epoch's last img_per_s of one `bindelta train` run."""
     cmd = [*cmd_prefix, str(BIN / "bindelta"), "train", "M_G+", "--rendered", str(data), "--out", str(out),
@@ -64,9 +71,7 @@ def main():
     with tempfile.TemporaryDirectory(prefix="bindelta-train-processes-") as tmp:
         work = Path(tmp)
         data = work / "data"
-        subprocess.run([str(BIN / "bindelta"), "render", "--category", "all", "--n", str(args.n), "--size",
-                        str(args.size), "--materials", "textured", "--workers", str(os.cpu_count() or 1),
-                        "--shard-size", "500", "--out", str(data)], check=True, stdout=subprocess.DEVNULL)
+        render(data, args)
         env = dict(os.environ)
         env.pop("OMP_NUM_THREADS", None)
         one = train([], data, work / "one", args, env)
