@@ -100,7 +100,7 @@ def main():
                           "user CPU s", "system CPU s"), time.perf_counter() - t0,
                          note=f"bindelta train M_G+ at make transfer's settings, {args.init_steps} warm-up steps and "
                               f"{args.steps} main steps, on the same renders, {args.repeats} pair(s) of runs; img/s: "
-                              f"the trainer's over the main epoch's last 50 steps; final weights the same bit for "
+                              f"the trainer's at the main epoch's last step, its rate over up to 50 steps; final weights the same bit for "
                               f"bit: {'yes' if identical else 'NO'}")
     print(f"huge pages against 4 KB pages (above 1: faster): img/s {speed:.2f}, wall time {wall:.2f}, "
           f"{faults:.1f}x fewer page faults, same weights: {identical} ({path})")
