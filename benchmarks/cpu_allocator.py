@@ -19,7 +19,11 @@ THP_MEM_ALLOC_ENABLE=0 (torch's default), one with 1, alternating ``--repeats`` 
 Measured in the same run: the images a second of the main epoch (the trainer's img_per_s at its
 last step), each run's wall time (start-up and the image cache included), its minor page
 faults and its user and system CPU seconds (getrusage of the finished child), and whether the
-two runs' final weights are the same bit for bit. Writes benchmarks/results/cpu_allocator.{json,md}.
+two runs' final weights are the same bit for bit; with ``--repeats`` above 1, each pair's own
+ratios too. On a VM the gain varies from run to run: this machine's balloon device reports the
+pages the kernel frees to the host (free page reporting), and a page the host took back costs
+a host fault as well when it is touched again, so how dear a page fault is depends on what ran
+before. Writes benchmarks/results/cpu_allocator.{json,md}.
 """
 from __future__ import annotations
 
@@ -87,14 +91,20 @@ def main():
     speed = mean(runs[1], "img_per_s") / mean(runs[0], "img_per_s")
     wall = mean(runs[0], "wall_seconds") / mean(runs[1], "wall_seconds")
     faults = mean(runs[0], "minor_page_faults") / max(mean(runs[1], "minor_page_faults"), 1)
+    # each pair's own ratio: how much a page fault costs varies on a VM from one minute to the next
+    pairs = [(a["img_per_s"] / b["img_per_s"], b["wall_seconds"] / a["wall_seconds"]) for a, b in zip(runs[1], runs[0])]
     figures = {"runs": {SETTINGS[k]: v for k, v in runs.items()}, "img_per_s_ratio": round(speed, 3),
                "wall_ratio": round(wall, 3), "page_fault_ratio": round(faults, 1), "same_weights": identical,
+               "pair_ratios": [{"img_per_s": round(i, 3), "wall": round(w, 3)} for i, w in pairs],
                "settings": vars(args)}
     table = [(SETTINGS[k], f"{mean(v, 'img_per_s'):.1f}", f"{mean(v, 'wall_seconds'):.0f}",
               f"{mean(v, 'minor_page_faults') / 1e6:.2f}", f"{mean(v, 'user_seconds'):.0f}",
               f"{mean(v, 'system_seconds'):.0f}") for k, v in runs.items()]
     table.append(("huge pages against 4 KB pages (above 1: faster)", f"{speed:.2f}", f"{wall:.2f}",
                   f"{faults:.1f}x fewer", "", ""))
+    if args.repeats > 1:
+        table += [(f"pair {r + 1}: huge pages against 4 KB pages", f"{i:.2f}", f"{w:.2f}", "", "", "")
+                  for r, (i, w) in enumerate(pairs)]
     path = write_results("cpu_allocator", figures, table,
                          ("run", "img/s, main epoch", "wall seconds", "minor page faults (millions)",
                           "user CPU s", "system CPU s"), time.perf_counter() - t0,
