@@ -90,8 +90,8 @@ TRANSFER_SIZE := 128
 # the share of training renders in one colour (render/recipe.py SINGLE_COLOUR_SHARE, its reason).
 # 0.5 was no better in the real-CAD means (37.73 / 30.14 against 36.05 / 31.53, one seed each:
 # benchmarks/results/transfer_earlier/lr5e-4_300+3x250steps_128px_half_one_colour.md against
-# benchmarks/results/transfer.md), though the held-out library's cars flip in one colour
-# (benchmarks/results/one_colour_boat_kinds.md)
+# benchmarks/results/transfer_earlier/lr5e-4_300+3x250steps_128px_boat_kinds.md), though the held-out
+# library's cars flip in one colour (benchmarks/results/one_colour_boat_kinds.md)
 TRANSFER_SINGLE_COLOUR := 0.25
 TRANSFER_TEST_N := 150
 TRANSFER_REAL_N := 80
@@ -110,7 +110,9 @@ TRANSFER_LR := 5e-4
 # faster (benchmarks/results/train_step_quick_128px_batch72_freeze3.md) and make transfer 43 minutes
 # instead of 57-60, but the real-CAD means were 37.44 / 36.33 and 43.20 / 43.30 at two training
 # seeds against 36.05 / 31.53 (transfer_earlier/lr5e-4_300+3x250steps_128px_freeze3{,_seed1}.md
-# against transfer.md; docs/synthetic-to-real.md): not adopted
+# against transfer_earlier/lr5e-4_300+3x250steps_128px_boat_kinds.md; docs/synthetic-to-real.md): not adopted.
+# Since torch's CPU tensors lie on huge pages (import bindelta sets THP_MEM_ALLOC_ENABLE=1), the
+# unfrozen run took 42 min 49 s (benchmarks/results/transfer.md)
 TRANSFER_FREEZE := 0
 TRANSFER_MODELS := M_G+
 TRANSFER_RESULTS := benchmarks/results

@@ -16,9 +16,10 @@ __version__ = "0.1.0"
 # madvises them MADV_HUGEPAGE when THP_MEM_ALLOC_ENABLE is 1, read once as torch loads, so it
 # is set here, before any stage imports torch (a value the user set is kept; imported after
 # torch, bindelta changes nothing). Without it every step of training takes its activations
-# and gradients as fresh 4 KB pages: 38.5 million page faults in 80 steps of make transfer's
-# M_G+, a third of the CPU time in the kernel. With it the same steps run 1.30x faster on
-# this project's 2-core CPU, to the same weights bit for bit
+# and gradients as fresh 4 KB pages: 14 million page faults in 45 steps of make transfer's
+# M_G+, a fifth of the CPU time in the kernel. With it the same steps ran 1.13-1.21x faster
+# (three pairs of runs; 1.14-1.29x in wall time) on this project's 2-core CPU VM, to the same
+# weights bit for bit
 # (benchmarks/results/cpu_allocator.md, benchmarks/cpu_allocator.py). CUDA memory is not
 # affected.
 _os.environ.setdefault("THP_MEM_ALLOC_ENABLE", "1")

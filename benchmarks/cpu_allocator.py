@@ -20,10 +20,10 @@ Measured in the same run: the images a second of the main epoch (the trainer's i
 last step), each run's wall time (start-up and the image cache included), its minor page
 faults and its user and system CPU seconds (getrusage of the finished child), and whether the
 two runs' final weights are the same bit for bit; with ``--repeats`` above 1, each pair's own
-ratios too. On a VM the gain varies from run to run: this machine's balloon device reports the
-pages the kernel frees to the host (free page reporting), and a page the host took back costs
-a host fault as well when it is touched again, so how dear a page fault is depends on what ran
-before. Writes benchmarks/results/cpu_allocator.{json,md}.
+ratios too. On this VM the gain varies from run to run. Our reading, not measured apart: its
+balloon device reports the pages the guest frees to the host (virtio free page reporting), and
+a page the host took back costs a host fault as well when it is touched again, so how dear a
+page fault is depends on what ran before. Writes benchmarks/results/cpu_allocator.{json,md}.
 """
 from __future__ import annotations
 
