@@ -13,9 +13,10 @@ import os as _os
 __version__ = "0.1.0"
 
 # Transparent huge pages for torch's CPU tensors of 2 MB and more: c10's CPU allocator
-# madvises them MADV_HUGEPAGE when THP_MEM_ALLOC_ENABLE is 1, read once as torch loads, so it
-# is set here, before any stage imports torch (a value the user set is kept; imported after
-# torch, bindelta changes nothing). Without it every step of training takes its activations
+# madvises them MADV_HUGEPAGE when THP_MEM_ALLOC_ENABLE is 1, read once, at the process's first
+# CPU allocation (of any size; importing torch makes none), so it is set here, before any stage
+# makes a tensor (a value the user set is kept; in a process that made a CPU tensor before
+# importing bindelta it no longer applies). Without it every step of training takes its activations
 # and gradients as fresh 4 KB pages: 14 million page faults in 45 steps of make transfer's
 # M_G+, a fifth of the CPU time in the kernel. With it the same steps ran 1.13-1.21x faster
 # (three pairs of runs; 1.14-1.29x in wall time) on this project's 2-core CPU VM, to the same

@@ -8,7 +8,7 @@ allocates the backbone's activations and the per-bin heads' gradients afresh (te
 megabytes each); glibc hands blocks that large to the kernel as new mappings, and every 4 KB
 page of them faults, zeroed, the first time it is touched. torch's CPU allocator (c10
 ``alloc_cpu``) madvises blocks of 2 MB and more MADV_HUGEPAGE when the environment variable
-THP_MEM_ALLOC_ENABLE is 1, read once as torch loads; ``import bindelta`` sets it (its
+THP_MEM_ALLOC_ENABLE is 1, read at the first CPU allocation; ``import bindelta`` sets it (its
 ``__init__``), so every bindelta command trains that way unless the user set another value.
 
 Both runs: `bindelta train M_G+` at make transfer's settings (the quick preset at 128 px, 6

@@ -262,8 +262,8 @@ def test_a_run_with_frozen_stages_keeps_them_as_built_and_says_so(one_batch_data
 
 
 def test_import_bindelta_puts_torch_on_huge_pages_unless_the_user_chose():
-    """``import bindelta`` sets THP_MEM_ALLOC_ENABLE=1 before torch loads (bindelta/__init__.py);
-    a value the user set stays."""
+    """``import bindelta`` sets THP_MEM_ALLOC_ENABLE=1 before any stage makes a tensor
+    (bindelta/__init__.py); a value the user set stays."""
     code = "import os, bindelta; print(os.environ['THP_MEM_ALLOC_ENABLE'])"
     env = {k: v for k, v in os.environ.items() if k != "THP_MEM_ALLOC_ENABLE"}
     assert subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
@@ -286,3 +286,36 @@ def test_huge_pages_train_to_the_same_weights_bit_for_bit(one_batch_data, tmp_pa
         states.append(read_checkpoint(tmp_path / thp)["model"])
     assert states[0].keys() == states[1].keys()
     assert all(torch.equal(states[0][k], states[1][k]) for k in states[0])
+
+
+def test_after_import_bindelta_a_large_cpu_tensor_lies_on_huge_pages():
+    """What the variable is for: a 64 MB CPU tensor made after ``import bindelta`` is backed by
+    transparent huge pages (AnonHugePages of /proc/self/smaps), and, where the kernel gives them
+    only on request ([madvise], this machine's), is not with the user's 0."""
+    mode = Path("/sys/kernel/mm/transparent_hugepage/enabled")
+    if not mode.is_file() or "[never]" in mode.read_text():
+        pytest.skip("this kernel gives no transparent huge pages (/sys/kernel/mm/transparent_hugepage/enabled)")
+    code = ("import bindelta, torch; x = torch.ones(16 * 1024 * 1024); x += 1; "
+            "print(sum(int(l.split()[1]) for l in open('/proc/self/smaps') if l.startswith('AnonHugePages:')))")
+    env = {k: v for k, v in os.environ.items() if k != "THP_MEM_ALLOC_ENABLE"}
+
+    def huge_kb(extra):
+        return int(subprocess.run([sys.executable, "-c", code], env={**env, **extra}, capture_output=True,
+                                  text=True, check=True).stdout.split()[-1])
+
+    fallback_before = _vmstat("thp_fault_fallback")
+    on, off = huge_kb({}), huge_kb({"THP_MEM_ALLOC_ENABLE": "0"})
+    if on == 0 and _vmstat("thp_fault_fallback") > fallback_before:
+        pytest.skip("the kernel had no free huge page to give (thp_fault_fallback rose)")
+    assert on >= 32 * 1024
+    if "[madvise]" in mode.read_text():  # with [always] the kernel gives them to every large mapping
+        assert off < on
+
+
+def _vmstat(key: str) -> int:
+    """One counter of /proc/vmstat (0 where the kernel does not keep it)."""
+    for line in Path("/proc/vmstat").read_text().splitlines():
+        name, _, value = line.partition(" ")
+        if name == key:
+            return int(value)
+    return 0
