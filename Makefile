@@ -114,10 +114,14 @@ TRANSFER_LR := 5e-4
 # Since torch's CPU tensors lie on huge pages (import bindelta sets THP_MEM_ALLOC_ENABLE=1), the
 # unfrozen run took 42 min 49 s (benchmarks/results/transfer.md)
 TRANSFER_FREEZE := 0
+# the stages frozen in M_G+'s M_S+ warm-up alone (train/trainer.py TrainConfig.init_freeze_stages: the
+# heads fit on fixed ImageNet features first, Kumar et al.'s LP-FT); 0: the warm-up trains every weight,
+# as the paper's 1 epoch of M_S+ (empty: as TRANSFER_FREEZE)
+TRANSFER_INIT_FREEZE :=
 TRANSFER_MODELS := M_G+
 TRANSFER_RESULTS := benchmarks/results
 TRANSFER_TRAIN = --preset quick --size $(TRANSFER_SIZE) --rendered-per-category $(TRANSFER_PER_CATEGORY) --lr $(TRANSFER_LR) \
-  --freeze-stages $(TRANSFER_FREEZE) \
+  --freeze-stages $(TRANSFER_FREEZE) $(if $(TRANSFER_INIT_FREEZE),--init-freeze-stages $(TRANSFER_INIT_FREEZE),) \
   --lr-decay 0.3 --workers 0 --cache-images --augment --steps-per-epoch $(TRANSFER_STEPS) --epochs 3 --seed $(TRANSFER_SEED) --resume
 TRANSFER_BG = $(if $(wildcard $(REFERENCE)/backgrounds),--backgrounds $(REFERENCE)/backgrounds,)
 TRANSFER_TEST = --size $(TRANSFER_SIZE) --shard-size 1000 --workers 2 --seed 1 --crop box $(TRANSFER_BG)

@@ -510,6 +510,9 @@ def train(
     freeze_stages: Optional[int] = typer.Option(None, help="Keep the backbone's stem and its first N stages of "
                                                            "blocks at their ImageNet weights (default 0: every "
                                                            "weight trains, as the authors)."),
+    init_freeze_stages: Optional[int] = typer.Option(None, help="M_G / M_G+: keep the stem and first N stages fixed "
+                                                                "in the M_S / M_S+ warm-up alone (default: as "
+                                                                "--freeze-stages)."),
     size: Optional[int] = typer.Option(None, help="Input image side."),
     lr: Optional[float] = typer.Option(None, help="Adam learning rate."),
     lr_decay: Optional[float] = typer.Option(None, help="Learning-rate factor per epoch."),

@@ -237,6 +237,7 @@ def test_assets_check_compares_the_files(tmp_path):
     (["--size", "0"], "--size must be at least 16"),
     (["--rendered-per-category", "0"], "--rendered-per-category must be at least 1"),
     (["--freeze-stages", "-1"], "--freeze-stages must be 0 or more stages"),
+    (["--init-freeze-stages", "-1"], "--init-freeze-stages must be 0 or more stages"),
     (["--freeze-stages", "8"], "--freeze-stages 8: efficientnet_lite0 has 7 stages after its stem; give 0 to 7"),
     (["--device", "cuda:7"], "no such CUDA device"),
     (["--backbone", "vgg"], "unknown --backbone 'vgg'"),

@@ -94,6 +94,32 @@ def test_four_process_ddp_with_12_images_per_rank_lowers_the_loss(one_batch_data
     assert np.mean(losses[-3:]) < np.mean(losses[:3]), losses
 
 
+def test_two_process_ddp_with_a_frozen_warm_up_trains_every_stage_after_it(one_batch_data, tmp_path):
+    """torchrun, 2 gloo ranks, M_G+ with --init-freeze-stages 4: DistributedDataParallel is
+    made again at the main phase (trainer._enter_phase) and the run finishes there, the stem
+    trained, every loss finite. (That both ranks' copies stay equal rests on DDP syncing the
+    weights that train when it is made; only rank 0's copy is saved, so it is not compared.)"""
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    run = tmp_path / "ddp"
+    out = subprocess.run([TORCHRUN, "--standalone", "--nproc_per_node=2", "-m", "bindelta.cli", "train", "M_G+",
+                          "--rendered", str(one_batch_data), "--out", str(run), "--steps-per-epoch", "3",
+                          "--init-steps", "3", "--epochs", "1", "--workers", "0", "--size", "32", "--kmeans", "4",
+                          "--backbone", "resnet18", "--no-pretrained", "--rendered-per-category", "4",
+                          "--init-freeze-stages", "4", "--val", "none"],
+                         capture_output=True, text=True, timeout=900, env=env)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "main phase: nothing: every weight trains" in out.stderr
+    state = read_checkpoint(run)
+    assert state["finished"]
+    torch.manual_seed(0)
+    from bindelta.train.backbones import build
+
+    start = build("resnet18", pretrained=False)[0].state_dict()
+    assert not torch.equal(start["net.conv1.weight"], state["model"]["features.net.conv1.weight"])
+    rows = [json.loads(l) for l in (run / "metrics.jsonl").read_text().splitlines() if '"loss"' in l]
+    assert len(rows) == 6 and all(math.isfinite(r["loss"]) for r in rows)
+
+
 def test_the_m_g_phase_keeps_what_the_warm_up_taught_the_classifier(one_batch_data, tmp_path):
     cfg = tiny_config(tmp_path, "M_G+", one_batch_data, kmeans=4, init_steps=30, steps_per_epoch=15, epochs=2)
     train(cfg)
@@ -258,6 +284,41 @@ def test_a_run_with_frozen_stages_keeps_them_as_built_and_says_so(one_batch_data
     out = run_cli(["train", "M_G+", "--rendered", str(one_batch_data), "--out", str(tmp_path / "bad"),
                    "--backbone", "resnet18", "--no-pretrained", "--freeze-stages", "5"])
     assert out.returncode == 2 and "--freeze-stages 5: resnet18 has 4 stages after its stem; give 0 to 4" in out.stderr
+    assert not (tmp_path / "bad" / "checkpoint.pt").exists()
+
+
+def test_a_warm_up_with_frozen_stages_fits_the_heads_then_the_main_phase_trains_them(one_batch_data, tmp_path):
+    """--init-freeze-stages 4 (resnet18: every stage): the M_S+ warm-up of M_G+ leaves the
+    backbone's stem and stages as built and trains the heads; the main phase, resumed after
+    a kill right after the warm-up, trains the stages too; config.json says both."""
+    from bindelta.train.backbones import build
+
+    cfg = tiny_config(tmp_path, "M_G+", one_batch_data, kmeans=4, epochs=1, init_steps=4, init_freeze_stages=4)
+    train(cfg, stop_after_steps=5)  # killed at the main phase's first step: the warm-up's checkpoint stays
+    torch.manual_seed(cfg.seed)  # setup builds the backbone right after seeding
+    start = build("resnet18", pretrained=False)[0].state_dict()
+    warm = read_checkpoint(tmp_path / "M_G+" / "checkpoint.pt")
+    assert (warm["phase"], warm["epoch"], warm["step_in_epoch"]) == (1, 0, 0)
+    backbone = [k for k in start if k.startswith("net.") and "num_batches" not in k and not k.startswith("net.fc")]
+    assert all(torch.equal(start[k], warm["model"][f"features.{k}"]) for k in backbone)
+    one = tiny_config(tmp_path / "one", "M_G+", one_batch_data, kmeans=4, epochs=1, init_steps=4, init_freeze_stages=4,
+                      checkpoint_every=1)
+    train(one, stop_after_steps=2)  # killed at step 2: the checkpoint of step 1 stays
+    first = read_checkpoint(tmp_path / "one" / "M_G+" / "checkpoint.pt")["model"]
+    heads = [k for k in first if not k.startswith("features.") and first[k].is_floating_point()]
+    assert heads and any(not torch.equal(first[k], warm["model"][k]) for k in heads)  # steps 2-4 trained the heads
+    train(cfg, resume=True)
+    done = read_checkpoint(tmp_path / "M_G+" / "checkpoint.pt")
+    assert done["finished"]
+    for k in ("net.conv1.weight", "net.layer1.0.conv1.weight", "net.layer4.1.conv2.weight"):
+        assert not torch.equal(warm["model"][f"features.{k}"], done["model"][f"features.{k}"]), k
+    resolved = json.loads((tmp_path / "M_G+" / "config.json").read_text())["resolved"]
+    assert resolved["frozen_in_warm_up"].startswith("the backbone's stem and its first 4 stages")
+    assert resolved["frozen"] == "nothing: every weight trains"
+    out = run_cli(["train", "M_G+", "--rendered", str(one_batch_data), "--out", str(tmp_path / "bad"),
+                   "--backbone", "resnet18", "--no-pretrained", "--init-freeze-stages", "5"])
+    assert out.returncode == 2 and "--init-freeze-stages 5: resnet18 has 4 stages after its stem; give 0 to 4" \
+        in out.stderr
     assert not (tmp_path / "bad" / "checkpoint.pt").exists()
 
 

@@ -87,6 +87,11 @@ class TrainingFailure(TrainingError, BindeltaFailure):
     saying what happened and what was kept; exit code 1."""
 
 
+def _stage_count(n) -> bool:
+    """Whether ``n`` can be a number of frozen stages (an int, 0 or more)."""
+    return isinstance(n, int) and not isinstance(n, bool) and n >= 0
+
+
 def _finite(x) -> bool:
     return isinstance(x, (int, float)) and math.isfinite(x)
 
@@ -105,6 +110,15 @@ class TrainConfig:
     workshops 2018, "On pre-trained image features and synthetic images for deep
     learning") keep the pretrained features fixed, so that they do not adapt to the look
     of renders. ``make transfer`` measured 3 and trains every weight (its Makefile says why).
+    init_freeze_stages: the stages frozen in the M_S / M_S+ warm-up of M_G / M_G+ alone (None:
+    ``freeze_stages``, as the main phase); the main phase then trains what ``freeze_stages``
+    leaves free, with Adam's state for the weights the warm-up kept fixed starting there.
+    The paper initialises M_G / M_G+ with 1 epoch of M_S / M_S+ over the whole network (its
+    appendix "Implementation details"); Kumar et al. (ICLR 2022, "Fine-Tuning can Distort
+    Pretrained Features and Underperform Out-of-Distribution") fit the heads on fixed
+    pretrained features first (LP-FT), so that fine-tuning starts from heads that already
+    fit and moves the features less, which held up better out of distribution in their
+    experiments. Off in both presets.
     kmeans: K (None: the model's). init_steps: the M_S / M_S+ warm-up of M_G / M_G+
     (None: one epoch). lr_ramp: the learning rate rises linearly over the first
     ``lr_ramp`` steps of the main phase (0: none, both presets and the authors' scripts; see
@@ -127,6 +141,7 @@ class TrainConfig:
     weights: str | None = None
     pretrained: bool = True
     freeze_stages: int = 0
+    init_freeze_stages: int | None = None
     size: int = 64
     epochs: int = 3
     steps_per_epoch: int | None = None
@@ -178,8 +193,9 @@ class TrainConfig:
         rules = [
             (self.backbone in BACKBONES, f"unknown --backbone {self.backbone!r}; valid: {', '.join(BACKBONES)}"),
             (self.size >= 16, f"--size must be at least 16 pixels (got {self.size})"),
-            (isinstance(self.freeze_stages, int) and self.freeze_stages >= 0,
-             f"--freeze-stages must be 0 or more stages (got {self.freeze_stages})"),
+            (_stage_count(self.freeze_stages), f"--freeze-stages must be 0 or more stages (got {self.freeze_stages})"),
+            (self.init_freeze_stages is None or _stage_count(self.init_freeze_stages),
+             f"--init-freeze-stages must be 0 or more stages (got {self.init_freeze_stages})"),
             (self.epochs >= 1, f"--epochs must be at least 1 (got {self.epochs})"),
             (self.steps_per_epoch is None or self.steps_per_epoch >= 1,
              f"--steps-per-epoch must be at least 1 (got {self.steps_per_epoch})"),
@@ -409,8 +425,9 @@ def resolved_settings(cfg: TrainConfig, sampler, dataset, K, weights, present, r
             "steps_per_epoch": len(sampler), "epoch": epoch_rule(cfg, sampler), "batch": sampler.batch_size,
             "samples": {"real": len(dataset.real), "rendered": len(dataset.rendered)},
             "real_variants": dataset.real.variants if len(dataset.real) else None,
-            "frozen": (f"the backbone's stem and its first {cfg.freeze_stages} stages (weights and BatchNorm "
-                       f"statistics as loaded)" if cfg.freeze_stages else "nothing: every weight trains"),
+            "frozen": _frozen_words(cfg.freeze_stages),
+            "frozen_in_warm_up": _frozen_words(frozen_stages(cfg, run_phases[0])) if run_phases[0].name == "init"
+            else None,
             "phases": [p.to_json() for p in run_phases], "backbone_weights": weights["file"], "backbone_weights_sha256": weights["sha256"],
             "backbone_weights_torchvision": weights["torchvision"], "categories": present,
             "reductions": REDUCTIONS, "forward": forward_rule(dataset),
@@ -457,12 +474,12 @@ def setup(cfg: TrainConfig, state: dict | None) -> Run:
     # on this project's 2-core CPU (benchmarks/train_step.py)
     net = net.to(device, memory_format=torch.channels_last)
     cuda = device.type == "cuda"
-    model = torch.nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if cuda else None) \
-        if world > 1 else net
+    run_phases = phases(cfg, len(sampler), spec)
+    net.features.freeze(frozen_stages(cfg, run_phases[state["phase"] if state else 0]))
+    model = _wrap(net, device, world)
     optimizer = adam(net.parameters(), cfg.lr)
     if state is not None:
         optimizer.load_state_dict(state["optimizer"])
-    run_phases = phases(cfg, len(sampler), spec)
     resolved = resolved_settings(cfg, sampler, dataset, K, weights, present, run_phases)
     if spec.head == "regression" and not bounded:
         resolved["regression_output"] = "linear"
@@ -479,6 +496,41 @@ def setup(cfg: TrainConfig, state: dict | None) -> Run:
                val_set=val_set, val_name=val_name, best=(state or {}).get("best_val"))
 
 
+def _wrap(net: PoseNet, device: torch.device, world: int) -> torch.nn.Module:
+    """``net`` in DistributedDataParallel under torchrun (it syncs the gradients of the weights
+    that train when it is made), else ``net`` itself."""
+    if world == 1:
+        return net
+    return torch.nn.parallel.DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
+
+
+def frozen_stages(cfg: TrainConfig, phase: Phase) -> int:
+    """The backbone stages ``phase`` keeps fixed: ``init_freeze_stages`` in the warm-up when
+    given, else ``freeze_stages``."""
+    if phase.name == "init" and cfg.init_freeze_stages is not None:
+        return cfg.init_freeze_stages
+    return cfg.freeze_stages
+
+
+def _enter_phase(run: Run, phase: Phase) -> None:
+    """Freeze what ``phase`` keeps fixed; under torchrun, wrap the network again when that
+    changed, so that the gradient sync covers the weights that train now (the old wrapper's
+    reducer, dropped first, takes its hooks with it)."""
+    n = frozen_stages(run.cfg, phase)
+    if run.net.features.frozen_stages == n:
+        return
+    run.net.features.freeze(n)
+    if run.world > 1:
+        run.model = None
+        run.model = _wrap(run.net, run.device, run.world)
+    run.say(f"{phase.name} phase: " + _frozen_words(n))
+
+
+def _frozen_words(n: int) -> str:
+    return f"the backbone's stem and its first {n} stages (weights and BatchNorm statistics as loaded)" if n \
+        else "nothing: every weight trains"
+
+
 def _backbone(cfg: TrainConfig, state: dict | None):
     """(feature network, where its weights came from); under --preset paper, no ImageNet
     weights is an error (issue 22, point 2) unless --no-pretrained."""
@@ -486,6 +538,11 @@ def _backbone(cfg: TrainConfig, state: dict | None):
 
     try:
         features, weights_from = build(cfg.backbone, cfg.weights, pretrained=cfg.pretrained and state is None)
+        if cfg.init_freeze_stages is not None:
+            try:
+                features.freeze(cfg.init_freeze_stages)
+            except BackboneError as exc:  # its line names --freeze-stages
+                raise BackboneError(str(exc).replace("--freeze-stages", "--init-freeze-stages")) from None
         features.freeze(cfg.freeze_stages)
     except BackboneError as exc:
         raise TrainingError(str(exc)) from exc
@@ -827,6 +884,7 @@ def _train_locked(cfg: TrainConfig, out: Path, resume: bool, stop_after_steps) -
     try:
         for p_index in range(start[0], len(run.phases)):
             phase = run.phases[p_index]
+            _enter_phase(run, phase)
             pspec = phase.spec
             weight = None
             if pspec.head == "bindelta":
