@@ -475,6 +475,9 @@ def setup(cfg: TrainConfig, state: dict | None) -> Run:
     net = net.to(device, memory_format=torch.channels_last)
     cuda = device.type == "cuda"
     run_phases = phases(cfg, len(sampler), spec)
+    if cfg.init_freeze_stages is not None and run_phases[0].name != "init":
+        _say(rank, f"note: --init-freeze-stages is for the warm-up of M_G / M_G+; {cfg.model} has none, so it "
+                   f"changes nothing", logging.WARNING)
     net.features.freeze(frozen_stages(cfg, run_phases[state["phase"] if state else 0]))
     model = _wrap(net, device, world)
     optimizer = adam(net.parameters(), cfg.lr)
