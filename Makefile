@@ -95,6 +95,10 @@ TRANSFER_SIZE := 128
 TRANSFER_SINGLE_COLOUR := 0.25
 TRANSFER_TEST_N := 150
 TRANSFER_REAL_N := 80
+# 6, not 3 with twice the steps (TRANSFER_STEPS=500 TRANSFER_INIT=600 TRANSFER_RAMP=200 TRANSFER_LR=3.5e-4,
+# Adam's square-root scaling): that run took 38 min 33 s against 42 min 49 s, but its real-CAD means
+# averaged 35.2 over two seeds against 33.8 (benchmarks/results/transfer_earlier/
+# lr3.5e-4_600+3x500steps_128px_batch36{,_seed1}.md, docs/synthetic-to-real.md): not adopted
 TRANSFER_PER_CATEGORY := 6
 TRANSFER_STEPS := 250
 TRANSFER_INIT := 300
