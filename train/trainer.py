@@ -478,7 +478,7 @@ def setup(cfg: TrainConfig, state: dict | None) -> Run:
     if cfg.init_freeze_stages is not None and run_phases[0].name != "init":
         _say(rank, f"note: --init-freeze-stages is for the warm-up of M_G / M_G+; {cfg.model} has none, so it "
                    f"changes nothing", logging.WARNING)
-    net.features.freeze(frozen_stages(cfg, run_phases[state["phase"] if state else 0]))
+    net.features.freeze(frozen_stages(cfg, run_phases[min(state["phase"], len(run_phases) - 1) if state else 0]))
     model = _wrap(net, device, world)
     optimizer = adam(net.parameters(), cfg.lr)
     if state is not None:
@@ -518,13 +518,17 @@ def frozen_stages(cfg: TrainConfig, phase: Phase) -> int:
 def _enter_phase(run: Run, phase: Phase) -> None:
     """Freeze what ``phase`` keeps fixed; under torchrun, wrap the network again when that
     changed, so that the gradient sync covers the weights that train now (the old wrapper's
-    reducer, dropped first, takes its hooks with it)."""
+    reducer, dropped first, takes its hooks with it; they would do nothing anyway, since only a
+    wrapper's own forward arms them)."""
     n = frozen_stages(run.cfg, phase)
     if run.net.features.frozen_stages == n:
         return
     run.net.features.freeze(n)
     if run.world > 1:
+        import gc
+
         run.model = None
+        gc.collect()
         run.model = _wrap(run.net, run.device, run.world)
     run.say(f"{phase.name} phase: " + _frozen_words(n))
 
