@@ -114,11 +114,12 @@ class FeatureNetwork(nn.Module):
             return []
         return [m for stage in stages(self.net)[: self.frozen_stages + 1] for m in stage]
 
-    def freeze(self, n: int) -> "FeatureNetwork":
-        """Freeze the stem and the first ``n`` stages (0: nothing, every weight trains)."""
+    def freeze(self, n: int, option: str = "--freeze-stages") -> "FeatureNetwork":
+        """Freeze the stem and the first ``n`` stages (0: nothing, every weight trains);
+        ``option``: the command-line option an out-of-range ``n`` is named by."""
         count = len(stages(self.net)) - 1
         if not 0 <= n <= count:
-            raise BackboneError(f"--freeze-stages {n}: {self.name} has {count} stages after its stem; "
+            raise BackboneError(f"{option} {n}: {self.name} has {count} stages after its stem; "
                                 f"give 0 to {count}")
         for m in self.frozen_modules():  # those of an earlier freeze train again
             m.requires_grad_(True)

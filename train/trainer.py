@@ -545,11 +545,8 @@ def _backbone(cfg: TrainConfig, state: dict | None):
 
     try:
         features, weights_from = build(cfg.backbone, cfg.weights, pretrained=cfg.pretrained and state is None)
-        if cfg.init_freeze_stages is not None:
-            try:
-                features.freeze(cfg.init_freeze_stages)
-            except BackboneError as exc:  # its line names --freeze-stages
-                raise BackboneError(str(exc).replace("--freeze-stages", "--init-freeze-stages")) from None
+        if cfg.init_freeze_stages is not None:  # checked here; setup applies the starting phase's
+            features.freeze(cfg.init_freeze_stages, option="--init-freeze-stages")
         features.freeze(cfg.freeze_stages)
     except BackboneError as exc:
         raise TrainingError(str(exc)) from exc
