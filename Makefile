@@ -120,7 +120,7 @@ TRANSFER_LR := 5e-4
 TRANSFER_FREEZE := 0
 # the stages frozen in M_G+'s M_S+ warm-up alone (train/trainer.py TrainConfig.init_freeze_stages: the
 # heads fit on fixed ImageNet features first, Kumar et al.'s LP-FT). Empty: as TRANSFER_FREEZE, the
-# warm-up training every weight as the paper's 1 epoch of M_S+. 7 made the warm-up's step 3.14x faster
+# warm-up training every weight as the paper's 1 epoch of M_S+. 7 made the warm-up's step 2.73x faster
 # (benchmarks/results/train_step_quick_128px_batch72_freeze7.md) but left the model far behind: the
 # held-out validation 42.11 degrees against 17.28 after the first main epoch, when it was stopped
 # (benchmarks/results/transfer_earlier/metrics/, docs/synthetic-to-real.md): not adopted
