@@ -105,7 +105,7 @@ def main():
         times = {}
         for frozen in sorted({0, args.freeze_stages}):
             features = build(p["backbone"], pretrained=False)[0].freeze(frozen)
-            net = PoseNet(spec, backbone=p["backbone"], features=features).to_device(device)
+            net = PoseNet(spec, backbone=p["backbone"], features=features).to(device, memory_format=torch.channels_last)
             net.train()
             dt = times[frozen] = timed(make_step(lambda: net(x, cats), [q for q in net.parameters() if q.requires_grad],
                                                  lambda o: loss(spec, o, t, dic, spec.alpha)[0]), args.steps, device)

@@ -133,4 +133,4 @@ def load_model(path: str | Path, device: str = "cpu"):
                               f"cannot predict: retrain it")
     cfg["categories"] = net.categories
     cfg["resolved"] = ck.get("resolved", {})
-    return net.to_device(device).eval(), dic, cfg
+    return net.to(device, memory_format=torch.channels_last).eval(), dic, cfg

@@ -221,18 +221,6 @@ class PoseNet(nn.Module):
                 self.delta = (GroupedMLP(G, wide + [3]) if spec.delta == "shared"
                               else PerBinDelta(G, self.K, [dim, 100, 3]))
 
-    def to_device(self, device) -> "PoseNet":
-        """This network on ``device``, its backbone channels_last (the layout its convolutions
-        run fastest in: EfficientNet-Lite0 trains 1.6x faster in it on this project's 2-core
-        CPU, benchmarks/train_step.py) and its heads as built. ``net.to(memory_format=...)``
-        would turn every 4-D weight channels_last, the per-bin delta networks' first layer
-        (F, G, K, hidden) included: then each forward copies it to flatten it (98 MB at 1280
-        features, 12 categories, 16 bins) and each backward copies its gradient into that
-        layout. Returns self."""
-        self.to(device)
-        self.features.to(memory_format=torch.channels_last)
-        return self
-
     def heads(self, f: torch.Tensor, categories: torch.Tensor) -> dict:
         """The heads on features f (B, D), float32 even under autocast."""
         groups = self.slot[categories.long()]

@@ -394,18 +394,6 @@ def adam(params, lr: float) -> torch.optim.Optimizer:
         return torch.optim.Adam(params, lr=lr)
 
 
-def match_layouts(optimizer: torch.optim.Optimizer) -> None:
-    """Give every state tensor of ``optimizer`` (Adam's moments) its weight's memory layout,
-    in place. A checkpoint keeps the layout its run had (runs before PoseNet.to_device kept
-    the per-bin heads' 4-D weights channels_last), and torch's fused CPU Adam reads a weight
-    and its moments as flat memory: with two layouts it pairs the wrong elements, silently
-    (torch 2.14; tests/test_train_models.py checks it)."""
-    for param, state in optimizer.state.items():
-        for key, value in state.items():
-            if torch.is_tensor(value) and value.shape == param.shape and value.stride() != param.stride():
-                state[key] = torch.empty_like(param, dtype=value.dtype).copy_(value)
-
-
 #: the loss reductions (:mod:`bindelta.train.losses`), as config.json and the first log line say them
 REDUCTIONS = ("squared terms: mean over batch x 3 (nn.MSELoss); KL: mean over batch x K (nn.KLDivLoss); "
               "geodesic terms: mean over the batch")
@@ -482,7 +470,9 @@ def setup(cfg: TrainConfig, state: dict | None) -> Run:
                    "torchvision": old.get("backbone_weights_torchvision")}
     else:
         weights = describe_weights(cfg.backbone, weights_from)
-    net = net.to_device(device)  # the backbone channels_last, the heads as built (PoseNet.to_device)
+    # channels_last on the GPU and the CPU alike: EfficientNet-Lite0 trains 1.6x faster in it
+    # on this project's 2-core CPU (benchmarks/train_step.py)
+    net = net.to(device, memory_format=torch.channels_last)
     cuda = device.type == "cuda"
     run_phases = phases(cfg, len(sampler), spec)
     if cfg.init_freeze_stages is not None and run_phases[0].name != "init":
@@ -493,7 +483,6 @@ def setup(cfg: TrainConfig, state: dict | None) -> Run:
     optimizer = adam(net.parameters(), cfg.lr)
     if state is not None:
         optimizer.load_state_dict(state["optimizer"])
-        match_layouts(optimizer)
     resolved = resolved_settings(cfg, sampler, dataset, K, weights, present, run_phases)
     if spec.head == "regression" and not bounded:
         resolved["regression_output"] = "linear"
