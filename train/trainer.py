@@ -471,7 +471,10 @@ def setup(cfg: TrainConfig, state: dict | None) -> Run:
     else:
         weights = describe_weights(cfg.backbone, weights_from)
     # channels_last on the GPU and the CPU alike: EfficientNet-Lite0 trains 1.6x faster in it
-    # on this project's 2-core CPU (benchmarks/train_step.py)
+    # on this project's 2-core CPU (benchmarks/train_step.py). The heads' 4-D weights turn
+    # channels_last too (each forward then copies the per-bin delta networks' first layer to
+    # flatten it), yet keeping them as built measured 0.91-0.95x a step here, in either order
+    # (benchmarks/train_step.py --layouts; benchmarks/results/train_step_quick_128px_batch72_freeze0_layouts.md)
     net = net.to(device, memory_format=torch.channels_last)
     cuda = device.type == "cuda"
     run_phases = phases(cfg, len(sampler), spec)
