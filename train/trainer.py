@@ -473,8 +473,9 @@ def setup(cfg: TrainConfig, state: dict | None) -> Run:
     # channels_last on the GPU and the CPU alike: EfficientNet-Lite0 trains 1.6x faster in it
     # on this project's 2-core CPU (benchmarks/train_step.py). The heads' 4-D weights turn
     # channels_last too (each forward then copies the per-bin delta networks' first layer to
-    # flatten it), yet keeping them as built measured 0.91-0.95x a step here, in either order
-    # (benchmarks/train_step.py --layouts; benchmarks/results/train_step_quick_128px_batch72_freeze0_layouts.md)
+    # flatten it), yet four runs of benchmarks/train_step.py --layouts here put the heads as built
+    # at 0.91-1.08x the step (the last: benchmarks/results/train_step_quick_128px_batch72_freeze0_layouts.md),
+    # no gain this CPU's noise can show, so every weight stays channels_last
     net = net.to(device, memory_format=torch.channels_last)
     cuda = device.type == "cuda"
     run_phases = phases(cfg, len(sampler), spec)
