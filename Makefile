@@ -116,7 +116,8 @@ TRANSFER_LR := 5e-4
 # seeds against 36.05 / 31.53 (transfer_earlier/lr5e-4_300+3x250steps_128px_freeze3{,_seed1}.md
 # against transfer_earlier/lr5e-4_300+3x250steps_128px_boat_kinds.md; docs/synthetic-to-real.md): not adopted.
 # Since torch's CPU tensors lie on huge pages (import bindelta sets THP_MEM_ALLOC_ENABLE=1), the
-# unfrozen run took 42 min 49 s (benchmarks/results/transfer.md)
+# unfrozen run took 42 min 49 s (transfer_earlier/lr5e-4_300+3x250steps_128px_thp.md) and, the same
+# run bit for bit on a faster day, 36 min 18 s (benchmarks/results/transfer.md)
 TRANSFER_FREEZE := 0
 # the stages frozen in M_G+'s M_S+ warm-up alone (train/trainer.py TrainConfig.init_freeze_stages: the
 # heads fit on fixed ImageNet features first, Kumar et al.'s LP-FT). Empty: as TRANSFER_FREEZE, the

@@ -473,9 +473,10 @@ def setup(cfg: TrainConfig, state: dict | None) -> Run:
     # channels_last on the GPU and the CPU alike: EfficientNet-Lite0 trains 1.6x faster in it
     # on this project's 2-core CPU (benchmarks/train_step.py). The heads' 4-D weights turn
     # channels_last too (each forward then copies the per-bin delta networks' first layer to
-    # flatten it), yet four runs of benchmarks/train_step.py --layouts here put the heads as built
-    # at 0.91-1.08x the step (the last: benchmarks/results/train_step_quick_128px_batch72_freeze0_layouts.md),
-    # no gain this CPU's noise can show, so every weight stays channels_last
+    # flatten it), yet benchmarks/train_step.py --layouts, run four times here, put M_G+ with its
+    # heads as built above 1x twice and below it twice, M_S+ below it three times of four
+    # (docs/benchmarks.md, "The heads' layout"): no gain this CPU's noise can show, so every
+    # weight stays channels_last
     net = net.to(device, memory_format=torch.channels_last)
     cuda = device.type == "cuda"
     run_phases = phases(cfg, len(sampler), spec)
