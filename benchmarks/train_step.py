@@ -147,8 +147,8 @@ def main():
         note += (" With the heads as built (only the backbone channels_last), each model's step is "
                  + ", ".join(f"{n} {v:.2f}x" for n, v in layout_speedups.items())
                  + " faster than with every 4-D weight channels_last, as the trainer has them.")
-    name = f"train_step_{args.preset}" + (f"_{size}px_batch{B}_freeze{args.freeze_stages}" if custom else "")
-    write_results(name + ("_layouts" if args.layouts else ""),
+    stem = f"train_step_{args.preset}" + (f"_{size}px_batch{B}_freeze{args.freeze_stages}" if custom else "")
+    write_results(stem + ("_layouts" if args.layouts else ""),
                   {"preset": args.preset, "backbone": p["backbone"], "size": size, "batch": B, "device": str(device),
                    "steps_timed": args.steps, "freeze_stages": args.freeze_stages, "speedup_frozen": speedups,
                    "speedup_heads_as_built": layout_speedups,
