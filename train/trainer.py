@@ -35,6 +35,7 @@ each rank's whole share (:mod:`bindelta.train.heads`).
 """
 from __future__ import annotations
 
+import gc
 import json
 import logging
 import math
@@ -530,8 +531,6 @@ def _enter_phase(run: Run, phase: Phase) -> None:
         return
     run.net.features.freeze(n)
     if run.world > 1:
-        import gc
-
         run.model = None
         gc.collect()
         run.model = _wrap(run.net, run.device, run.world)
