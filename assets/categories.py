@@ -640,16 +640,6 @@ def sample_boat(rng) -> dict:
                    "transom": _r(rng.uniform(0.4, 0.65))}
         if params.get("form") == "carrier":
             params |= {"bow_overhang": _r(rng.uniform(0.03, 0.08)), "stern_overhang": _r(rng.uniform(0.01, 0.04))}
-        # The stern (drawn last): a transom, the hull full to a flat stern face, or a cruiser
-        # stern, the hull narrowing aft to 35-60% of its beam at the stern (the WWII warships'
-        # and many older merchant ships' stern; a sailing ship keeps its flat transom under the
-        # stern castle). Chosen after the development set's carrier (../shared/reference/real_cad,
-        # its hull 0.48 of its beam in its last 5%, measured on the mesh) was read from the wrong
-        # end in 15 of its 21 renders seen from 150-230 degrees (docs/synthetic-to-real.md, "Why
-        # cruiser sterns"): seen from behind, its narrowing hull makes the V of a library ship's
-        # bow, when every library ship ended in a transom 0.85 of its beam wide.
-        if kind != "tallship" and rng.uniform() < {"warship": 0.6, "ship": 0.5}.get(kind, 0.3):
-            params["stern_width"] = _r(rng.uniform(0.35, 0.6))
     return params
 
 
@@ -662,14 +652,13 @@ def _ship_hull(p, L: float, B: float, D: float, zd: float, zc: float) -> list[np
     yb = y0 + length * p["bow_frac"]
     y_run = y1 - length * p["run"]
     zt, zf = D * p["transom"], D * 0.03  # the transom's and the forefoot's keel heights
-    w_stern = p.get("stern_width", 0.85)  # the stern's width over the beam: a transom 0.85, a cruiser stern less
     return [
         _hull_ring(y0, 0.01, zd, zd * 0.7, zd * 0.85, sheer=D * 0.2),
         _hull_ring(y0 + D * p["stem_rake"], B * 0.3, zd, zf, max(zc, zf + D * 0.2), sheer=D * 0.15),
         _hull_ring(yb, B, zd, 0.0, zc),
         _hull_ring(y_run, B, zd, 0.0, zc),
-        _hull_ring((y_run + y1) / 2, B * (0.97 - 0.5 * (0.85 - w_stern)), zd, zt * 0.3, max(zc, zt * 0.3 + D * 0.15)),
-        _hull_ring(y1, B * w_stern, zd, zt, max(zc, zt + D * 0.15)),
+        _hull_ring((y_run + y1) / 2, B * 0.97, zd, zt * 0.3, max(zc, zt * 0.3 + D * 0.15)),
+        _hull_ring(y1, B * 0.85, zd, zt, max(zc, zt + D * 0.15)),
     ]
 
 
