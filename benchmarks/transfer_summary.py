@@ -86,6 +86,9 @@ def first_trial(run: Path, test: str) -> list[dict]:
     return [p for p in map(json.loads, path.read_text().splitlines()) if p.get("trial", 0) == 0]
 
 
+QUARTERS = ("front", "right", "back", "left")  # the true azimuth's quarter: 315-45, 45-135, 135-225, 225-315
+
+
 def flip_analysis(run: Path, test: str) -> dict:
     """What the flipped predictions (error > 150 degrees) of a test set have in common, per
     category: how many, the true azimuth's quarter (front 315-45, right 45-135, back
@@ -96,15 +99,14 @@ def flip_analysis(run: Path, test: str) -> dict:
 
     out: dict = {}
     for p in first_trial(run, test):
-        c = out.setdefault(p["category"], {"n": 0, "flips": 0, "quarters": {"front": 0, "right": 0, "back": 0,
-                                                                             "left": 0}, "topk_right": 0})
+        c = out.setdefault(p["category"], {"n": 0, "flips": 0, "quarters": dict.fromkeys(QUARTERS, 0), "topk_right": 0})
         c["n"] += 1
         if p["error_deg"] <= FLIP_THRESHOLD_DEG:
             continue
         c["flips"] += 1
         R_true = np.asarray(p["rotation_gt"])
         azimuth = g.rotation_to_viewpoint(R_true)[0] % 360.0
-        c["quarters"][("front", "right", "back", "left")[int(((azimuth + 45.0) % 360.0) // 90.0)]] += 1
+        c["quarters"][QUARTERS[int(((azimuth + 45.0) % 360.0) // 90.0)]] += 1
         tops = p.get("top_k", {}).get("rotations", [])
         if any(np.degrees(g.geodesic_distance(np.asarray(R), R_true)) < 30.0 for R in tops):
             c["topk_right"] += 1
@@ -112,12 +114,14 @@ def flip_analysis(run: Path, test: str) -> dict:
 
 
 def end_analysis(run: Path, test: str, data: Path) -> dict:
-    """{real model: {n, right, wrong, across}}: of its renders in ``data`` (the test set's
-    labels give each image's model), how many M_G+ reads with its azimuth within 45 degrees
-    of the truth (the right end), within 45 degrees of the truth's half turn (the wrong
-    end: the object seen front for back) and in between (across); the first trial of
-    RUN/eval-TEST/predictions.jsonl. Tells a front-back confusion, which an error of 150
-    degrees or more counts only in part, from an object that is not read at all."""
+    """{real model: {n, right, wrong, across, quarters}}: of its renders in ``data`` (the test
+    set's labels give each image's model), how many M_G+ reads with its azimuth within 45
+    degrees of the truth (the right end), within 45 degrees of the truth's half turn (the
+    wrong end: the object seen front for back) and in between (across); the first trial of
+    RUN/eval-TEST/predictions.jsonl. ``quarters`` holds the same counts per quarter of the
+    true azimuth (QUARTERS; azimuth 0 = seen from the front), which says from where the
+    wrong end is seen. Tells a front-back confusion, which an error of 150 degrees or more
+    counts only in part, from an object that is not read at all."""
     from bindelta import geometry as g
     from bindelta.data.rendered import load_rendered
 
@@ -129,13 +133,44 @@ def end_analysis(run: Path, test: str, data: Path) -> dict:
         mid = model_of.get(p["id"])
         if mid is None:
             continue
-        c = out.setdefault(mid, {"n": 0, "right": 0, "wrong": 0, "across": 0})
+        c = out.setdefault(mid, {"n": 0, "right": 0, "wrong": 0, "across": 0,
+                                 "quarters": {q: {"n": 0, "right": 0, "wrong": 0, "across": 0} for q in QUARTERS}})
         a_true = g.rotation_to_viewpoint(np.asarray(p["rotation_gt"]))[0]
         a_pred = g.rotation_to_viewpoint(np.asarray(p["rotation"]))[0]
         off = abs((float(a_pred - a_true) + 180.0) % 360.0 - 180.0)
-        c["n"] += 1
-        c["right" if off <= 45.0 else "wrong" if off >= 135.0 else "across"] += 1
+        end = "right" if off <= 45.0 else "wrong" if off >= 135.0 else "across"
+        quarter = c["quarters"][QUARTERS[int(((float(a_true) + 45.0) % 360.0) // 90.0)]]
+        for counts in (c, quarter):
+            counts["n"] += 1
+            counts[end] += 1
     return out
+
+
+def ends_markdown(ends: dict) -> list[str]:
+    """The tables of :func:`end_analysis` for the real sets ({test: {model: counts}})."""
+    md = ["### Which end each real model is read from", "",
+          "Per real model and viewpoint distribution: the share of its renders whose predicted azimuth is "
+          "within 45 degrees of the truth (right end), within 45 degrees of the truth's half turn (wrong "
+          "end: front for back) or in between (across).", "",
+          "| model | prior: right end | wrong end | across | every azimuth: right end | wrong end | across |",
+          "|---|---|---|---|---|---|---|"]
+    models = sorted(set(ends["real-prior"]) | set(ends["real-azimuth"]))
+    for mid in models:
+        row = []
+        for t in ("real-prior", "real-azimuth"):
+            v = ends[t].get(mid)
+            row += [fmt(v[k] / v["n"], pct=True) if v else "-" for k in ("right", "wrong", "across")]
+        md.append(f"| {mid} | " + " | ".join(row) + " |")
+    md += ["", "At every azimuth, from where the wrong end is seen: per quarter of the true azimuth (front "
+           "315-45, right 45-135, back 135-225, left 225-315), the renders read from the wrong end / the "
+           "renders seen from that quarter.", "",
+           "| model | " + " | ".join(QUARTERS) + " |", "|---|" + "---|" * len(QUARTERS)]
+    for mid in models:
+        v = ends["real-azimuth"].get(mid)
+        if v:
+            md.append(f"| {mid} | " + " | ".join(f"{v['quarters'][q]['wrong']} / {v['quarters'][q]['n']}"
+                                                  for q in QUARTERS) + " |")
+    return md + [""]
 
 
 #: the turns about the object's up axis (degrees) that leave a category's shape as it is:
@@ -306,19 +341,7 @@ def main() -> None:
         md.append("")
         ends = {t: end_analysis(work / model, t, work / f"test-{t}") for t in ("real-prior", "real-azimuth")}
         if any(ends.values()):
-            md += ["### Which end each real model is read from", "",
-                   "Per real model and viewpoint distribution: the share of its renders whose predicted azimuth is "
-                   "within 45 degrees of the truth (right end), within 45 degrees of the truth's half turn (wrong "
-                   "end: front for back) or in between (across).", "",
-                   "| model | prior: right end | wrong end | across | every azimuth: right end | wrong end | across |",
-                   "|---|---|---|---|---|---|---|"]
-            for mid in sorted(set(ends["real-prior"]) | set(ends["real-azimuth"])):
-                row = []
-                for t in ("real-prior", "real-azimuth"):
-                    v = ends[t].get(mid)
-                    row += [fmt(v[k] / v["n"], pct=True) if v else "-" for k in ("right", "wrong", "across")]
-                md.append(f"| {mid} | " + " | ".join(row) + " |")
-            md.append("")
+            md += ends_markdown(ends)
         results[model] = {**r, "targets": targets, "flips": flips, "ends": ends, "training_curve": curve}
     started = work / ".started"
     seconds = newest - float(started.read_text().strip()) if started.is_file() else None
