@@ -78,7 +78,13 @@ TRANSFER := runs/transfer
 TRANSFER_CATEGORIES := all
 REFERENCE ?= ../shared/reference
 REAL_CAD := $(REFERENCE)/real_cad
-TRANSFER_N := 2000
+# 4000 training renders a category (48000 in all), not 2000: at the same steps each render is seen
+# about 1.6 times instead of 3. Over two runs each (training seeds 0 and 1; for 2000, stop 42's and
+# stop 45's runs) the four real-CAD means averaged 29.2 against 33.4 with 2000 and 31.3 with 8000,
+# the held-out library 12.1 against 12.4 and 11.6 (stop 48:
+# benchmarks/results/transfer.md, transfer_n4000_seed1.md and transfer_earlier/, docs/synthetic-to-real.md,
+# "Why 4000 renders a category"); the 24000 renders more take about a minute at 400-470 img/s, 2 at 229
+TRANSFER_N := 4000
 # 128 px at 6 a category, not 96 px at 8: the same steps and minutes, the held-out library 11.51
 # against 13.34 (aeroplane 23.4 against 38.2), the real-CAD prior mean 40.38 against 43.74, every
 # azimuth 31.06 against 30.27 (transfer_earlier/lr5e-4_300+3x250steps_128px.md against
@@ -117,7 +123,7 @@ TRANSFER_LR := 5e-4
 # against transfer_earlier/lr5e-4_300+3x250steps_128px_boat_kinds.md; docs/synthetic-to-real.md): not adopted.
 # Since torch's CPU tensors lie on huge pages (import bindelta sets THP_MEM_ALLOC_ENABLE=1), the
 # unfrozen run took 42 min 49 s (transfer_earlier/lr5e-4_300+3x250steps_128px_thp.md) and, the same
-# run bit for bit on a faster day, 36 min 18 s (benchmarks/results/transfer.md)
+# run bit for bit on a faster day, 36 min 18 s (benchmarks/results/transfer_earlier/lr5e-4_300+3x250steps_128px_rerun.md)
 TRANSFER_FREEZE := 0
 # the stages frozen in M_G+'s M_S+ warm-up alone (train/trainer.py TrainConfig.init_freeze_stages: the
 # heads fit on fixed ImageNet features first, Kumar et al.'s LP-FT). Empty: as TRANSFER_FREEZE, the
