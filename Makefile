@@ -79,9 +79,8 @@ TRANSFER_CATEGORIES := all
 REFERENCE ?= ../shared/reference
 REAL_CAD := $(REFERENCE)/real_cad
 # 4000 training renders a category (48000 in all), not 2000: at the same steps each render is seen
-# about 1.6 times instead of 3. Over two runs each (training seeds 0 and 1; for 2000, stop 42's and
-# stop 45's runs) the four real-CAD means averaged 29.2 against 33.4 with 2000 and 31.3 with 8000,
-# the held-out library 12.1 against 12.4 and 11.6 (stop 48:
+# about 1.6 times instead of 3. Over training seeds 0 and 1 each the four real-CAD means averaged
+# 29.2 against 34.0 with 2000 and 31.3 with 8000, the held-out library 12.1 against 12.7 and 11.6 (stop 48:
 # benchmarks/results/transfer.md, transfer_n4000_seed1.md and transfer_earlier/, docs/synthetic-to-real.md,
 # "Why 4000 renders a category"); the 24000 renders more take about a minute at 400-470 img/s, 2 at 229
 TRANSFER_N := 4000
