@@ -89,6 +89,11 @@ def first_trial(run: Path, test: str) -> list[dict]:
 QUARTERS = ("front", "right", "back", "left")  # the true azimuth's quarter: 315-45, 45-135, 135-225, 225-315
 
 
+def quarter_of(azimuth: float) -> str:
+    """The QUARTERS name of an azimuth in degrees (0 = seen from the front)."""
+    return QUARTERS[int(((float(azimuth) + 45.0) % 360.0) // 90.0)]
+
+
 def flip_analysis(run: Path, test: str) -> dict:
     """What the flipped predictions (error > 150 degrees) of a test set have in common, per
     category: how many, the true azimuth's quarter (front 315-45, right 45-135, back
@@ -105,8 +110,7 @@ def flip_analysis(run: Path, test: str) -> dict:
             continue
         c["flips"] += 1
         R_true = np.asarray(p["rotation_gt"])
-        azimuth = g.rotation_to_viewpoint(R_true)[0] % 360.0
-        c["quarters"][QUARTERS[int(((azimuth + 45.0) % 360.0) // 90.0)]] += 1
+        c["quarters"][quarter_of(g.rotation_to_viewpoint(R_true)[0])] += 1
         tops = p.get("top_k", {}).get("rotations", [])
         if any(np.degrees(g.geodesic_distance(np.asarray(R), R_true)) < 30.0 for R in tops):
             c["topk_right"] += 1
@@ -139,7 +143,7 @@ def end_analysis(run: Path, test: str, data: Path) -> dict:
         a_pred = g.rotation_to_viewpoint(np.asarray(p["rotation"]))[0]
         off = abs((float(a_pred - a_true) + 180.0) % 360.0 - 180.0)
         end = "right" if off <= 45.0 else "wrong" if off >= 135.0 else "across"
-        quarter = c["quarters"][QUARTERS[int(((float(a_true) + 45.0) % 360.0) // 90.0)]]
+        quarter = c["quarters"][quarter_of(a_true)]
         for counts in (c, quarter):
             counts["n"] += 1
             counts[end] += 1
