@@ -12,10 +12,24 @@ are the fields):
 * colour: brightness, contrast and saturation factors in 1 +- ``colour``;
 * blur: a Gaussian of sigma U(0.2, ``blur_sigma``) pixels, with probability ``blur_p``;
 * noise: Gaussian noise of sigma U(0, ``noise_sigma``) grey levels, probability ``noise_p``;
-* JPEG: re-encoded at quality U(``jpeg_quality``), probability ``jpeg_p``.
+* JPEG: re-encoded at quality U(``jpeg_quality``), probability ``jpeg_p``;
+* mirror: with probability ``mirror_p`` (drawn last, by :meth:`Augmentation.mirrored`), the
+  image flipped left-right and its label with it, R -> S R S, S = diag(-1, 1, 1): the
+  viewpoint (a, e, theta) -> (-a, e, -theta) (geometry.flip_rotation). It is the mirror the
+  authors apply to every real training crop (``setupDataFlipped_pascal3d.m``: ``fliplr`` of
+  the patch, saved with -az and -theta) and that bindelta's Pascal3D+ jitter applies
+  (data/jitter.py); here it reaches the renders too. Why (issue 23): with the renders used
+  as rendered, ``make transfer``'s M_G+ read an image and its mirror image as two different
+  poses in 5-29% of the held-out library's renders (per category) and 10-60% of the real
+  models' (predicted on both, the mirror's answer mirrored back: more than 90 degrees
+  apart), and the OpenMATERIAL coupe of the development set was read from the wrong end in
+  nearly every view of its right side and in few of its left, in its own colours too. A
+  mirrored render is a render of the mirrored model, which for the library's left-right
+  symmetric models is the model itself; an asymmetric part (a carrier's island on the
+  starboard side) appears on either side.
 
-The label is kept: a shift of a few percent of the box and a zoom change the pose by a
-fraction of a degree, the approximation Render for CNN's truncation crops make too.
+Besides the mirror, the label is kept: a shift of a few percent of the box and a zoom change the
+pose by a fraction of a degree, the approximation Render for CNN's truncation crops make too.
 Deterministic in (seed, epoch, index, draw), like every augmentation of the datasets.
 """
 from __future__ import annotations
@@ -38,6 +52,7 @@ class Augmentation:
     noise_sigma: float = 8.0
     jpeg_p: float = 0.3
     jpeg_quality: tuple[int, int] = (30, 90)
+    mirror_p: float = 0.5
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -58,6 +73,10 @@ class Augmentation:
             image.save(buf, format="JPEG", quality=int(rng.integers(*self.jpeg_quality)))
             image = Image.open(io.BytesIO(buf.getvalue())).convert("RGB")
         return image
+
+    def mirrored(self, rng: np.random.Generator) -> bool:
+        """Whether this draw mirrors the image and its label (after :meth:`__call__`'s draws)."""
+        return bool(rng.uniform() < self.mirror_p)
 
     def box_jitter(self, image: Image.Image, rng: np.random.Generator) -> Image.Image:
         w, h = image.size
