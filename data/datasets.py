@@ -154,7 +154,7 @@ class RenderedImages(Dataset):
         if self.augment is not None:
             rng = np.random.default_rng([self.seed, epoch, index, draw, 1])
             image = self.augment(Image.fromarray(image.numpy().transpose(1, 2, 0)), rng)
-            if self.augment.mirrored(rng):
+            if self.augment.mirrored(rng, s.category):
                 image, R = image.transpose(Image.FLIP_LEFT_RIGHT), flip_rotation(np.asarray(R, np.float64))
         return _item(image, R, s.category, False, index)
 

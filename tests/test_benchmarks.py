@@ -9,6 +9,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -69,3 +70,25 @@ def test_the_colour_benchmark_sets_each_category_in_colour_beside_one_colour(tmp
     assert "| mean | 8.90 | | 12.10 | |" in md and "the 45 renders of its 30 held-out models" in md and "a note" in md
     saved = json.loads((tmp_path / "oc.json").read_text())
     assert saved["per_category"] == figures and saved["mean_mederr_deg"] == pytest.approx({a: 8.9, b: 12.1})
+
+
+def test_the_mirror_benchmark_compares_each_answer_with_its_mirror_images(tmp_path):
+    """benchmarks/mirror_consistency.py: per group, MedErr and flips of the answers on the images and
+    on their mirror images mirrored back, and the share of renders whose two answers disagree."""
+    import mirror_consistency
+
+    from bindelta.geometry import flip_rotation, viewpoint_to_rotation
+
+    true = np.stack([viewpoint_to_rotation(a, 10.0, 0.0) for a in (30.0, 60.0, 90.0, 120.0)])
+    answer = np.stack([viewpoint_to_rotation(a, 10.0, 0.0) for a in (30.0, 60.0, 270.0, 122.0)])  # one flip
+    # the mirror images' answers (in the mirror image's own frame): right, right, right, wrong end
+    on_mirror = np.stack([viewpoint_to_rotation(-a, 10.0, 0.0) for a in (30.0, 60.0, 90.0, 302.0)])
+    figures = mirror_consistency.summarise(answer, flip_rotation(on_mirror), true, ["car", "car", "bus", "bus"])
+    assert figures["car"] == pytest.approx({"n": 2, "mederr_deg": 0.0, "mederr_mirror_deg": 0.0, "flip": 0.0,
+                                            "flip_mirror": 0.0, "disagree": 0.0}, abs=1e-4)
+    bus = figures["bus"]
+    assert bus["flip"] == 0.5 and bus["flip_mirror"] == 0.5 and bus["disagree"] == 1.0
+    mirror_consistency.write(tmp_path, "mc", Path("runs/x/M_G+"), {"runs/x/test-library": figures}, "a note")
+    md = (tmp_path / "mc.md").read_text()
+    assert "| car | 2 | 0.0 | 0% | 0.0 | 0% | 0% |" in md and "| bus | 2 |" in md and "a note" in md
+    assert json.loads((tmp_path / "mc.json").read_text())["per_folder"]["runs/x/test-library"]["bus"]["disagree"] == 1.0

@@ -65,3 +65,11 @@ def test_rendered_images_are_augmented_only_when_asked(library, tmp_path):
     assert torch.equal(only.get(1, 0, 0)["image"], plain.get(1, 0, 0)["image"].flip(-1))
     never = RenderedImages(samples, 32, augment=Augmentation(mirror_p=0.0), seed=0)
     assert all(torch.equal(never.get(0, 0, d)["rotation"], plain.get(0, 0, 0)["rotation"]) for d in range(12))
+
+
+def test_boats_are_never_mirrored():
+    """A carrier's island stands on one side: boats keep their handedness (no_mirror), the
+    other categories are mirrored about half the time."""
+    aug = Augmentation()
+    assert not any(aug.mirrored(np.random.default_rng(k), "boat") for k in range(40))
+    assert 10 < sum(aug.mirrored(np.random.default_rng(k), "car") for k in range(40)) < 30
