@@ -1,0 +1,115 @@
+"""Does a trained model read an image and its mirror image as mirrored poses?
+
+    .venv/bin/python benchmarks/mirror_consistency.py --checkpoint runs/transfer/M_G+ \\
+        --data runs/transfer/test-library runs/transfer/test-real-prior runs/transfer/test-real-azimuth \\
+        [--results benchmarks/results] [--name mirror_consistency] [--note "..."]
+
+For every render of each ``--data`` folder (bindelta render output, every model in it), the
+checkpoint predicts the pose of the image and of the image flipped left-right; the second
+answer is mirrored back (R -> S R S, S = diag(-1, 1, 1): the viewpoint (a, e, theta) ->
+(-a, e, -theta), geometry.flip_rotation). For a left-right symmetric object the two answers
+should agree. Writes ``RESULTS/NAME.{md,json}``: per category (library folders, whose models
+are many) or per model (folders of real models), the MedErr of each answer, its flip share
+(errors above 150 degrees) and the share of renders whose two answers lie more than 90
+degrees apart.
+
+Why (issue 23): the development set's OpenMATERIAL coupe was read from the wrong end in
+nearly every view of its right side and in few of its left; this measures how far that
+holds for every model and category. A carrier, whose island stands on one side, need not
+agree with its mirror image.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from provenance import commit, machine  # noqa: E402
+
+#: two answers further apart than this (degrees) disagree
+DISAGREE_DEG = 90.0
+
+
+def summarise(R: np.ndarray, R_mirror: np.ndarray, R_true: np.ndarray, groups: list[str]) -> dict:
+    """{group: {n, mederr_deg, mederr_mirror_deg, flip, flip_mirror, disagree}} of predictions
+    R and mirrored-back predictions R_mirror (N, 3, 3) against R_true, grouped by ``groups`` (N,)."""
+    from bindelta.train.validation import angle_errors_deg
+
+    e, em, apart = angle_errors_deg(R, R_true), angle_errors_deg(R_mirror, R_true), angle_errors_deg(R, R_mirror)
+    out = {}
+    for g in sorted(set(groups)):
+        k = np.asarray([x == g for x in groups])
+        out[g] = {"n": int(k.sum()), "mederr_deg": float(np.median(e[k])), "mederr_mirror_deg": float(np.median(em[k])),
+                  "flip": float(np.mean(e[k] > 150)), "flip_mirror": float(np.mean(em[k] > 150)),
+                  "disagree": float(np.mean(apart[k] > DISAGREE_DEG))}
+    return out
+
+
+def predict_both(checkpoint: Path, data: Path):
+    """(R, R_mirror, R_true (N, 3, 3), per-render group: the model id in a folder of real models
+    (manifest model ids not of the bundled library), else the category)."""
+    import torch
+    from torch.utils.data import DataLoader
+
+    from bindelta import CATEGORIES
+    from bindelta.evaluate.evaluator import _load_trial, find_trials, test_set
+    from bindelta.geometry import flip_rotation
+    from bindelta.train.predict import predict
+
+    net, dic, cfg = _load_trial(find_trials(checkpoint)[0], "cpu")
+    net.eval()
+    dataset, info, _ = test_set("rendered", data, cfg["size"], models=None, categories=cfg.get("categories"))
+    answers = {False: [], True: []}
+    truth = []
+    with torch.no_grad():
+        for b in DataLoader(dataset, batch_size=64):
+            for flipped in answers:
+                x = b["image"].flip(-1) if flipped else b["image"]
+                out = {k: v.float() for k, v in net(x.contiguous(memory_format=torch.channels_last), b["category"]).items()}
+                answers[flipped].append(predict(net.spec, out, dic)[0].double().numpy())
+            truth.append(b["rotation"].double().numpy())
+    library = all(i["model_id"].startswith(tuple(CATEGORIES)) and i["model_id"][len(i["category"]) + 1:].isdigit()
+                  for i in info)
+    groups = [i["category"] if library else i["model_id"] for i in info]
+    return (np.concatenate(answers[False]), flip_rotation(np.concatenate(answers[True])), np.concatenate(truth), groups)
+
+
+def write(results: Path, name: str, checkpoint: Path, figures: dict, note: str) -> None:
+    lines = ["# Mirror consistency: an image and its mirror image", "",
+             f"Command: `python benchmarks/mirror_consistency.py --checkpoint {checkpoint} --data {' '.join(figures)}`", "",
+             f"Commit: {commit()}", "", f"Machine: {machine()}", "", *([note, ""] if note else []),
+             "Per render: the pose predicted on the image, and on the image flipped left-right mirrored back "
+             "((a, e, theta) -> (-a, e, -theta)). flip: errors above 150 degrees; disagree: the two answers more than "
+             f"{DISAGREE_DEG:.0f} degrees apart.", ""]
+    for data, rows in figures.items():
+        lines += [f"## {data}", "", "| | n | MedErr | flip | MedErr, mirrored back | flip | disagree |",
+                  "|---|---|---|---|---|---|---|"]
+        lines += [f"| {g} | {r['n']} | {r['mederr_deg']:.1f} | {100 * r['flip']:.0f}% | {r['mederr_mirror_deg']:.1f} | "
+                  f"{100 * r['flip_mirror']:.0f}% | {100 * r['disagree']:.0f}% |" for g, r in rows.items()]
+        lines.append("")
+    results.mkdir(parents=True, exist_ok=True)
+    (results / f"{name}.md").write_text("\n".join(lines))
+    (results / f"{name}.json").write_text(json.dumps({"checkpoint": str(checkpoint), "commit": commit(), "note": note,
+                                                      "per_folder": figures}, indent=1) + "\n")
+    print("\n".join(lines))
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--checkpoint", type=Path, required=True, help="a trained run (bindelta train --out)")
+    p.add_argument("--data", type=Path, nargs="+", required=True, help="bindelta render output folders")
+    p.add_argument("--results", type=Path, default=HERE / "results")
+    p.add_argument("--name", default="mirror_consistency")
+    p.add_argument("--note", default="", help="a line for the header")
+    a = p.parse_args(argv)
+    figures = {str(d): summarise(*predict_both(a.checkpoint, d)) for d in a.data}
+    write(a.results, a.name, a.checkpoint, figures, a.note)
+
+
+if __name__ == "__main__":
+    main()
