@@ -13,10 +13,13 @@ are many) or per model (folders of real models), the MedErr of each answer, its 
 (errors above 150 degrees) and the share of renders whose two answers lie more than 90
 degrees apart.
 
-Why (issue 23): the development set's OpenMATERIAL coupe was read from the wrong end in
-nearly every view of its right side and in few of its left; this measures how far that
-holds for every model and category. A carrier, whose island stands on one side, need not
-agree with its mirror image.
+Why (issue 23): the development set's OpenMATERIAL coupe, rendered in colours after its
+material names (Paint_Red, Rubber_Black, Glass: its glTF gives them none), was read from the
+wrong end in most views of its right side and in few of its left (stop 49, a diagnostic
+outside the repository), as if the model's answer depended on the image's handedness; this
+measures how far that holds for every model and category. A carrier, whose island stands on
+one side, need not agree with its mirror image. (Mirroring half the training renders did
+not make the answers agree more: docs/synthetic-to-real.md, "Mirrored renders".)
 """
 from __future__ import annotations
 

@@ -12,28 +12,10 @@ are the fields):
 * colour: brightness, contrast and saturation factors in 1 +- ``colour``;
 * blur: a Gaussian of sigma U(0.2, ``blur_sigma``) pixels, with probability ``blur_p``;
 * noise: Gaussian noise of sigma U(0, ``noise_sigma``) grey levels, probability ``noise_p``;
-* JPEG: re-encoded at quality U(``jpeg_quality``), probability ``jpeg_p``;
-* mirror: with probability ``mirror_p`` (drawn last, by :meth:`Augmentation.mirrored`), the
-  image flipped left-right and its label with it, R -> S R S, S = diag(-1, 1, 1): the
-  viewpoint (a, e, theta) -> (-a, e, -theta) (geometry.flip_rotation). It is the mirror the
-  authors apply to every real training crop (``setupDataFlipped_pascal3d.m``: ``fliplr`` of
-  the patch, saved with -az and -theta) and that bindelta's Pascal3D+ jitter applies
-  (data/jitter.py); here it reaches the renders too. Why (issue 23): with the renders used
-  as rendered, ``make transfer``'s M_G+ read an image and its mirror image as two different
-  poses (its answers on both, the mirror's mirrored back, more than 90 degrees apart) in up to
-  29% of a category's held-out library renders and up to 60% of a real model's
-  (benchmarks/mirror_consistency.py; benchmarks/results/mirror_consistency.md), and the
-  OpenMATERIAL coupe of the development set was read from the wrong end in nearly every view
-  of its right side and in few of its left, in its own colours too. A
-  mirrored render is a render of the mirrored model, which for the library's left-right
-  symmetric models is the model itself. Boats are not mirrored (``no_mirror``): a carrier's
-  island stands on its starboard side, and mirrored it stands on either side, which took
-  away the one cue that told the development set's real carrier's bow from its stern (with
-  every category mirrored it was read at 114.8-146.2 degrees in three of four measurements,
-  80.1-85 before: benchmarks/results/transfer_earlier/lr5e-4_300+3x250steps_128px_mirror*.md).
+* JPEG: re-encoded at quality U(``jpeg_quality``), probability ``jpeg_p``.
 
-Besides the mirror, the label is kept: a shift of a few percent of the box and a zoom change the
-pose by a fraction of a degree, the approximation Render for CNN's truncation crops make too.
+The label is kept: a shift of a few percent of the box and a zoom change the pose by a
+fraction of a degree, the approximation Render for CNN's truncation crops make too.
 Deterministic in (seed, epoch, index, draw), like every augmentation of the datasets.
 """
 from __future__ import annotations
@@ -56,8 +38,6 @@ class Augmentation:
     noise_sigma: float = 8.0
     jpeg_p: float = 0.3
     jpeg_quality: tuple[int, int] = (30, 90)
-    mirror_p: float = 0.5
-    no_mirror: tuple[str, ...] = ("boat",)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -78,11 +58,6 @@ class Augmentation:
             image.save(buf, format="JPEG", quality=int(rng.integers(*self.jpeg_quality)))
             image = Image.open(io.BytesIO(buf.getvalue())).convert("RGB")
         return image
-
-    def mirrored(self, rng: np.random.Generator, category: str) -> bool:
-        """Whether this draw mirrors the image and its label (after :meth:`__call__`'s draws;
-        never for a category of ``no_mirror``)."""
-        return bool(rng.uniform() < self.mirror_p) and category not in self.no_mirror
 
     def box_jitter(self, image: Image.Image, rng: np.random.Generator) -> Image.Image:
         w, h = image.size

@@ -9,10 +9,8 @@ Every item is a dict:
 Real crops (Pascal3D+): in training, the mirror and 3D pose jitter of
 :mod:`bindelta.data.jitter` (online: a variant per sample and draw, see
 :meth:`Pascal3DCrops.spec`); at test, the ground-truth box crop resized to size x size.
-Rendered images are used as rendered (resized if their size differs), or, in training with
-``augment``, augmented and half of them mirrored with their labels
-(:class:`bindelta.data.augment.Augmentation`); ``cache=True`` keeps them decoded in memory
-after their first read.
+Rendered images are used as rendered (resized if their size differs); ``cache=True``
+keeps them decoded in memory after their first read.
 """
 from __future__ import annotations
 
@@ -28,7 +26,7 @@ from bindelta import CATEGORIES
 from bindelta.data.jitter import (JitterSpec, apply_jitter, paper_grid, pascal3d_box_edges, pascal3d_intrinsics,
                                   sample_jitter)
 from bindelta.data.pascal3d import cad_model
-from bindelta.geometry import flip_rotation, so3_log
+from bindelta.geometry import so3_log
 
 #: draws of one sample within an epoch that get their own augmentation (TrainingSet codes)
 MAX_DRAWS = 1 << 20
@@ -122,7 +120,7 @@ class RenderedImages(Dataset):
     cache: keep each decoded image (uint8) in memory after its first read (each
     DataLoader worker process has its own cache). augment: an
     :class:`bindelta.data.augment.Augmentation` applied per (seed, epoch, index, draw)
-    in training, its mirror to the label too (None: the images and labels as rendered).
+    in training (None: the images as rendered).
     """
 
     def __init__(self, samples, size: int = 224, cache: bool = False, augment=None, seed: int = 0):
@@ -150,13 +148,11 @@ class RenderedImages(Dataset):
 
     def get(self, index: int, epoch: int, draw: int = 0) -> dict:
         s = self.samples[index]
-        image, R = self.image(index), s.rotation
+        image = self.image(index)
         if self.augment is not None:
             rng = np.random.default_rng([self.seed, epoch, index, draw, 1])
             image = self.augment(Image.fromarray(image.numpy().transpose(1, 2, 0)), rng)
-            if self.augment.mirrored(rng, s.category):
-                image, R = image.transpose(Image.FLIP_LEFT_RIGHT), flip_rotation(np.asarray(R, np.float64))
-        return _item(image, R, s.category, False, index)
+        return _item(image, s.rotation, s.category, False, index)
 
 
 class TrainingSet(Dataset):

@@ -1,5 +1,4 @@
-"""data/augment.py: photo-like augmentation of renders, deterministic per draw, the label kept
-but for the mirror, which flips the image and the label together."""
+"""data/augment.py: photo-like augmentation of renders, deterministic per draw, label kept."""
 import numpy as np
 import torch
 from PIL import Image
@@ -47,29 +46,5 @@ def test_rendered_images_are_augmented_only_when_asked(library, tmp_path):
     assert torch.equal(plain.get(0, 0, 0)["image"], plain.get(0, 5, 3)["image"])
     a, b = aug.get(0, 0, 0), aug.get(0, 0, 1)
     assert a["image"].dtype == torch.uint8 and not torch.equal(a["image"], b["image"])
+    assert torch.equal(a["rotation"], plain.get(0, 0, 0)["rotation"])  # the label is kept
     assert torch.equal(aug.get(0, 0, 0)["image"], a["image"])  # deterministic
-    # the label is kept, or mirrored with the image: (a, e, theta) -> (-a, e, -theta)
-    from bindelta.geometry import flip_rotation, rotation_to_viewpoint
-
-    R = plain.get(0, 0, 0)["rotation"].double().numpy()
-    labels = [aug.get(0, 0, d)["rotation"].double().numpy() for d in range(24)]
-    kept = [np.allclose(L, R, atol=1e-6) for L in labels]
-    mirrored = [np.allclose(L, flip_rotation(R), atol=1e-6) for L in labels]
-    assert all(k != m for k, m in zip(kept, mirrored)) and 4 <= sum(mirrored) <= 20
-    a0, e0, t0 = rotation_to_viewpoint(R)[:3]
-    a1, e1, t1 = rotation_to_viewpoint(labels[mirrored.index(True)])[:3]
-    assert abs((a0 + a1 + 180) % 360 - 180) < 1e-3 and abs(e1 - e0) < 1e-3 and abs(t1 + t0) < 1e-3
-    # the mirror alone: the render flipped left-right; mirror_p=0: never mirrored
-    only = RenderedImages(samples, 32, augment=Augmentation(shift=0.0, scale=0.0, colour=0.0, blur_p=0.0, noise_p=0.0,
-                                                            jpeg_p=0.0, mirror_p=1.0), seed=0)
-    assert torch.equal(only.get(1, 0, 0)["image"], plain.get(1, 0, 0)["image"].flip(-1))
-    never = RenderedImages(samples, 32, augment=Augmentation(mirror_p=0.0), seed=0)
-    assert all(torch.equal(never.get(0, 0, d)["rotation"], plain.get(0, 0, 0)["rotation"]) for d in range(12))
-
-
-def test_boats_are_never_mirrored():
-    """A carrier's island stands on one side: boats keep their handedness (no_mirror), the
-    other categories are mirrored about half the time."""
-    aug = Augmentation()
-    assert not any(aug.mirrored(np.random.default_rng(k), "boat") for k in range(40))
-    assert 10 < sum(aug.mirrored(np.random.default_rng(k), "car") for k in range(40)) < 30
