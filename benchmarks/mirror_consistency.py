@@ -53,33 +53,37 @@ def summarise(R: np.ndarray, R_mirror: np.ndarray, R_true: np.ndarray, groups: l
     return out
 
 
-def predict_both(checkpoint: Path, data: Path):
-    """(R, R_mirror, R_true (N, 3, 3), per-render group: the model id in a folder of real models
-    (manifest model ids not of the bundled library), else the category)."""
-    import torch
-    from torch.utils.data import DataLoader
+class _Mirrored:
+    """A test set whose images are flipped left-right (labels as they are)."""
 
-    from bindelta import CATEGORIES
+    def __init__(self, dataset):
+        self.dataset = dataset
+
+    def __len__(self):
+        return len(self.dataset)
+
+    def __getitem__(self, index):
+        item = dict(self.dataset[index])
+        item["image"] = item["image"].flip(-1)
+        return item
+
+
+def predict_both(checkpoint: Path, data: Path):
+    """(R, R_mirror, R_true (N, 3, 3), per-render group: the category for the bundled library's
+    models (many a category), else the model id), by the inference of validation and eval
+    (bindelta.train.validation.predict_all) on the images and on their mirror images."""
+    from bindelta.assets.library import in_library
     from bindelta.evaluate.evaluator import _load_trial, find_trials, test_set
     from bindelta.geometry import flip_rotation
-    from bindelta.train.predict import predict
+    from bindelta.train.validation import predict_all
 
     net, dic, cfg = _load_trial(find_trials(checkpoint)[0], "cpu")
-    net.eval()
     dataset, info, _ = test_set("rendered", data, cfg["size"], models=None, categories=cfg.get("categories"))
-    answers = {False: [], True: []}
-    truth = []
-    with torch.no_grad():
-        for b in DataLoader(dataset, batch_size=64):
-            for flipped in answers:
-                x = b["image"].flip(-1) if flipped else b["image"]
-                out = {k: v.float() for k, v in net(x.contiguous(memory_format=torch.channels_last), b["category"]).items()}
-                answers[flipped].append(predict(net.spec, out, dic)[0].double().numpy())
-            truth.append(b["rotation"].double().numpy())
-    library = all(i["model_id"].startswith(tuple(CATEGORIES)) and i["model_id"][len(i["category"]) + 1:].isdigit()
-                  for i in info)
+    R, R_true, _, _ = predict_all(net, net.spec, dic, dataset)
+    R_on_mirror = predict_all(net, net.spec, dic, _Mirrored(dataset))[0]
+    library = all(i["model"] and in_library(i["model"]) for i in info)
     groups = [i["category"] if library else i["model_id"] for i in info]
-    return (np.concatenate(answers[False]), flip_rotation(np.concatenate(answers[True])), np.concatenate(truth), groups)
+    return R, flip_rotation(R_on_mirror), R_true, groups
 
 
 def write(results: Path, name: str, checkpoint: Path, figures: dict, note: str) -> None:
