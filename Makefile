@@ -133,6 +133,13 @@ TRANSFER_FREEZE := 0
 TRANSFER_INIT_FREEZE :=
 TRANSFER_MODELS := M_G+
 TRANSFER_RESULTS := benchmarks/results
+# every test set is evaluated twice: as the paper predicts (RUN/eval-SET) and with --tta mirror
+# (RUN/eval-SET-mirror: each image and its mirror image pooled, train/predict.py predict_mirrored;
+# boats from the image alone), which the summary's tables give, the image-alone figures beside them.
+# With the run of record's model the pooling took the real-CAD means from 27.66 / 28.36 to 25.54 /
+# 26.01 and gained at all three training seeds (docs/synthetic-to-real.md, "Mirror test-time
+# augmentation"). Empty: the paper's prediction alone.
+TRANSFER_TTA := mirror
 TRANSFER_TRAIN = --preset quick --size $(TRANSFER_SIZE) --rendered-per-category $(TRANSFER_PER_CATEGORY) --lr $(TRANSFER_LR) \
   --freeze-stages $(TRANSFER_FREEZE) $(if $(TRANSFER_INIT_FREEZE),--init-freeze-stages $(TRANSFER_INIT_FREEZE),) \
   --lr-decay 0.3 --workers 0 --cache-images --augment --steps-per-epoch $(TRANSFER_STEPS) --epochs 3 --seed $(TRANSFER_SEED) --resume
@@ -169,12 +176,20 @@ transfer: venv osmesa
 	  for t in $(TRANSFER_REAL_SETS); do if [ -d $(TRANSFER)/test-$$t ]; then \
 	    $(BIN)/bindelta eval --split rendered --root $(TRANSFER)/test-$$t --models all --checkpoint $(TRANSFER)/$$m \
 	      --out $(TRANSFER)/$$m/eval-$$t --overwrite || exit 1; fi; done; \
+	  if [ -n "$(TRANSFER_TTA)" ]; then \
+	    $(BIN)/bindelta eval --split rendered --root $(TRANSFER)/test-library --checkpoint $(TRANSFER)/$$m \
+	      --out $(TRANSFER)/$$m/eval-held-out-library-$(TRANSFER_TTA) --tta $(TRANSFER_TTA) --no-pictures --overwrite || exit 1; \
+	    for t in $(TRANSFER_REAL_SETS); do if [ -d $(TRANSFER)/test-$$t ]; then \
+	      $(BIN)/bindelta eval --split rendered --root $(TRANSFER)/test-$$t --models all --checkpoint $(TRANSFER)/$$m \
+	        --out $(TRANSFER)/$$m/eval-$$t-$(TRANSFER_TTA) --tta $(TRANSFER_TTA) --no-pictures --overwrite || exit 1; fi; done; \
+	  fi; \
 	done
 	@echo "== 5/5 reports beside the best image-independent guess and a random rotation, and the summary"
 	for t in held-out-library $(TRANSFER_REAL_SETS); do if [ -d $(TRANSFER)/$(firstword $(TRANSFER_MODELS))/eval-$$t ]; then \
 	  $(BIN)/bindelta report $(addprefix $(TRANSFER)/,$(TRANSFER_MODELS)) --split $$t --out $(TRANSFER)/report-$$t.md --overwrite \
 	    || exit 1; fi; done
-	$(BIN)/python benchmarks/transfer_summary.py --work $(TRANSFER) --models "$(TRANSFER_MODELS)" --results $(TRANSFER_RESULTS)
+	$(BIN)/python benchmarks/transfer_summary.py --work $(TRANSFER) --models "$(TRANSFER_MODELS)" --results $(TRANSFER_RESULTS) \
+	  $(if $(TRANSFER_TTA),--tta $(TRANSFER_TTA),)
 
 # The suite on TEST_WORKERS processes (pytest-xdist), a test file each at a time (a module's
 # fixtures are built once), the longest files first in tests/conftest.py's order

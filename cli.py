@@ -584,6 +584,8 @@ def eval_(
     models: str = typer.Option("test", help="--split rendered: test (held-out models), train or all."),
     keep_difficult: bool = typer.Option(False, help="pascal-val: keep difficult objects."),
     top_k: int = typer.Option(3, help="Bins with probabilities per prediction (bin models)."),
+    tta: str = typer.Option("none", help="none (the paper's prediction) or mirror: also predict on the image "
+                                         "flipped left-right and pool the two answers (bin models; not for boats)."),
     batch: int = typer.Option(64, help="Batch size."),
     pictures: bool = typer.Option(True, help="Write the PNGs."),
     as_json: bool = typer.Option(False, "--json", help="Print metrics.json to stdout."),
@@ -597,7 +599,7 @@ def eval_(
 
     m = evaluate_run(checkpoint, split, root, out, models=None if models == "all" else models,
                      keep_difficult=keep_difficult, batch=batch, top_k=top_k, device=device, pictures=pictures,
-                     overwrite=overwrite, which=which)
+                     overwrite=overwrite, which=which, tta=tta)
     table = m.pop("table")
     if as_json:
         typer.echo(_json.dumps(m))
@@ -653,6 +655,8 @@ def predict_(
     checkpoint: Path = typer.Option(..., help="Run folder."),
     bbox: Optional[str] = typer.Option(None, help="x1,y1,x2,y2 box of the object (pixels; default the whole image)."),
     top_k: int = typer.Option(3, help="Hypotheses to print (bin models)."),
+    tta: str = typer.Option("none", help="none, or mirror: also predict on the crop flipped left-right and pool "
+                                         "the two answers (bin models; not for boats)."),
     overlay: Optional[Path] = typer.Option(None, help="Write the photo with the CAD model drawn at the predicted pose."),
     as_json: bool = typer.Option(False, "--json", help="Print the prediction as JSON."),
     overwrite: bool = _OVERWRITE,
@@ -664,7 +668,7 @@ def predict_(
     from bindelta.evaluate.predict import predict_image
 
     _image_file("--overlay", overlay, overwrite, inputs=(image,))
-    result = predict_image(image, category, checkpoint, bbox, top_k)
+    result = predict_image(image, category, checkpoint, bbox, top_k, tta=tta)
     if overlay is not None:
         draw_overlay(image, result, overlay)
         _written(overlay)

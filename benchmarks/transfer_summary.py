@@ -21,6 +21,11 @@ Reads what ``make transfer`` evaluated (``WORK/{model}/eval-{set}/metrics.json``
   front above 45) as measured, met or not;
 * the command, the commit, the machine, and the wall time from ``WORK/.started`` (written
   by ``make transfer`` when it began) to the newest evaluation.
+
+With ``--tta mirror`` the tables are those of the evaluations with ``bindelta eval --tta
+mirror`` (``WORK/{model}/eval-{set}-mirror``: each image and its mirror image pooled), and a
+table of the per-category figures without it (the paper's prediction from the image alone)
+stands beside them.
 """
 from __future__ import annotations
 
@@ -61,18 +66,19 @@ def model_paths(data: Path) -> dict:
     return out
 
 
-def summarise_model(work: Path, model: str) -> dict:
+def summarise_model(work: Path, model: str, suffix: str = "") -> dict:
+    """{set: its figures} of RUN/eval-{set}{suffix} (suffix "-mirror": with --tta mirror)."""
     from bindelta.evaluate.report import references, run_training_rotations
 
     run = work / model
     out = {}
     training = run_training_rotations(run)  # read once: every test set's references use it
     for s in SETS:
-        path = run / f"eval-{s}" / "metrics.json"
+        path = run / f"eval-{s}{suffix}" / "metrics.json"
         if not path.is_file():
             continue
         m = json.loads(path.read_text())
-        refs = references(run, s, training)
+        refs = references(run, s + suffix, training)
         out[s] = {"mean": m["mean"], "per_category": m["per_category"], "per_model": m.get("per_model", {}),
                   "references": {k: v["mean"] for k, v in refs.items()}, "written": path.stat().st_mtime}
     return out
@@ -223,8 +229,8 @@ def fmt(v, spec=".1f", pct=False) -> str:
     return f"{100 * v:.0f}%" if pct else format(v, spec)
 
 
-def markdown(model: str, r: dict, paths: dict, work: Path) -> tuple[list[str], dict]:
-    """The tables of one trained model, and the targets as measured."""
+def markdown(model: str, r: dict, paths: dict, work: Path, suffix: str = "") -> tuple[list[str], dict]:
+    """The tables of one trained model (its evaluations RUN/eval-{set}{suffix}), and the targets as measured."""
     from bindelta import CATEGORIES
     from bindelta.evaluate.metrics import SHORT
 
@@ -275,7 +281,7 @@ def markdown(model: str, r: dict, paths: dict, work: Path) -> tuple[list[str], d
                    "mean_met": bool(mp <= TARGET_MEAN and ma <= TARGET_MEAN),
                    "fronted_models_above_45": [m for e, m in worst if e > TARGET_MODEL],
                    "worst_fronted": worst[0] if worst else None}
-        sym = {name: symmetric_mederr(work / model, t) for name, t in (("prior", "real-prior"), ("every azimuth", "real-azimuth"))}
+        sym = {name: symmetric_mederr(work / model, t + suffix) for name, t in (("prior", "real-prior"), ("every azimuth", "real-azimuth"))}
         if any(sym.values()):
             lines += ["", "The symmetric categories with each error taken to the nearest rotation their shape cannot tell "
                       "apart (a bottle: any turn about its axis; a dining table: a half turn): "
@@ -302,34 +308,72 @@ def markdown(model: str, r: dict, paths: dict, work: Path) -> tuple[list[str], d
     return lines, targets
 
 
+def tta_markdown(r: dict, plain: dict, tta: str) -> list[str]:
+    """The figures with ``--tta`` (r) beside those of the image alone (plain), per category
+    and per real model, from the same model's two sets of evaluations."""
+    from bindelta import CATEGORIES
+    from bindelta.evaluate.metrics import SHORT
+
+    sets = [s for s in ("real-prior", "real-azimuth") if s in r and s in plain]
+    if not sets:
+        return []
+    cats = [c for c in CATEGORIES if c in r[sets[0]]["per_category"]]
+    md = [f"### With --tta {tta} and from the image alone", "",
+          f"The same model evaluated twice: with `bindelta eval --tta {tta}` (the tables above) and without it (the "
+          "paper's prediction, from the image alone). MedErr in degrees; the means over the categories the set "
+          "covers.", "",
+          "| | " + " | ".join(SHORT.get(c, c) for c in cats) + " | Mean |", "|---|" + "---|" * (len(cats) + 1)]
+    for s in sets:
+        for name, res in ((f"--tta {tta}", r[s]), ("image alone", plain[s])):
+            vals = [res["per_category"].get(c, {}).get("mederr_deg") for c in cats]
+            mean = sum(v for v in vals if v is not None) / max(1, sum(v is not None for v in vals))
+            md.append(f"| {s.replace('real-', 'real CAD, ').replace('azimuth', 'every azimuth')}, {name} | "
+                      + " | ".join(fmt(v) for v in vals) + f" | {mean:.2f} |")
+    md += ["", "| model | prior, --tta | prior, image alone | every azimuth, --tta | every azimuth, image alone |",
+           "|---|---|---|---|---|"]
+    for mid in sorted(r[sets[0]]["per_model"]):
+        row = [fmt(res[s]["per_model"].get(mid, {}).get("mederr_deg")) for s in sets for res in (r, plain)]
+        md.append(f"| {mid} | " + " | ".join(row) + " |")
+    others = [s for s in ("held-out-library", "real-chair-prior", "real-chair-azimuth") if s in r and s in plain]
+    if others:
+        md += ["", "Mean MedErr with --tta / from the image alone: " + "; ".join(
+            f"{s}: {r[s]['mean']['mederr_deg']:.2f} / {plain[s]['mean']['mederr_deg']:.2f}" for s in others) + "."]
+    return md + [""]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--work", default="runs/transfer")
     ap.add_argument("--models", default="M_G+", help="the trained runs under --work, space-separated")
     ap.add_argument("--results", default=str(HERE / "results"))
+    ap.add_argument("--tta", default="", help="mirror: the tables of the evaluations with bindelta eval --tta "
+                                              "mirror (RUN/eval-SET-mirror), the image-alone figures beside them")
     ap.add_argument("--note", default="", help="a line for the header (e.g. the commit and wall time of a run "
                                                "summarised again later)")
     args = ap.parse_args()
     import torch
 
     work = Path(args.work)
+    suffix = f"-{args.tta}" if args.tta else ""
     results, md = {}, []
     paths = model_paths(work / "test-real-prior")
     newest = 0.0
     for model in args.models.split():
-        r = summarise_model(work, model)
+        r = summarise_model(work, model, suffix)
         if not r:
-            sys.exit(f"{work / model}: no evaluations (run make transfer first)")
-        newest = max([newest] + [v.pop("written") for v in r.values()])
-        lines, targets = markdown(model, r, paths, work)
-        md += lines
+            sys.exit(f"{work / model}: no evaluations{' with --tta ' + args.tta if suffix else ''} "
+                     f"(run make transfer first)")
+        plain = summarise_model(work, model) if suffix else {}
+        newest = max([newest] + [v.pop("written") for v in list(r.values()) + list(plain.values())])
+        lines, targets = markdown(model, r, paths, work, suffix)
+        md += lines + (tta_markdown(r, plain, args.tta) if suffix else [])
         curve = training_curve(work / model)
         if curve:
             md += ["### Training (the main phase, RUN/metrics.jsonl: means over 50 steps)", "",
                    "| main steps from | final geodesic loss (rad) | cross-entropy | lr at the first step |",
                    "|---|---|---|---|"] + [f"| {c['from_step']} | {c['final_geodesic']:.3f} | {c['cross_entropy']:.3f} | "
                                            f"{c['lr']:.2g} |" for c in curve] + [""]
-        flips = {t: flip_analysis(work / model, t) for t in ("held-out-library", "real-prior", "real-azimuth")}
+        flips = {t: flip_analysis(work / model, t + suffix) for t in ("held-out-library", "real-prior", "real-azimuth")}
         md += ["### The flipped predictions (error above 150 degrees)", "",
                "Per category with flips: flips / objects, the true azimuth's quarter of each flip "
                "(front 315-45, right 45-135, back 135-225, left 225-315), and how many flips have a top-3 "
@@ -343,17 +387,18 @@ def main() -> None:
                     md.append(f"| {t} | {c} | {v['flips']} / {v['n']} | {q['front']} | {q['right']} | {q['back']} | "
                               f"{q['left']} | {v['topk_right']} |")
         md.append("")
-        ends = {t: end_analysis(work / model, t, work / f"test-{t}") for t in ("real-prior", "real-azimuth")}
+        ends = {t: end_analysis(work / model, t + suffix, work / f"test-{t}") for t in ("real-prior", "real-azimuth")}
         if any(ends.values()):
             md += ends_markdown(ends)
-        results[model] = {**r, "targets": targets, "flips": flips, "ends": ends, "training_curve": curve}
+        results[model] = {**r, "image_alone": plain or None, "targets": targets, "flips": flips, "ends": ends, "training_curve": curve}
     started = work / ".started"
     seconds = newest - float(started.read_text().strip()) if started.is_file() else None
     machine = (torch.cuda.get_device_name(0) if torch.cuda.is_available()
                else f"{platform.platform()}, {os.cpu_count()} cores, no GPU")
     wall = f"{seconds / 60:.1f} minutes" if seconds is not None else "unknown (no WORK/.started)"
     head = ["# Synthetic to real on every category: make transfer", "",
-            "Command: `make transfer` (then `python benchmarks/transfer_summary.py`)", "",
+            "Command: `make transfer` (then `python benchmarks/transfer_summary.py"
+            + (f" --tta {args.tta}" if args.tta else "") + "`)", "",
             f"Commit: {commit()}", "", f"Machine: {machine}, torch {torch.__version__}", "",
             f"Wall time of make transfer, from its start to the last evaluation: {wall}", ""] \
         + ([args.note, ""] if args.note else [])
@@ -361,7 +406,7 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     (out / "transfer.md").write_text("\n".join(head + md))
     (out / "transfer.json").write_text(json.dumps({"command": "make transfer", "commit": commit(), "machine": machine,
-                                                   "note": args.note,
+                                                   "note": args.note, "tta": args.tta or None,
                                                    "wall_seconds": round(seconds, 1) if seconds else None,
                                                    "results": results}, indent=1) + "\n")
     print("\n".join(head + md))

@@ -41,6 +41,9 @@ class EvaluationFailure(EvaluationError, BindeltaFailure):
 
 #: ``eval --which``: the checkpoint file of a run folder
 WHICH = {"last": "checkpoint.pt", "best": "best.pt"}
+#: ``eval --tta``: none, the paper's prediction from the image; mirror, the image and its
+#: left-right mirror image pooled (bindelta.train.predict.predict_mirrored; not the paper's)
+TTA = ("none", "mirror")
 
 
 def find_trials(run: str | Path, which: str = "last") -> list[Path]:
@@ -122,12 +125,13 @@ def test_set(split: str, root, size: int, models: str = "test", keep_difficult: 
     raise EvaluationError(f"unknown --split {split!r}; use pascal-val or rendered")
 
 
-def run_inference(net, spec, dic, dataset, batch: int = 64, top_k: int = 3, device: str = "cpu"):
+def run_inference(net, spec, dic, dataset, batch: int = 64, top_k: int = 3, device: str = "cpu", tta: str = "none"):
     """(R_pred (N, 3, 3), R_true (N, 3, 3), top-k list or None) over the dataset (the same
-    inference as validation during training: :func:`bindelta.train.validation.predict_all`)."""
+    inference as validation during training: :func:`bindelta.train.validation.predict_all`;
+    ``tta`` one of TTA)."""
     from bindelta.train.validation import predict_all
 
-    R_pred, R_true, _, tops = predict_all(net, spec, dic, dataset, batch, device, top_k)
+    R_pred, R_true, _, tops = predict_all(net, spec, dic, dataset, batch, device, top_k, mirror=tta == "mirror")
     return R_pred, R_true, tops
 
 
@@ -179,18 +183,21 @@ def _write(path: Path, text: str) -> None:
 
 def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_difficult: bool = False,
                  batch: int = 64, top_k: int = 3, device: str | None = None, pictures: bool = True,
-                 overwrite: bool = False, which: str = "last") -> dict:
+                 overwrite: bool = False, which: str = "last", tta: str = "none") -> dict:
     """Evaluate every trial of ``run``; returns the metrics dict (also written to ``out``).
     Each trial's mean line and the test set's left-out counts are logged (INFO).
 
     overwrite: replace files in ``out`` that bindelta did not write (refused otherwise).
-    which: last (checkpoint.pt) or best (best.pt), :func:`find_trials`."""
+    which: last (checkpoint.pt) or best (best.pt), :func:`find_trials`.
+    tta: none (the paper's prediction) or mirror (TTA: the image and its mirror image pooled)."""
     device = device or ("cuda" if torch.cuda.is_available() else "cpu")
     models = None if models == "all" else models
     if batch < 1 or top_k < 1:
         raise EvaluationError(f"--batch and --top-k must be at least 1 (got {batch}, {top_k})")
     if split not in ("pascal-val", "rendered"):
         raise EvaluationError(f"unknown --split {split!r}; use pascal-val or rendered")
+    if tta not in TTA:
+        raise EvaluationError(f"--tta {tta!r}: use {' or '.join(TTA)}")
     if split == "rendered" and root is None:
         raise EvaluationError("--split rendered needs --root DATA (the folder bindelta render wrote)")
     trials = find_trials(run, which)
@@ -202,13 +209,14 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
         net, dic, cfg = _load_trial(trial, device)
         model_name, resolved = cfg["model"], cfg.get("resolved") or {}
         summary, lines, rows, left_out = _evaluate_trial(k, net, dic, cfg, sets, split, root, models,
-                                                         keep_difficult, batch, top_k, device)
+                                                         keep_difficult, batch, top_k, device, tta)
         per_trial.append({"run": str(trial.parent), **summary})
         pred_lines += lines
         gallery_rows = gallery_rows or rows
         log.info("%s: mean MedErr %.2f deg, Acc_pi/6 %.4f on %d %s objects", trial.parent if which == "last" else trial,
                  summary["mean"]["mederr_deg"], summary["mean"]["acc"], len(rows[4]), split)
     metrics, combined = _combine(per_trial, split, model_name, run, resolved, left_out)
+    metrics["tta"] = tta
     _write_results(out, metrics, combined, pred_lines, split, model_name, len(per_trial), left_out)
     metrics["table"] = format_table(*table_rows(combined, metrics["paper"],
                                                 combined["authors_convention"] if split == "pascal-val" else None))
@@ -243,7 +251,7 @@ def _load_trial(trial: Path, device: str):
 
 
 def _evaluate_trial(k: int, net, dic, cfg: dict, sets: dict, split: str, root, models, keep_difficult: bool,
-                    batch: int, top_k: int, device: str) -> tuple[dict, list[str], tuple, dict]:
+                    batch: int, top_k: int, device: str, tta: str = "none") -> tuple[dict, list[str], tuple, dict]:
     """(summary, prediction lines, gallery rows, left-out counts) of trial ``k`` on its test
     set (read into ``sets`` the first time its size and categories are met)."""
     key = (cfg["size"], tuple(cfg.get("categories", CATEGORIES)))
@@ -254,7 +262,7 @@ def _evaluate_trial(k: int, net, dic, cfg: dict, sets: dict, split: str, root, m
     dataset, info, left_out = sets[key]
     if len(dataset) == 0:
         raise EvaluationError(f"no {split} test samples for the checkpoint's categories")
-    R_pred, R_true, tops = run_inference(net, net.spec, dic, dataset, batch, top_k, device)
+    R_pred, R_true, tops = run_inference(net, net.spec, dic, dataset, batch, top_k, device, tta)
     errors = angle_errors_deg(R_pred, R_true)
     cats = [i["category"] for i in info]
     # rendered test sets also per model (the real-CAD development set is read per model)
@@ -294,7 +302,9 @@ def _write_results(out: Path, metrics: dict, combined: dict, pred_lines: list[st
     _write(out / "metrics.json", json.dumps(metrics, indent=1) + "\n")
     header, rows = table_rows(combined, metrics["paper"], combined["authors_convention"] if split == "pascal-val" else None)
     notes = "".join(f"\n{line}.\n" for line in [flip_note(combined)] + left_out_lines(left_out) if line)
-    _write(out / "table.md", f"{model_name} on {split} ({trials} trial(s))\n\n"
+    tta = " with --tta mirror (the image and its mirror image pooled; not the paper's prediction)" \
+        if metrics.get("tta") == "mirror" else ""
+    _write(out / "table.md", f"{model_name} on {split} ({trials} trial(s)){tta}\n\n"
            + format_table(header, rows, markdown=True) + notes)
     buf = io.StringIO()
     csv.writer(buf).writerows([header] + rows)

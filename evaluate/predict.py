@@ -81,14 +81,18 @@ def open_photo(image_path) -> Image.Image:
 
 
 def predict_image(image_path, category: str, checkpoint, bbox: str | None = None, top_k: int = 3,
-                  device: str = "cpu") -> dict:
-    """The prediction as a JSON-able dict."""
+                  device: str = "cpu", tta: str = "none") -> dict:
+    """The prediction as a JSON-able dict. tta: none, or mirror (the crop and its left-right
+    mirror image pooled, :func:`bindelta.train.predict.predict_mirrored`; bin models; a
+    category of MIRROR_ASYMMETRIC keeps the crop's own answer); the top-k stay the crop's."""
     from bindelta.data.datasets import to_tensor
     from bindelta.train.checkpoint import load_model
-    from bindelta.train.predict import predict, top_k_poses
+    from bindelta.train.predict import MIRROR_ASYMMETRIC, predict, predict_mirrored, top_k_poses
 
     if top_k < 1:
         raise PredictInputError(f"--top-k must be at least 1 (got {top_k})")
+    if tta not in ("none", "mirror"):
+        raise PredictInputError(f"--tta {tta!r}: use none or mirror")
     image = open_photo(image_path)
     net, dic, cfg = load_model(checkpoint, device)
     trained = cfg.get("categories", list(CATEGORIES))
@@ -102,14 +106,21 @@ def predict_image(image_path, category: str, checkpoint, bbox: str | None = None
     except Exception as exc:  # noqa: BLE001 - a truncated file fails only when decoded
         raise PredictInputError(f"{image_path}: the image data is damaged ({type(exc).__name__})") from None
     spec = net.spec
+    if tta == "mirror" and spec.head == "regression":
+        raise PredictInputError(f"--tta mirror pools the bins of a bin model's two answers; {spec.name} regresses "
+                                f"one pose (predict without --tta)")
     with torch.no_grad():
-        out = net(to_tensor(crop)[None].to(device), torch.tensor([CATEGORIES.index(category)], device=device))
-        out = {k: v.float() for k, v in out.items()}
-        R, _ = predict(spec, out, dic)
+        x, c = to_tensor(crop)[None].to(device), torch.tensor([CATEGORIES.index(category)], device=device)
+        out = {k: v.float() for k, v in net(x, c).items()}
+        if tta == "mirror":
+            out_mirror = {k: v.float() for k, v in net(x.flip(-1), c).items()}
+            R = predict_mirrored(spec, out, out_mirror, dic, torch.tensor([category not in MIRROR_ASYMMETRIC]))
+        else:
+            R, _ = predict(spec, out, dic)
     R = R[0].double().cpu().numpy()
     a, e, t = (float(v) for v in rotation_to_viewpoint(R))
     result = {"image": str(image_path), "category": category, "model": cfg["model"], "bbox": list(box),
-              "azimuth": a, "elevation": e, "theta": t, "axis_angle": so3_log(R).tolist(), "rotation": R.tolist()}
+              "tta": tta, "azimuth": a, "elevation": e, "theta": t, "axis_angle": so3_log(R).tolist(), "rotation": R.tolist()}
     if spec.head != "regression":
         bins, p, Rk = top_k_poses(spec, out, dic, top_k)
         result["top_k"] = []

@@ -89,6 +89,61 @@ def test_compare_and_bad_eval_input(trained, tmp_path):
     assert out.returncode == 2 and "no checkpoint.pt" in out.stderr
 
 
+def test_eval_and_predict_with_mirror_pooling(trained, tmp_path):
+    """--tta mirror: the image and its mirror image pooled (bin models), said in metrics.json
+    and the table. Pooled, the answer on a mirror image is the mirror of the answer on the
+    image (S R S, exactly: the two pools are mirrors of each other), which neither pass alone
+    is; a regression model and an unknown --tta are refused in one line."""
+    from bindelta.data.rendered import load_rendered
+    from bindelta.evaluate.evaluator import _load_trial, evaluate_run, test_set
+    from bindelta.geometry import flip_rotation
+    from bindelta.train.validation import predict_all
+
+    base, data = trained
+    m = evaluate_run(base / "mp" / "trial-0", "rendered", data, out=tmp_path / "e", pictures=False, tta="mirror")
+    plain = evaluate_run(base / "mp" / "trial-0", "rendered", data, out=tmp_path / "p", pictures=False)
+    assert m["tta"] == "mirror" and plain["tta"] == "none"
+    assert "--tta mirror" in (tmp_path / "e" / "table.md").read_text()
+    lines = [json.loads(l) for l in (tmp_path / "e" / "predictions.jsonl").read_text().splitlines()]
+    plain_lines = [json.loads(l) for l in (tmp_path / "p" / "predictions.jsonl").read_text().splitlines()]
+    assert [l["id"] for l in lines] == [l["id"] for l in plain_lines]
+    assert all(l["top_k"] == p["top_k"] for l, p in zip(lines, plain_lines))  # the image's own hypotheses
+
+    class Mirrored:  # the test set with its images flipped left-right
+        def __init__(self, d):
+            self.d = d
+
+        def __len__(self):
+            return len(self.d)
+
+        def __getitem__(self, i):
+            return {**self.d[i], "image": self.d[i]["image"].flip(-1)}
+
+    net, dic, cfg = _load_trial(base / "mp" / "trial-0" / "checkpoint.pt", "cpu")
+    dataset = test_set("rendered", data, cfg["size"], categories=cfg["categories"])[0]
+    R = predict_all(net, net.spec, dic, dataset, mirror=True)[0]
+    np.testing.assert_allclose(R, [l["rotation"] for l in lines], atol=1e-5)
+    np.testing.assert_allclose(flip_rotation(predict_all(net, net.spec, dic, Mirrored(dataset), mirror=True)[0]), R,
+                               atol=1e-5)
+    alone, alone_mirror = (predict_all(net, net.spec, dic, d)[0] for d in (dataset, Mirrored(dataset)))
+    assert np.abs(flip_rotation(alone_mirror) - alone).max() > 0.1  # the image alone: not mirror-consistent
+    out = run_cli(["eval", "--split", "rendered", "--root", str(data), "--checkpoint", str(base / "rg"),
+                   "--tta", "mirror", "--out", str(tmp_path / "r"), "--no-pictures"])
+    assert out.returncode == 2 and "regresses one pose" in out.stderr and out.stderr.count("\n") == 1
+    out = run_cli(["eval", "--split", "rendered", "--root", str(data), "--checkpoint", str(base / "mp"),
+                   "--tta", "flip", "--out", str(tmp_path / "f"), "--no-pictures"])
+    assert out.returncode == 2 and "--tta 'flip'" in out.stderr
+    s = load_rendered(data, ["car"], models="test")[0]
+    photo = tmp_path / "car.jpg"
+    photo.write_bytes(s.read_image_bytes())
+    out = run_cli(["predict", str(photo), "--category", "car", "--checkpoint", str(base / "mp" / "trial-0"),
+                   "--tta", "mirror", "--json"])
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout)
+    assert r["tta"] == "mirror"
+    np.testing.assert_allclose(g.viewpoint_to_rotation(r["azimuth"], r["elevation"], r["theta"]), r["rotation"], atol=1e-6)
+
+
 def test_predict_with_top_k_and_overlay(trained, tmp_path):
     from bindelta.data.rendered import load_rendered
 

@@ -210,3 +210,48 @@ def test_mixed_batch_loss_is_the_sum_of_the_two_domain_means(dic):
     assert total.item() == pytest.approx(0.01 / 3 + 0.13 / 6, rel=1e-12)
     single, _ = loss_over_domains(MODELS["R_E"], {"y": y}, t, dic, 1.0, torch.tensor([False] * 3))
     assert single.item() == pytest.approx(0.14 / 9, rel=1e-12)  # one domain: one mean
+
+
+def test_fusion_takes_the_pose_both_passes_hold():
+    """fuse_hypotheses: of each pass's top poses, the one with most of the passes' pooled mass
+    near it; a pass split between two ends is settled by the other pass."""
+    from bindelta.train.predict import fuse_hypotheses
+
+    front, back, side = (torch.tensor(rot(v))[None] for v in ([0, 0, 0.05], [0, 0, math.pi - 0.05], [0, 0, 1.5]))
+    poses = torch.cat([front, back, side])[None]  # (1, 3, 3, 3)
+    split = torch.tensor([[0.45, 0.55, 0.0]], dtype=torch.float64)  # alone: the back
+    sure = torch.tensor([[0.9, 0.05, 0.05]], dtype=torch.float64)
+    fused = fuse_hypotheses([(split, poses), (sure, poses)])
+    np.testing.assert_allclose(fused.numpy()[0], front.numpy()[0], atol=1e-12)
+    # two passes that agree give their pose back; a pass alone gives its argmax
+    np.testing.assert_allclose(fuse_hypotheses([(split, poses), (split, poses)]).numpy()[0], back.numpy()[0], atol=1e-12)
+    np.testing.assert_allclose(fuse_hypotheses([(split, poses)]).numpy()[0], back.numpy()[0], atol=1e-12)
+    # a near neighbour pools with a pose: 0.3 at the front and 0.3 at 10 degrees from it beat 0.4 at the back
+    near = torch.cat([front, torch.tensor(rot([0, 0, 0.05 + math.radians(10)]))[None], back])[None]
+    p = torch.tensor([[0.3, 0.3, 0.4]], dtype=torch.float64)
+    assert angle(fuse_hypotheses([(p, near)]).numpy()[0], front.numpy()[0]) < math.radians(11)
+
+
+def test_mirror_pooling_maps_the_mirror_pass_back(dic):
+    """predict_mirrored: the mirror pass's poses are taken back by S R S before pooling, and
+    rows marked not to use the mirror keep the image's own prediction."""
+    from bindelta.geometry import flip_rotation, so3_log
+    from bindelta.train.predict import hypotheses, predict_mirrored
+
+    spec = MODELS["M_G+"]  # its rule: exp(the bin's centre z_k + its delta)
+    out = {"logits": torch.tensor([[0.0, 2.0, 1.9]] * 2, dtype=torch.float64),  # argmax bin 1, bin 2 close
+           "delta": torch.tensor(DELTAS)[None].repeat(2, 1, 1)}
+    p, R = hypotheses(spec, out, dic)
+    assert p.shape == (2, 3) and R.shape == (2, 3, 3, 3)
+    np.testing.assert_allclose(R[0, 1].numpy(), predict(spec, out, dic)[0][0].numpy(), atol=1e-12)
+    # the mirror pass, sure of bin 2, whose bin-2 pose is the mirror image S R_2 S of the image's bin-2 pose
+    R2 = R[0, 2].numpy()
+    d2 = so3_log(flip_rotation(R2)) - Z[2]
+    delta_m = torch.zeros(2, 3, 3, dtype=torch.float64)
+    delta_m[:, 2] = torch.tensor(d2)
+    mirror_out = {"logits": torch.tensor([[0.0, 0.0, 9.0]] * 2, dtype=torch.float64), "delta": delta_m}
+    R_fused = predict_mirrored(spec, out, mirror_out, dic, torch.tensor([True, False]))
+    np.testing.assert_allclose(R_fused.numpy()[0], R2, atol=1e-9)  # pooled: bin 2, which both passes hold
+    np.testing.assert_allclose(R_fused.numpy()[1], R[1, 1].numpy(), atol=1e-12)  # not pooled: the argmax
+    # unmapped, the mirror pass's bin 2 would be S R_2 S, far from both of the image's answers
+    assert angle(flip_rotation(R2), R2) > 0.5

@@ -1,10 +1,14 @@
 """The prediction rule of every model: the argmax bin refined by its delta (one ``refine``
-shared by the single prediction and the top-k hypotheses). Sources in :mod:`bindelta.train.models`.
+shared by the single prediction and the top-k hypotheses), and, as an option of eval and
+predict (``--tta mirror``), the same pooled with the answer on the image's mirror image.
+Sources in :mod:`bindelta.train.models`.
 
 Shapes: B samples, K key poses; ``out`` the network's outputs (``y`` (B, 3); ``logits``
 (B, K); ``delta`` (B, 3) shared or (B, K, 3) per bin); rotations (..., 3, 3).
 """
 from __future__ import annotations
+
+import math
 
 import torch
 
@@ -42,3 +46,79 @@ def top_k_poses(spec: ModelSpec, out: dict, dic: DictionaryTensors, k: int = 3):
     probs = torch.softmax(out["logits"], 1)
     p, bins = probs.topk(min(k, probs.shape[1]), dim=1)
     return bins, p, refine(spec, out, dic, bins)
+
+
+# --------------------------------------------------------------------------- #
+# mirror test-time augmentation (eval / predict --tta mirror; not in the paper)
+# --------------------------------------------------------------------------- #
+#: the categories --tta mirror leaves to the image alone: their objects need not be their own
+#: mirror images. An aircraft carrier's island stands on its starboard side (the library's
+#: carriers too, assets/categories.py), so a carrier's mirror image shows a ship the library
+#: never renders. Chosen on the development set: the real carrier's MedErr with the mirror
+#: fused went from 82.5 / 81.9 to 123.3 / 70.8 (prior / every azimuth, the run of record's
+#: model; docs/synthetic-to-real.md, "Mirror test-time augmentation"). The other 11
+#: categories' CAD frames are mirror-symmetric about x = 0 (geometry.flip_viewpoint).
+MIRROR_ASYMMETRIC = ("boat",)
+
+#: how hypotheses of the two passes are pooled (:func:`fuse_hypotheses`): the kernel width in
+#: degrees, and how many of each pass's most likely bins compete as the answer. Fixed before
+#: the fusion was measured (a bin of the quick preset's K = 16 spans about 50 degrees; 20 is
+#: the width of a bin's delta, well under the 30 degrees of Acc_pi/6); 10 and 30 degrees, and
+#: 5 candidates, were measured after (docs/synthetic-to-real.md) and were not better.
+FUSION_SIGMA_DEG, FUSION_CANDIDATES = 20.0, 3
+
+
+def hypotheses(spec: ModelSpec, out: dict, dic: DictionaryTensors | None) -> tuple[torch.Tensor, torch.Tensor]:
+    """(probabilities (B, n), poses (B, n, 3, 3)): every bin with its refined pose (bin
+    models, n = K), or the one regressed pose with probability 1 (n = 1)."""
+    if spec.head == "regression":
+        R = so3_exp(out["y"])[:, None]
+        return torch.ones(R.shape[:2], dtype=R.dtype, device=R.device), R
+    probs = torch.softmax(out["logits"], 1)
+    bins = torch.arange(probs.shape[1], device=probs.device).expand(len(probs), -1)
+    return probs, refine(spec, out, dic, bins)
+
+
+def _angle(R1: torch.Tensor, R2: torch.Tensor) -> torch.Tensor:
+    """Geodesic angle in radians of (..., 3, 3) pairs (arccos of the trace; a kernel's input,
+    so its loss of digits near 0 and pi does not matter)."""
+    cos = ((R1 * R2).sum((-2, -1)) - 1.0) * 0.5
+    return torch.arccos(cos.clamp(-1.0, 1.0))
+
+
+def fuse_hypotheses(passes: list[tuple[torch.Tensor, torch.Tensor]], sigma_deg: float = FUSION_SIGMA_DEG,
+                    candidates: int = FUSION_CANDIDATES) -> torch.Tensor:
+    """(B, 3, 3): the pose most likely under the passes' pooled answers.
+
+    ``passes``: per forward pass (probabilities (B, n), poses (B, n, 3, 3)), each pass's
+    poses in the same frame. Each pass is a mixture of its poses weighted by their
+    probabilities, smoothed by a Gaussian kernel of ``sigma_deg`` on the geodesic angle; the
+    answer is, of each pass's ``candidates`` most likely poses, the one where the mixtures'
+    sum is highest. Two passes that agree reinforce each other; where they disagree (the
+    front read for the back in one of them), the pose with more of both passes' mass near
+    it wins, which the argmax of either pass alone cannot see."""
+    cands = []
+    for p, R in passes:
+        top = p.topk(min(candidates, p.shape[1]), dim=1).indices
+        cands.append(R[torch.arange(len(p), device=p.device)[:, None], top])
+    cands = torch.cat(cands, 1)  # (B, C, 3, 3)
+    sigma = math.radians(sigma_deg)
+    score = sum((p[:, None] * torch.exp(-0.5 * (_angle(cands[:, :, None], R[:, None]) / sigma) ** 2)).sum(-1)
+                for p, R in passes)  # (B, C)
+    return cands[torch.arange(len(cands), device=cands.device), score.argmax(1)]
+
+
+def predict_mirrored(spec: ModelSpec, out: dict, out_mirror: dict, dic: DictionaryTensors | None,
+                     use_mirror: torch.Tensor) -> torch.Tensor:
+    """(B, 3, 3): the pose from an image and its left-right mirror image (``out_mirror``:
+    the network's outputs on ``image.flip(-1)``), the mirror pass's poses taken back by
+    S R S (geometry.flip_rotation: (a, e, theta) -> (-a, e, -theta)) and the two pooled by
+    :func:`fuse_hypotheses`. Where ``use_mirror`` (B,) is False (MIRROR_ASYMMETRIC), the
+    image's own prediction (:func:`predict`)."""
+    from bindelta.geometry import flip_rotation
+
+    plain = predict(spec, out, dic)[0]
+    p, R = hypotheses(spec, out, dic)
+    pm, Rm = hypotheses(spec, out_mirror, dic)
+    fused = fuse_hypotheses([(p, R), (pm, flip_rotation(Rm.clone()))])
+    return torch.where(use_mirror.to(fused.device)[:, None, None], fused, plain)

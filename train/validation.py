@@ -83,13 +83,22 @@ def validation_set(val: str, rendered, pascal3d, categories, size: int, limit: i
 
 
 @torch.no_grad()
-def predict_all(net, spec, dic, dataset, batch: int = 64, device="cpu", top_k: int = 0):
+def predict_all(net, spec, dic, dataset, batch: int = 64, device="cpu", top_k: int = 0, mirror: bool = False):
     """(R_pred (N, 3, 3), R_true (N, 3, 3), categories (N,), top-k list or None) of the
     network over ``dataset`` in its order (the network in eval mode; its mode and torch's
-    random state are restored, so a validation leaves training exactly as it was)."""
+    random state are restored, so a validation leaves training exactly as it was).
+
+    mirror: also forward each image flipped left-right and pool the two answers
+    (:func:`bindelta.train.predict.predict_mirrored`; bin models; not for the categories of
+    MIRROR_ASYMMETRIC); the top-k hypotheses stay the image's own."""
     from torch.utils.data import DataLoader
 
-    from bindelta.train.predict import predict, top_k_poses
+    from bindelta.train.predict import MIRROR_ASYMMETRIC, predict, predict_mirrored, top_k_poses
+
+    if mirror and spec.head == "regression":
+        raise ValidationError(f"--tta mirror pools the bins of a bin model's two answers; {spec.name} regresses "
+                              f"one pose (evaluate it without --tta)")
+    asymmetric = torch.tensor([c in MIRROR_ASYMMETRIC for c in CATEGORIES])
 
     was_training = net.training
     net.eval()
@@ -97,9 +106,13 @@ def predict_all(net, spec, dic, dataset, batch: int = 64, device="cpu", top_k: i
     preds, truths, cats, tops = [], [], [], []
     try:
         for b in DataLoader(dataset, batch_size=batch, shuffle=False, num_workers=0):
-            out = net(b["image"].to(device).contiguous(memory_format=torch.channels_last), b["category"].to(device))
-            out = {k: v.float() for k, v in out.items()}
-            R, _ = predict(spec, out, dic)
+            images, category = b["image"].to(device), b["category"].to(device)
+            out = _float(net(images.contiguous(memory_format=torch.channels_last), category))
+            if mirror:
+                out_mirror = _float(net(images.flip(-1).contiguous(memory_format=torch.channels_last), category))
+                R = predict_mirrored(spec, out, out_mirror, dic, ~asymmetric[b["category"]])
+            else:
+                R, _ = predict(spec, out, dic)
             preds.append(R.cpu().double().numpy())
             truths.append(b["rotation"].double().numpy())
             cats += [CATEGORIES[int(c)] for c in b["category"]]
@@ -111,6 +124,10 @@ def predict_all(net, spec, dic, dataset, batch: int = 64, device="cpu", top_k: i
         net.train(was_training)
         torch.random.set_rng_state(rng)
     return np.concatenate(preds), np.concatenate(truths), cats, (tops or None)
+
+
+def _float(out: dict) -> dict:
+    return {k: v.float() for k, v in out.items()}
 
 
 def scores(R_pred, R_true, categories) -> dict:
