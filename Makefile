@@ -133,6 +133,9 @@ TRANSFER_FREEZE := 0
 TRANSFER_INIT_FREEZE :=
 TRANSFER_MODELS := M_G+
 TRANSFER_RESULTS := benchmarks/results
+# a main-phase epoch from which the weights of every step are averaged (train --average-from,
+# train/averaging.py: stochastic weight averaging); empty: the last weights, as the paper
+TRANSFER_AVERAGE_FROM :=
 # every test set is evaluated twice: as the paper predicts (RUN/eval-SET) and with --tta mirror
 # (RUN/eval-SET-mirror: each image and its mirror image pooled, train/predict.py predict_mirrored;
 # boats from the image alone), which the summary's tables give, the image-alone figures beside them.
@@ -142,7 +145,8 @@ TRANSFER_RESULTS := benchmarks/results
 TRANSFER_TTA := mirror
 TRANSFER_TRAIN = --preset quick --size $(TRANSFER_SIZE) --rendered-per-category $(TRANSFER_PER_CATEGORY) --lr $(TRANSFER_LR) \
   --freeze-stages $(TRANSFER_FREEZE) $(if $(TRANSFER_INIT_FREEZE),--init-freeze-stages $(TRANSFER_INIT_FREEZE),) \
-  --lr-decay 0.3 --workers 0 --cache-images --augment --steps-per-epoch $(TRANSFER_STEPS) --epochs 3 --seed $(TRANSFER_SEED) --resume
+  --lr-decay 0.3 --workers 0 --cache-images --augment --steps-per-epoch $(TRANSFER_STEPS) --epochs 3 --seed $(TRANSFER_SEED) --resume \
+  $(if $(TRANSFER_AVERAGE_FROM),--average-from $(TRANSFER_AVERAGE_FROM),)
 TRANSFER_BG = $(if $(wildcard $(REFERENCE)/backgrounds),--backgrounds $(REFERENCE)/backgrounds,)
 TRANSFER_TEST = --size $(TRANSFER_SIZE) --shard-size 1000 --workers 2 --seed 1 --crop box $(TRANSFER_BG)
 # the test sets: name, then the render options that make it

@@ -518,6 +518,9 @@ def train(
     lr_decay: Optional[float] = typer.Option(None, help="Learning-rate factor per epoch."),
     lr_ramp: Optional[int] = typer.Option(None, help="Steps over which the learning rate rises linearly at the start "
                                                      "of the main phase (default 0: none, as the paper)."),
+    average_from: Optional[int] = typer.Option(None, help="Average the weights of every step from this main-phase "
+                                                          "epoch on (0 is the first; stochastic weight averaging, "
+                                                          "BatchNorm measured again; default: off, as the paper)."),
     real_per_category: Optional[int] = typer.Option(None, help="Real images per category per batch."),
     rendered_per_category: Optional[int] = typer.Option(None, help="Rendered images per category per batch."),
     workers: Optional[int] = typer.Option(None, help="DataLoader workers (0: load in the training process)."),

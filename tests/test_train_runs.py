@@ -197,3 +197,49 @@ def test_progress_lines_say_the_time_left_and_bad_options_are_one_line(tiny_data
             tiny_config(tmp_path, "C", tiny_data, **kw)
     with pytest.raises(TrainingError, match="--val pascal-val needs --pascal3d"):
         train(tiny_config(tmp_path / "p", "C", tiny_data, val="pascal-val"))
+
+
+def test_weight_average_is_the_mean_of_the_steps_and_resumes(tiny_data, tmp_path, log_lines):
+    """--average-from 1: the mean of the weights after every step of main epoch 1 (6 steps),
+    BatchNorm measured again; a finished run predicts with it, and a run killed while
+    averaging resumes to the same average."""
+    import bindelta.train.trainer as trainer
+    from bindelta.train.checkpoint import load_model
+
+    seen = []
+    real_update = trainer.WeightAverage.update
+
+    def recording(self, net):
+        seen.append({k: v.detach().clone() for k, v in net.state_dict().items() if v.is_floating_point()})
+        real_update(self, net)
+
+    trainer.WeightAverage.update = recording
+    try:
+        a = tiny_config(tmp_path / "a", "M_G+", tiny_data, checkpoint_every=2, average_from=1)
+        train(a)
+    finally:
+        trainer.WeightAverage.update = real_update
+    state = read_checkpoint(tmp_path / "a" / "M_G+")
+    assert state["finished"] and state["average"]["n"] == 6 == len(seen) and state["average"]["bn_batches"] == 50
+    avg = state["average"]["model"]
+    for k in [k for k in seen[0] if "running" not in k]:  # weights: the plain mean of the six steps'
+        torch.testing.assert_close(avg[k], torch.stack([s[k] for s in seen]).mean(0), rtol=1e-5, atol=1e-6, msg=k)
+    bn = next(k for k in avg if k.endswith("running_var"))
+    assert not torch.equal(avg[bn], torch.stack([s[bn] for s in seen]).mean(0))  # measured again, not averaged
+    assert not torch.equal(avg[bn], state["model"][bn])
+    net, _, cfg = load_model(tmp_path / "a" / "M_G+")
+    for k, v in net.state_dict().items():
+        torch.testing.assert_close(v, avg[k], rtol=0, atol=0, msg=k)
+    assert "stochastic weight averaging" in cfg["resolved"]["weights"]
+    lines = [json.loads(l) for l in (tmp_path / "a" / "M_G+" / "metrics.jsonl").read_text().splitlines()]
+    assert any(l.get("weights") == "average" and l["mederr_deg"] >= 0 for l in lines)
+    assert any("the mean of the last 6 steps'" in l for l in log_lines())
+    b = tiny_config(tmp_path / "b", "M_G+", tiny_data, checkpoint_every=2, average_from=1)
+    train(b, stop_after_steps=16)  # the warm-up's 6, main epoch 0's 6, 4 of epoch 1 (a checkpoint after 2)
+    assert read_checkpoint(tmp_path / "b" / "M_G+")["average"]["n"] == 2
+    train(b, resume=True)
+    sb = read_checkpoint(tmp_path / "b" / "M_G+")["average"]["model"]
+    for k in avg:
+        torch.testing.assert_close(avg[k], sb[k], rtol=0, atol=0, msg=k)
+    with pytest.raises(TrainingError, match="--average-from must be a main-phase epoch from 0 to 1"):
+        tiny_config(tmp_path / "c", "M_G+", tiny_data, average_from=2)

@@ -4,8 +4,9 @@
   feature-network registry; ``weights``: where ImageNet weights are looked for (never
   downloaded); ``heads``: the per-category heads;
 - ``losses``: the loss terms (equations 1-12) and the targets from the pose dictionary;
-  ``predict``: the prediction rule of every model;
+  ``predict``: the prediction rule of every model (and --tta mirror's pooling);
 - ``trainer``: TrainConfig, setup, train_one_epoch, validate, train; ``validation``: the
   held-out set, predict_all, scores; ``monitor``: metrics.jsonl, TensorBoard, progress;
-- ``checkpoint``: save, read (weights_only) and load_model.
+- ``checkpoint``: save, read (weights_only) and load_model; ``averaging``: --average-from's
+  weight average (stochastic weight averaging).
 """

@@ -92,6 +92,16 @@ def read_checkpoint(path: str | Path) -> dict:
     return state
 
 
+def network_weights(ck: dict) -> dict:
+    """The weights a checkpoint's network predicts with: a finished run's average of its
+    last steps when it trained with --average-from (:mod:`bindelta.train.averaging`), else
+    its last weights (``model``, which training resumes from)."""
+    average = ck.get("average")
+    if ck.get("finished") and isinstance(average, dict) and isinstance(average.get("model"), dict):
+        return average["model"]
+    return ck["model"]
+
+
 def regression_bounded(resolved: dict) -> bool:
     """Whether a run's regression output is pi tanh(.): every run that records
     ``regression_output`` (all since the authors' bound came in); older runs were linear."""
@@ -122,11 +132,12 @@ def load_model(path: str | Path, device: str = "cpu"):
         cats = list(ck.get("categories") or CATEGORIES)
         net = PoseNet(spec, K=dic.centres.shape[0] if dic is not None else None, backbone=cfg["backbone"],
                       categories=cats, bounded=regression_bounded(ck.get("resolved") or {}))
-        net.load_state_dict(ck["model"])
+        weights = network_weights(ck)
+        net.load_state_dict(weights)
     except (KeyError, ValueError, RuntimeError, TypeError, AttributeError, BindeltaError) as exc:
         raise CheckpointError(f"{path}: checkpoint does not fit this bindelta ({type(exc).__name__}: "
                               f"{str(exc).splitlines()[0][:200] if str(exc) else 'missing entries'})") from None
-    bad = [k for k, v in ck["model"].items() if torch.is_tensor(v) and v.is_floating_point()
+    bad = [k for k, v in weights.items() if torch.is_tensor(v) and v.is_floating_point()
            and not bool(torch.isfinite(v).all())]
     if bad:
         raise CheckpointError(f"{path}: {len(bad)} weight tensors are not finite (first: {bad[0]}); this network "

@@ -50,6 +50,7 @@ import torch
 
 from bindelta import CATEGORIES, package_versions
 from bindelta.errors import LIMIT_ERRNOS, BindeltaError, BindeltaFailure, FolderLock, write_failure
+from bindelta.train.averaging import BN_BATCHES, WeightAverage
 from bindelta.train.checkpoint import (CheckpointCorrupt, CheckpointError, read_checkpoint, regression_bounded,
                                        save_checkpoint)
 from bindelta.train.losses import DictionaryTensors, RegressionWeight, loss_over_domains, make_targets
@@ -131,6 +132,9 @@ class TrainConfig:
     each epoch (and every ``val_every`` steps; 0: at epoch ends only) on at most
     ``val_limit`` objects a category (:mod:`bindelta.train.validation`). tensorboard:
     write ``RUN/tb/`` when tensorboard is installed (:mod:`bindelta.train.monitor`).
+    average_from: the main-phase epoch (0 the first) from which the weights of every step are
+    averaged, the run's network then the average (:mod:`bindelta.train.averaging`); None,
+    both presets' value: the last weights, as the paper.
     """
 
     model: str
@@ -150,6 +154,7 @@ class TrainConfig:
     lr: float = 1e-3
     lr_decay: float = 0.3
     lr_ramp: int = 0
+    average_from: int | None = None
     alpha: float | str | None = None
     kmeans: int | None = None
     gamma: float = 10.0
@@ -202,6 +207,8 @@ class TrainConfig:
              f"--steps-per-epoch must be at least 1 (got {self.steps_per_epoch})"),
             (self.init_steps is None or self.init_steps >= 1, f"--init-steps must be at least 1 (got {self.init_steps})"),
             (isinstance(self.lr_ramp, int) and self.lr_ramp >= 0, f"--lr-ramp must be 0 or more steps (got {self.lr_ramp})"),
+            (self.average_from is None or (isinstance(self.average_from, int) and 0 <= self.average_from < self.epochs),
+             f"--average-from must be a main-phase epoch from 0 to {self.epochs - 1} (got {self.average_from})"),
             (_finite(self.lr) and self.lr > 0, f"--lr must be a positive number (got {self.lr})"),
             (_finite(self.lr_decay) and 0 < self.lr_decay <= 1, f"--lr-decay must be in (0, 1] (got {self.lr_decay})"),
             (self.alpha is None or self.alpha == "adaptive" or (_finite(self.alpha) and self.alpha >= 0),
@@ -235,6 +242,9 @@ class TrainConfig:
         for ok, message in rules:
             if not ok:
                 raise TrainingError(message)
+        self._check_device()
+
+    def _check_device(self) -> None:
         if self.device:
             try:
                 device = torch.device(self.device)
@@ -371,6 +381,7 @@ class Run:
     val_set: torch.utils.data.Dataset | None = None
     val_name: str | None = None
     best: dict | None = None  # the best validation so far: {mederr_deg, acc, phase, epoch, step}
+    average: WeightAverage | None = None  # --average-from: the running mean of the weights
 
     def say(self, msg: str, level: int = logging.INFO) -> None:
         """A line of the run's log (rank 0's only)."""
@@ -435,6 +446,9 @@ def resolved_settings(cfg: TrainConfig, sampler, dataset, K, weights, present, r
             "dictionary_poses": ("rendered" if len(dataset.rendered) else "real") if K else None,
             "rendered_only": bool(cfg.rendered_only),
             "regression_output": "pi tanh per component" if spec.head == "regression" else None,
+            "weights": ("the last step's" if cfg.average_from is None else
+                        f"the mean of every step's from main epoch {cfg.average_from} on, BatchNorm measured again "
+                        f"on {BN_BATCHES} training batches (stochastic weight averaging)"),
             "lr_schedule": f"{cfg.lr:g} x {cfg.lr_decay:g}^epoch in the main phase"
                             + (f" (rising linearly over its first {cfg.lr_ramp} steps)" if cfg.lr_ramp else "")
                             + f", {cfg.lr:g} in the warm-up"}
@@ -500,9 +514,10 @@ def setup(cfg: TrainConfig, state: dict | None) -> Run:
         _say(rank, f"--workers {cfg.workers}: this machine has {workers} CPUs; using {workers}", logging.WARNING)
     loader = make_loader(dataset, sampler, workers=workers, pin_memory=cuda)
     val_set, val_name = _validation(cfg, present) if rank == 0 else (None, None)
+    average = WeightAverage(net, state["average"]) if state is not None and state.get("average") else None
     return Run(cfg, Path(cfg.out), net, model, optimizer, loader, sampler, dic, dictionary, device, rank, world,
                run_phases, resolved, domains=bool(len(dataset.real) and len(dataset.rendered)),
-               val_set=val_set, val_name=val_name, best=(state or {}).get("best_val"))
+               val_set=val_set, val_name=val_name, best=(state or {}).get("best_val"), average=average)
 
 
 def _wrap(net: PoseNet, device: torch.device, world: int) -> torch.nn.Module:
@@ -671,6 +686,7 @@ def _state(run: Run, phase: int, epoch: int, step: int, weight: RegressionWeight
             "step_in_epoch": step, "weight_s": weight.s if weight is not None else 0.0, "config": asdict(run.cfg),
             "resolved": run.resolved, "dictionary": dic, "versions": package_versions("torch", "torchvision", "timm"),
             "finished": bool(finished), "best_val": run.best,
+            "average": run.average.state_dict() if run.average is not None else None,
             "categories": list(run.net.categories)}
 
 
@@ -712,6 +728,9 @@ def train_one_epoch(run: Run, p_index: int, epoch: int, start_step: int, weight:
         for g in run.optimizer.param_groups:
             g["lr"] = _lr(cfg, phase, epoch, step)
         value, parts, images = _train_step(run, phase, batch, weight, f"at epoch {epoch} step {step}")
+        if cfg.average_from is not None and phase.name == "main" and epoch >= cfg.average_from:
+            run.average = run.average or WeightAverage(run.net)
+            run.average.update(run.net)
         losses.append(value)
         run.steps_done += 1
         if stop_after_steps is not None and run.steps_done >= stop_after_steps:
@@ -732,16 +751,44 @@ def train_one_epoch(run: Run, p_index: int, epoch: int, start_step: int, weight:
     return True
 
 
+def _forward(run: Run, net: torch.nn.Module, batch: dict, sl: slice):
+    """(the outputs of ``net`` on this rank's share ``sl`` of ``batch``, its images, its
+    domains): real and rendered images in two passes when the batch holds both
+    (:meth:`PoseNet.forward`; domains the per-image real flags, else None)."""
+    images = batch["image"][sl].to(run.device, non_blocking=True).contiguous(memory_format=torch.channels_last)
+    domains = batch["real"][sl].to(run.device) if run.domains else None
+    return net(images, batch["category"][sl].to(run.device), domains), images, domains
+
+
+def finish_average(run: Run) -> None:
+    """The averaged network's BatchNorm statistics measured again on BN_BATCHES training
+    batches (the main phase's last epoch's first ones), with a line and a validation of it."""
+    if run.average is None:
+        return
+    run.sampler.batches = BN_BATCHES
+    sl = slice(run.rank, None, run.world)
+    run.average.update_batchnorm(iter(run.loader), lambda net, batch: _forward(run, net, batch, sl))
+    run.say(f"weights: the mean of the last {run.average.n} steps', BatchNorm measured again on "
+            f"{run.average.bn_batches} batches; the run's network is that mean")
+    if run.rank == 0 and run.val_set is not None:
+        t0 = time.perf_counter()
+        R_pred, R_true, cats, _ = predict_all(run.average.net, run.phases[-1].spec, run.dic, run.val_set, 64, run.device)
+        result = scores(R_pred, R_true, cats)
+        if run.log:  # a metrics line of its own ("weights": "average"), not a candidate for best.pt
+            run.log.validation({"val": run.val_name, "weights": "average", "steps_averaged": run.average.n,
+                                "n": len(cats), **result["mean"], "per_category": result["per_category"],
+                                "seconds": round(time.perf_counter() - t0, 2), "best": False},
+                               run.total_steps - 1, None)
+
+
 def _train_step(run: Run, phase: Phase, batch: dict, weight: RegressionWeight | None, where: str):
     """One optimiser step of ``phase`` on this rank's share of ``batch``: (loss, its terms,
     images). A loss or gradient that is not finite stops the run (TrainingFailure, ``where``
     in its line) before the weights change."""
     pspec = phase.spec
     sl = slice(run.rank, None, run.world)
-    images = batch["image"][sl].to(run.device, non_blocking=True).contiguous(memory_format=torch.channels_last)
-    domains = batch["real"][sl].to(run.device) if run.domains else None  # real and rendered: two passes
     with torch.autocast(run.device.type, dtype=torch.bfloat16, enabled=run.device.type == "cuda"):
-        outputs = run.model(images, batch["category"][sl].to(run.device), domains)
+        outputs, images, domains = _forward(run, run.model, batch, sl)
     t = make_targets(batch["rotation"][sl].to(run.device), batch["axis_angle"][sl].to(run.device), run.dic)
     total, parts = loss_over_domains(pspec, outputs, t, run.dic, weight if weight is not None else pspec.alpha,
                                      domains)
@@ -910,6 +957,8 @@ def _train_locked(cfg: TrainConfig, out: Path, resume: bool, stop_after_steps) -
                     return out / "checkpoint.pt"
                 validate(run, p_index, epoch, phase.steps, weight)
                 last = p_index == len(run.phases) - 1 and epoch + 1 == phase.epochs
+                if last:
+                    finish_average(run)
                 nxt = (p_index, epoch + 1, 0) if epoch + 1 < phase.epochs else (p_index + 1, 0, 0)
                 _checkpoint(run, *nxt, weight=weight, finished=last)
         return out / "checkpoint.pt"
