@@ -83,12 +83,14 @@ def test_the_mirror_benchmark_compares_each_answer_with_its_mirror_images(tmp_pa
     answer = np.stack([viewpoint_to_rotation(a, 10.0, 0.0) for a in (30.0, 60.0, 270.0, 122.0)])  # one flip
     # the mirror images' answers (in the mirror image's own frame): right, right, right, wrong end
     on_mirror = np.stack([viewpoint_to_rotation(-a, 10.0, 0.0) for a in (30.0, 60.0, 90.0, 302.0)])
-    figures = mirror_consistency.summarise(answer, flip_rotation(on_mirror), true, ["car", "car", "bus", "bus"])
+    pooled = np.stack([viewpoint_to_rotation(a, 10.0, 0.0) for a in (30.0, 60.0, 90.0, 302.0)])  # one flip left
+    figures = mirror_consistency.summarise(answer, flip_rotation(on_mirror), true, ["car", "car", "bus", "bus"], pooled)
     assert figures["car"] == pytest.approx({"n": 2, "mederr_deg": 0.0, "mederr_mirror_deg": 0.0, "flip": 0.0,
-                                            "flip_mirror": 0.0, "disagree": 0.0}, abs=1e-4)
+                                            "flip_mirror": 0.0, "disagree": 0.0, "mederr_pooled_deg": 0.0,
+                                            "flip_pooled": 0.0}, abs=1e-4)
     bus = figures["bus"]
-    assert bus["flip"] == 0.5 and bus["flip_mirror"] == 0.5 and bus["disagree"] == 1.0
+    assert bus["flip"] == 0.5 and bus["flip_mirror"] == 0.5 and bus["disagree"] == 1.0 and bus["flip_pooled"] == 0.5
     mirror_consistency.write(tmp_path, "mc", Path("runs/x/M_G+"), {"runs/x/test-library": figures}, "a note")
     md = (tmp_path / "mc.md").read_text()
-    assert "| car | 2 | 0.0 | 0% | 0.0 | 0% | 0% |" in md and "| bus | 2 |" in md and "a note" in md
+    assert "| car | 2 | 0.0 | 0% | 0.0 | 0% | 0% | 0.0 | 0% |" in md and "| bus | 2 |" in md and "a note" in md
     assert json.loads((tmp_path / "mc.json").read_text())["per_folder"]["runs/x/test-library"]["bus"]["disagree"] == 1.0

@@ -94,6 +94,7 @@ def test_eval_and_predict_with_mirror_pooling(trained, tmp_path):
     and the table. Pooled, the answer on a mirror image is the mirror of the answer on the
     image (S R S, exactly: the two pools are mirrors of each other), which neither pass alone
     is; a regression model and an unknown --tta are refused in one line."""
+    from bindelta import CATEGORIES
     from bindelta.data.rendered import load_rendered
     from bindelta.evaluate.evaluator import _load_trial, evaluate_run, test_set
     from bindelta.geometry import flip_rotation
@@ -127,6 +128,11 @@ def test_eval_and_predict_with_mirror_pooling(trained, tmp_path):
                                atol=1e-5)
     alone, alone_mirror = (predict_all(net, net.spec, dic, d)[0] for d in (dataset, Mirrored(dataset)))
     assert np.abs(flip_rotation(alone_mirror) - alone).max() > 0.1  # the image alone: not mirror-consistent
+    # a category left to the image alone (as eval leaves boats) keeps the image's own answers
+    cars = np.array([CATEGORIES[int(dataset[i]["category"])] == "car" for i in range(len(dataset))])
+    kept = predict_all(net, net.spec, dic, dataset, mirror=True, mirror_asymmetric=("car",))[0]
+    np.testing.assert_allclose(kept[cars], alone[cars], atol=1e-6)
+    np.testing.assert_allclose(kept[~cars], R[~cars], atol=1e-6)
     out = run_cli(["eval", "--split", "rendered", "--root", str(data), "--checkpoint", str(base / "rg"),
                    "--tta", "mirror", "--out", str(tmp_path / "r"), "--no-pictures"])
     assert out.returncode == 2 and "regresses one pose" in out.stderr and out.stderr.count("\n") == 1

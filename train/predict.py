@@ -56,15 +56,15 @@ def top_k_poses(spec: ModelSpec, out: dict, dic: DictionaryTensors, k: int = 3):
 #: carriers too, assets/categories.py), so a carrier's mirror image shows a ship the library
 #: never renders. Chosen on the development set: the real carrier's MedErr with the mirror
 #: fused went from 82.5 / 81.9 to 123.3 / 70.8 (prior / every azimuth, the run of record's
-#: model; docs/synthetic-to-real.md, "Mirror test-time augmentation"). The other 11
+#: model; benchmarks/results/mirror_consistency.md, its "pooled" column). The other 11
 #: categories' CAD frames are mirror-symmetric about x = 0 (geometry.flip_viewpoint).
 MIRROR_ASYMMETRIC = ("boat",)
 
 #: how hypotheses of the two passes are pooled (:func:`fuse_hypotheses`): the kernel width in
-#: degrees, and how many of each pass's most likely bins compete as the answer. Fixed before
-#: the fusion was measured (a bin of the quick preset's K = 16 spans about 50 degrees; 20 is
-#: the width of a bin's delta, well under the 30 degrees of Acc_pi/6); 10 and 30 degrees, and
-#: 5 candidates, were measured after (docs/synthetic-to-real.md) and were not better.
+#: degrees, and how many of each pass's most likely bins compete as the answer. Set before the
+#: pooling was first measured and not tuned since: 20 degrees is under the 30 of Acc_pi/6 and
+#: under the spacing of the quick preset's 16 key poses, so that two passes pool only poses
+#: that are the same answer; 3 is eval's --top-k.
 FUSION_SIGMA_DEG, FUSION_CANDIDATES = 20.0, 3
 
 

@@ -83,14 +83,16 @@ def validation_set(val: str, rendered, pascal3d, categories, size: int, limit: i
 
 
 @torch.no_grad()
-def predict_all(net, spec, dic, dataset, batch: int = 64, device="cpu", top_k: int = 0, mirror: bool = False):
+def predict_all(net, spec, dic, dataset, batch: int = 64, device="cpu", top_k: int = 0, mirror: bool = False,
+                mirror_asymmetric: tuple[str, ...] | None = None):
     """(R_pred (N, 3, 3), R_true (N, 3, 3), categories (N,), top-k list or None) of the
     network over ``dataset`` in its order (the network in eval mode; its mode and torch's
     random state are restored, so a validation leaves training exactly as it was).
 
     mirror: also forward each image flipped left-right and pool the two answers
     (:func:`bindelta.train.predict.predict_mirrored`; bin models; not for the categories of
-    MIRROR_ASYMMETRIC); the top-k hypotheses stay the image's own."""
+    MIRROR_ASYMMETRIC, or ``mirror_asymmetric`` when given); the top-k hypotheses stay the
+    image's own."""
     from torch.utils.data import DataLoader
 
     from bindelta.train.predict import MIRROR_ASYMMETRIC, predict, predict_mirrored, top_k_poses
@@ -98,7 +100,8 @@ def predict_all(net, spec, dic, dataset, batch: int = 64, device="cpu", top_k: i
     if mirror and spec.head == "regression":
         raise ValidationError(f"--tta mirror pools the bins of a bin model's two answers; {spec.name} regresses "
                               f"one pose (evaluate it without --tta)")
-    asymmetric = torch.tensor([c in MIRROR_ASYMMETRIC for c in CATEGORIES])
+    left_alone = MIRROR_ASYMMETRIC if mirror_asymmetric is None else mirror_asymmetric
+    asymmetric = torch.tensor([c in left_alone for c in CATEGORIES])
 
     was_training = net.training
     net.eval()
