@@ -151,6 +151,21 @@ def read_training_log(run: Path) -> tuple[list[dict], list[dict]]:
     return rows, [seen[k] for k in sorted(seen)]
 
 
+def _average_validations(run) -> list[dict]:
+    """RUN/metrics.jsonl's validations of --average-from's averaged weights (``val_average``)."""
+    import json
+
+    path = Path(run) / "metrics.jsonl"
+    out = []
+    for line in path.read_text().splitlines() if path.is_file() else []:
+        if '"val_average"' in line:
+            try:
+                out.append(json.loads(line))
+            except ValueError:
+                continue  # a line cut short by a kill
+    return out
+
+
 def _trailing_mean(y: np.ndarray, segment: np.ndarray, k: int) -> np.ndarray:
     """The mean of each value and up to k - 1 before it within its segment (a phase),
     NaN where the term is absent: a loss curve smoothed without mixing phases (cumulative
@@ -198,6 +213,9 @@ def training_figure(runs: dict, path: Path) -> Path | None:
         if vals:
             bottom.plot([v["global_step"] for v in vals], [v["mederr_deg"] for v in vals], "o-", ms=4,
                         label=f"{name} ({vals[-1]['val']})")
+        for v in _average_validations(runs[name]):  # train --average-from: the averaged weights, a star
+            bottom.plot([v["global_step"]], [v["mederr_deg"]], "*", ms=11,
+                        label=f"{name}, the mean of the last {v['steps_averaged']} steps' weights")
         warm = [r["global_step"] for r in steps if r.get("phase") == "init"]
         if warm:
             for ax in (top, bottom):

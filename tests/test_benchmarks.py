@@ -94,3 +94,24 @@ def test_the_mirror_benchmark_compares_each_answer_with_its_mirror_images(tmp_pa
     md = (tmp_path / "mc.md").read_text()
     assert "| car | 2 | 0.0 | 0% | 0.0 | 0% | 0% | 0.0 | 0% |" in md and "| bus | 2 |" in md and "a note" in md
     assert json.loads((tmp_path / "mc.json").read_text())["per_folder"]["runs/x/test-library"]["bus"]["disagree"] == 1.0
+
+
+def test_the_transfer_summary_sets_the_pooled_figures_beside_the_image_alone():
+    """benchmarks/transfer_summary.py --tta mirror: per category and per real model, the figures
+    with --tta beside those of the image alone, the means over the categories the set covers."""
+    import transfer_summary
+
+    def result(car, chair, coupe):
+        per = {"car": {"mederr_deg": car}, "chair": {"mederr_deg": chair}}
+        return {"per_category": per, "per_model": {"car_x_coupe": {"mederr_deg": coupe}}, "mean": {"mederr_deg": 0.0}}
+
+    pooled = {"real-prior": result(10.0, 20.0, 30.0), "real-azimuth": result(12.0, 22.0, 32.0),
+              "held-out-library": {"mean": {"mederr_deg": 9.5}}}
+    alone = {"real-prior": result(14.0, 26.0, 150.0), "real-azimuth": result(16.0, 28.0, 40.0),
+             "held-out-library": {"mean": {"mederr_deg": 11.25}}}
+    md = "\n".join(transfer_summary.tta_markdown(pooled, alone, "mirror"))
+    assert "| real CAD, prior, --tta mirror | 10.0 | 20.0 | 15.00 |" in md
+    assert "| real CAD, every azimuth, image alone | 16.0 | 28.0 | 22.00 |" in md
+    assert "| car_x_coupe | 30.0 | 150.0 | 32.0 | 40.0 |" in md
+    assert "held-out-library: 9.50 / 11.25" in md
+    assert transfer_summary.tta_markdown(pooled, {}, "mirror") == []

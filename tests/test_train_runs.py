@@ -232,7 +232,11 @@ def test_weight_average_is_the_mean_of_the_steps_and_resumes(tiny_data, tmp_path
         torch.testing.assert_close(v, avg[k], rtol=0, atol=0, msg=k)
     assert "stochastic weight averaging" in cfg["resolved"]["weights"]
     lines = [json.loads(l) for l in (tmp_path / "a" / "M_G+" / "metrics.jsonl").read_text().splitlines()]
-    assert any(l.get("weights") == "average" and l["mederr_deg"] >= 0 for l in lines)
+    assert any(l.get("val_average") == "rendered" and l["steps_averaged"] == 6 and l["mederr_deg"] >= 0 for l in lines)
+    from bindelta.evaluate.plots import read_training_log, training_figure
+
+    assert all("val_average" not in v for v in read_training_log(tmp_path / "a" / "M_G+")[1])
+    assert training_figure({"M_G+": tmp_path / "a" / "M_G+"}, tmp_path / "t.png")  # the curves read it
     assert any("the mean of the last 6 steps'" in l for l in log_lines())
     b = tiny_config(tmp_path / "b", "M_G+", tiny_data, checkpoint_every=2, average_from=1)
     train(b, stop_after_steps=16)  # the warm-up's 6, main epoch 0's 6, 4 of epoch 1 (a checkpoint after 2)

@@ -131,6 +131,19 @@ class RunLog:
                 self.tb.add_image("val/poses", grid, global_step, dataformats="HWC")  # thick: predicted, thin: true
             self.tb.flush()
 
+    def average_validation(self, record: dict) -> None:
+        """The validation of --average-from's averaged weights after the last epoch: its own
+        metrics line (key ``val_average``, so that the curve of the last weights' validations
+        stays as it is), a printed line and a TensorBoard scalar."""
+        self.metrics.write(json.dumps(record) + "\n")
+        self.metrics.flush()
+        log.info("  validation of the mean of the last %d steps' weights on %s (%d objects): mean MedErr %.2f deg, "
+                 "Acc_pi/6 %.3f", record["steps_averaged"], record["val_average"], record["n"], record["mederr_deg"],
+                 record["acc"])
+        if self.tb is not None:
+            self.tb.add_scalar("val/mederr_deg_averaged_weights", record["mederr_deg"], record["global_step"])
+            self.tb.flush()
+
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()

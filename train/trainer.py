@@ -774,11 +774,11 @@ def finish_average(run: Run) -> None:
         t0 = time.perf_counter()
         R_pred, R_true, cats, _ = predict_all(run.average.net, run.phases[-1].spec, run.dic, run.val_set, 64, run.device)
         result = scores(R_pred, R_true, cats)
-        if run.log:  # a metrics line of its own ("weights": "average"), not a candidate for best.pt
-            run.log.validation({"val": run.val_name, "weights": "average", "steps_averaged": run.average.n,
-                                "n": len(cats), **result["mean"], "per_category": result["per_category"],
-                                "seconds": round(time.perf_counter() - t0, 2), "best": False},
-                               run.total_steps - 1, None)
+        if run.log:  # a metrics line of its own (val_average), not a candidate for best.pt
+            run.log.average_validation({"val_average": run.val_name, "steps_averaged": run.average.n,
+                                        "global_step": run.total_steps - 1, "n": len(cats), **result["mean"],
+                                        "per_category": result["per_category"],
+                                        "seconds": round(time.perf_counter() - t0, 2)})
 
 
 def _train_step(run: Run, phase: Phase, batch: dict, weight: RegressionWeight | None, where: str):
