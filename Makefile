@@ -134,7 +134,10 @@ TRANSFER_INIT_FREEZE :=
 TRANSFER_MODELS := M_G+
 TRANSFER_RESULTS := benchmarks/results
 # a main-phase epoch from which the weights of every step are averaged (train --average-from,
-# train/averaging.py: stochastic weight averaging); empty: the last weights, as the paper
+# train/averaging.py: stochastic weight averaging); empty: the last weights, as the paper. 1 was
+# not adopted: over training seeds 0 and 1 its four real-CAD means averaged 31.8 from the image
+# alone (27.4 with --tta mirror) against 29.2 (26.0), and its held-out validation was worse at
+# both (benchmarks/results/transfer_earlier/average_from1{,_seed1}.md, docs/synthetic-to-real.md)
 TRANSFER_AVERAGE_FROM :=
 # every test set is evaluated twice: as the paper predicts (RUN/eval-SET) and with --tta mirror
 # (RUN/eval-SET-mirror: each image and its mirror image pooled, train/predict.py predict_mirrored;

@@ -54,9 +54,11 @@ def top_k_poses(spec: ModelSpec, out: dict, dic: DictionaryTensors, k: int = 3):
 #: the categories --tta mirror leaves to the image alone: their objects need not be their own
 #: mirror images. An aircraft carrier's island stands on its starboard side (the library's
 #: carriers too, assets/categories.py), so a carrier's mirror image shows a ship the library
-#: never renders. Chosen on the development set: the real carrier's MedErr with the mirror
-#: fused went from 82.5 / 81.9 to 123.3 / 70.8 (prior / every azimuth, the run of record's
-#: model; benchmarks/results/mirror_consistency.md, its "pooled" column). The other 11
+#: never renders. Chosen on the development set's one boat: with make transfer's recipe at
+#: training seeds 0-2 the real carrier's mirror images read at 104.9-126.8 degrees against
+#: 57.9-117.9 for its images, and pooled over every category the carrier read worse in 4 of
+#: its 6 figures (benchmarks/results/mirror_consistency{,_seed1,_seed2}.md, the "pooled"
+#: column; docs/synthetic-to-real.md, "Mirror test-time augmentation"). The other 11
 #: categories' CAD frames are mirror-symmetric about x = 0 (geometry.flip_viewpoint).
 MIRROR_ASYMMETRIC = ("boat",)
 
