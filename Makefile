@@ -177,20 +177,14 @@ transfer: venv osmesa
 	    $$(case $$m in M_G*) echo --init-steps $(TRANSFER_INIT) --lr-ramp $(TRANSFER_RAMP);; esac) || exit 1; \
 	done
 	@echo "== 4/5 evaluate on every test set"
-	for m in $(TRANSFER_MODELS); do \
+	for m in $(TRANSFER_MODELS); do for tta in none $(TRANSFER_TTA); do \
+	  if [ $$tta = none ]; then sfx=; pics=; else sfx=-$$tta; pics=--no-pictures; fi; \
 	  $(BIN)/bindelta eval --split rendered --root $(TRANSFER)/test-library --checkpoint $(TRANSFER)/$$m \
-	    --out $(TRANSFER)/$$m/eval-held-out-library --overwrite || exit 1; \
+	    --out $(TRANSFER)/$$m/eval-held-out-library$$sfx --tta $$tta $$pics --overwrite || exit 1; \
 	  for t in $(TRANSFER_REAL_SETS); do if [ -d $(TRANSFER)/test-$$t ]; then \
 	    $(BIN)/bindelta eval --split rendered --root $(TRANSFER)/test-$$t --models all --checkpoint $(TRANSFER)/$$m \
-	      --out $(TRANSFER)/$$m/eval-$$t --overwrite || exit 1; fi; done; \
-	  if [ -n "$(TRANSFER_TTA)" ]; then \
-	    $(BIN)/bindelta eval --split rendered --root $(TRANSFER)/test-library --checkpoint $(TRANSFER)/$$m \
-	      --out $(TRANSFER)/$$m/eval-held-out-library-$(TRANSFER_TTA) --tta $(TRANSFER_TTA) --no-pictures --overwrite || exit 1; \
-	    for t in $(TRANSFER_REAL_SETS); do if [ -d $(TRANSFER)/test-$$t ]; then \
-	      $(BIN)/bindelta eval --split rendered --root $(TRANSFER)/test-$$t --models all --checkpoint $(TRANSFER)/$$m \
-	        --out $(TRANSFER)/$$m/eval-$$t-$(TRANSFER_TTA) --tta $(TRANSFER_TTA) --no-pictures --overwrite || exit 1; fi; done; \
-	  fi; \
-	done
+	      --out $(TRANSFER)/$$m/eval-$$t$$sfx --tta $$tta $$pics --overwrite || exit 1; fi; done; \
+	done; done
 	@echo "== 5/5 reports beside the best image-independent guess and a random rotation, and the summary"
 	for t in held-out-library $(TRANSFER_REAL_SETS); do if [ -d $(TRANSFER)/$(firstword $(TRANSFER_MODELS))/eval-$$t ]; then \
 	  $(BIN)/bindelta report $(addprefix $(TRANSFER)/,$(TRANSFER_MODELS)) --split $$t --out $(TRANSFER)/report-$$t.md --overwrite \

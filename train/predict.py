@@ -12,7 +12,7 @@ import math
 
 import torch
 
-from bindelta.geometry import so3_exp
+from bindelta.geometry import geodesic_distance, so3_exp
 from bindelta.train.losses import DictionaryTensors
 from bindelta.train.models import ModelSpec
 
@@ -81,13 +81,6 @@ def hypotheses(spec: ModelSpec, out: dict, dic: DictionaryTensors | None) -> tup
     return probs, refine(spec, out, dic, bins)
 
 
-def _angle(R1: torch.Tensor, R2: torch.Tensor) -> torch.Tensor:
-    """Geodesic angle in radians of (..., 3, 3) pairs (arccos of the trace; a kernel's input,
-    so its loss of digits near 0 and pi does not matter)."""
-    cos = ((R1 * R2).sum((-2, -1)) - 1.0) * 0.5
-    return torch.arccos(cos.clamp(-1.0, 1.0))
-
-
 def fuse_hypotheses(passes: list[tuple[torch.Tensor, torch.Tensor]], sigma_deg: float = FUSION_SIGMA_DEG,
                     candidates: int = FUSION_CANDIDATES) -> torch.Tensor:
     """(B, 3, 3): the pose most likely under the passes' pooled answers.
@@ -105,7 +98,7 @@ def fuse_hypotheses(passes: list[tuple[torch.Tensor, torch.Tensor]], sigma_deg: 
         cands.append(R[torch.arange(len(p), device=p.device)[:, None], top])
     cands = torch.cat(cands, 1)  # (B, C, 3, 3)
     sigma = math.radians(sigma_deg)
-    score = sum((p[:, None] * torch.exp(-0.5 * (_angle(cands[:, :, None], R[:, None]) / sigma) ** 2)).sum(-1)
+    score = sum((p[:, None] * torch.exp(-0.5 * (geodesic_distance(cands[:, :, None], R[:, None]) / sigma) ** 2)).sum(-1)
                 for p, R in passes)  # (B, C)
     return cands[torch.arange(len(cands), device=cands.device), score.argmax(1)]
 
