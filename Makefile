@@ -139,6 +139,9 @@ TRANSFER_RESULTS := benchmarks/results
 # alone (27.4 with --tta mirror) against 29.2 (26.0), and its held-out validation was worse at
 # both (benchmarks/results/transfer_earlier/average_from1{,_seed1}.md, docs/synthetic-to-real.md)
 TRANSFER_AVERAGE_FROM :=
+# with --augment, the probability of Random Erasing a rectangle of each training render (train --erase,
+# data/augment.py); empty: none
+TRANSFER_ERASE :=
 # every test set is evaluated twice: as the paper predicts (RUN/eval-SET) and with --tta mirror
 # (RUN/eval-SET-mirror: each image and its mirror image pooled, train/predict.py predict_mirrored;
 # boats from the image alone), which the summary's tables give, the image-alone figures beside them.
@@ -149,7 +152,7 @@ TRANSFER_TTA := mirror
 TRANSFER_TRAIN = --preset quick --size $(TRANSFER_SIZE) --rendered-per-category $(TRANSFER_PER_CATEGORY) --lr $(TRANSFER_LR) \
   --freeze-stages $(TRANSFER_FREEZE) $(if $(TRANSFER_INIT_FREEZE),--init-freeze-stages $(TRANSFER_INIT_FREEZE),) \
   --lr-decay 0.3 --workers 0 --cache-images --augment --steps-per-epoch $(TRANSFER_STEPS) --epochs 3 --seed $(TRANSFER_SEED) --resume \
-  $(if $(TRANSFER_AVERAGE_FROM),--average-from $(TRANSFER_AVERAGE_FROM),)
+  $(if $(TRANSFER_AVERAGE_FROM),--average-from $(TRANSFER_AVERAGE_FROM),) $(if $(TRANSFER_ERASE),--erase $(TRANSFER_ERASE),)
 TRANSFER_BG = $(if $(wildcard $(REFERENCE)/backgrounds),--backgrounds $(REFERENCE)/backgrounds,)
 TRANSFER_TEST = --size $(TRANSFER_SIZE) --shard-size 1000 --workers 2 --seed 1 --crop box $(TRANSFER_BG)
 # the test sets: name, then the render options that make it

@@ -527,6 +527,8 @@ def train(
     cache_images: Optional[bool] = typer.Option(None, help="Keep decoded renders in memory."),
     augment: Optional[bool] = typer.Option(None, help="Photo-like augmentation of the renders: box jitter, colour, "
                                                       "blur, noise, JPEG (off by default)."),
+    erase: Optional[float] = typer.Option(None, help="With --augment: the probability of Random Erasing a random "
+                                                     "rectangle of each render (default 0: none)."),
     seed: int = typer.Option(0, help="Seed."),
     val: Optional[str] = typer.Option(None, help="Validation after each epoch: rendered (the held-out models' renders "
                                                  "of --rendered), pascal-val (with --pascal3d), none, or auto (the "

@@ -48,3 +48,37 @@ def test_rendered_images_are_augmented_only_when_asked(library, tmp_path):
     assert a["image"].dtype == torch.uint8 and not torch.equal(a["image"], b["image"])
     assert torch.equal(a["rotation"], plain.get(0, 0, 0)["rotation"])  # the label is kept
     assert torch.equal(aug.get(0, 0, 0)["image"], a["image"])  # deterministic
+
+
+def test_random_erasing_fills_one_rectangle_with_noise_and_is_off_by_default():
+    flat = Image.fromarray(np.full((64, 64, 3), 128, np.uint8))
+    quiet = dict(shift=0.0, scale=0.0, colour=0.0, blur_p=0.0, noise_p=0.0, jpeg_p=0.0)
+    # off (the default): no draw is made for it, so every other draw is as before
+    assert np.array_equal(np.asarray(Augmentation(**quiet)(flat, np.random.default_rng(3))), np.asarray(flat))
+    assert np.array_equal(np.asarray(Augmentation()(image(), np.random.default_rng(5))),
+                          np.asarray(Augmentation(erase_p=0.0)(image(), np.random.default_rng(5))))
+    aug = Augmentation(erase_p=1.0, **quiet)
+    shares = []
+    for k in range(40):
+        out = np.asarray(aug(flat, np.random.default_rng(k)))
+        changed = np.nonzero((out != 128).any(-1))
+        ys, xs = changed
+        # one axis-aligned rectangle: the changed pixels' bounding box is (nearly) all changed
+        box = (ys.max() - ys.min() + 1) * (xs.max() - xs.min() + 1)
+        assert len(ys) > 0.97 * box
+        shares.append(box / 64 ** 2)
+        assert out[changed].std() > 50  # random grey levels, not one colour
+    assert 0.015 < min(shares) and max(shares) < 0.35 and np.ptp(shares) > 0.1
+
+
+def test_erase_needs_augment_and_a_probability():
+    import pytest
+
+    from bindelta.errors import BindeltaError
+    from bindelta.train.trainer import TrainConfig
+
+    with pytest.raises(BindeltaError, match="add --augment"):
+        TrainConfig.resolve("M_G+", "out", erase=0.5)
+    with pytest.raises(BindeltaError, match=r"--erase must be a probability in \[0, 1\]"):
+        TrainConfig.resolve("M_G+", "out", erase=1.5, augment=True)
+    assert TrainConfig.resolve("M_G+", "out", erase=0.5, augment=True).erase == 0.5

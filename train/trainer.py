@@ -126,7 +126,9 @@ class TrainConfig:
     ``lr_ramp`` steps of the main phase (0: none, both presets and the authors' scripts; see
     :func:`_lr`). cache_images: keep decoded renders in memory. augment: photo-like
     augmentation of the renders (:class:`bindelta.data.augment.Augmentation`: box jitter,
-    colour, blur, noise, JPEG), off in both presets (the paper's recipe has none).
+    colour, blur, noise, JPEG), off in both presets (the paper's recipe has none). erase: with
+    ``augment``, the probability of Random Erasing a rectangle of each render
+    (:class:`Augmentation`'s ``erase_p``; 0, both presets: none).
     rendered_only: ``--preset paper`` without real images, said so (the paper trains on
     both; without it such a run is refused). val, val_every, val_limit: validation after
     each epoch (and every ``val_every`` steps; 0: at epoch ends only) on at most
@@ -164,6 +166,7 @@ class TrainConfig:
     workers: int = 0
     cache_images: bool = False
     augment: bool = False
+    erase: float = 0.0
     rendered_only: bool = False
     seed: int = 0
     checkpoint_every: int = 50
@@ -209,6 +212,8 @@ class TrainConfig:
             (isinstance(self.lr_ramp, int) and self.lr_ramp >= 0, f"--lr-ramp must be 0 or more steps (got {self.lr_ramp})"),
             (self.average_from is None or (isinstance(self.average_from, int) and 0 <= self.average_from < self.epochs),
              f"--average-from must be a main-phase epoch from 0 to {self.epochs - 1} (got {self.average_from})"),
+            (_finite(self.erase) and 0 <= self.erase <= 1, f"--erase must be a probability in [0, 1] (got {self.erase})"),
+            (not self.erase or self.augment, f"--erase {self.erase} is part of the augmentation: add --augment"),
             (_finite(self.lr) and self.lr > 0, f"--lr must be a positive number (got {self.lr})"),
             (_finite(self.lr_decay) and 0 < self.lr_decay <= 1, f"--lr-decay must be in (0, 1] (got {self.lr_decay})"),
             (self.alpha is None or self.alpha == "adaptive" or (_finite(self.alpha) and self.alpha >= 0),
@@ -295,7 +300,7 @@ def build_data(cfg: TrainConfig):
     from bindelta.data.augment import Augmentation
 
     dataset = TrainingSet(real_set, RenderedImages(rendered, cfg.size, cache=cfg.cache_images,
-                                                   augment=Augmentation() if cfg.augment else None, seed=cfg.seed))
+                                                   augment=Augmentation(erase_p=cfg.erase) if cfg.augment else None, seed=cfg.seed))
     sampler = CategoryBalancedBatchSampler(
         [CATEGORIES.index(s.category) for s in real], [CATEGORIES.index(s.category) for s in rendered],
         real_per_category=cfg.real_per_category if real else 0, rendered_per_category=cfg.rendered_per_category,
