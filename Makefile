@@ -140,7 +140,9 @@ TRANSFER_RESULTS := benchmarks/results
 # both (benchmarks/results/transfer_earlier/average_from1{,_seed1}.md, docs/synthetic-to-real.md)
 TRANSFER_AVERAGE_FROM :=
 # with --augment, the probability of Random Erasing a rectangle of each training render (train --erase,
-# data/augment.py); empty: none
+# data/augment.py); empty: none. 0.5 (Zhong et al.'s) was not adopted: at training seeds 0-2 the pooled
+# real-CAD means averaged 29.90 / 28.48 against the recipe's 27.74 / 25.91, the held-out library 12.04
+# against 11.33 (benchmarks/results/transfer_earlier/erase0.5{,_seed1,_seed2}.md, docs/synthetic-to-real.md)
 TRANSFER_ERASE :=
 # every test set is evaluated twice: as the paper predicts (RUN/eval-SET) and with --tta mirror
 # (RUN/eval-SET-mirror: each image and its mirror image pooled, train/predict.py predict_mirrored;
