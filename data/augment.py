@@ -74,7 +74,7 @@ class Augmentation:
 
     def erase(self, image: Image.Image, rng: np.random.Generator) -> Image.Image:
         """``image`` with one random rectangle of random grey levels (the module docstring);
-        a rectangle that does not fit is drawn again, up to 10 times (Zhong et al.), then none."""
+        a rectangle that does not fit is drawn again, up to 10 times (as torchvision's RandomErasing), then none."""
         a = np.array(image)
         h, w = a.shape[:2]
         for _ in range(10):
