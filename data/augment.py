@@ -74,7 +74,9 @@ class Augmentation:
 
     def erase(self, image: Image.Image, rng: np.random.Generator) -> Image.Image:
         """``image`` with one random rectangle of random grey levels (the module docstring);
-        a rectangle that does not fit is drawn again, up to 10 times (as torchvision's RandomErasing), then none."""
+        a rectangle that does not fit is drawn again, up to 10 times (as torchvision's RandomErasing), then none.
+        Not torchvision's transform itself: it draws from torch's global generator, and every draw
+        here comes from ``rng`` (deterministic in (seed, epoch, index, draw))."""
         a = np.array(image)
         h, w = a.shape[:2]
         for _ in range(10):
