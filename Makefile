@@ -106,7 +106,7 @@ TRANSFER_REAL_N := 80
 # lr3.5e-4_600+3x500steps_128px_batch36{,_seed1}.md, docs/synthetic-to-real.md): not adopted
 TRANSFER_PER_CATEGORY := 6
 # 250, not 333 (a third more main steps, 4-7 minutes more here): over training seeds 0-2 the held-out
-# library read 9.73 against 11.33 and seven of the eight real categories gained, but the carrier lost
+# library read 9.73 against 11.33 and six of the eight real categories gained, but the carrier got worse
 # (113.3 against 86.0), and the pooled real-CAD means averaged 27.94 against 26.83 (stop 52:
 # benchmarks/results/transfer_earlier/steps333{,_seed1,_seed2}.md, docs/synthetic-to-real.md): not adopted
 TRANSFER_STEPS := 250
