@@ -579,7 +579,12 @@ def _hull_ring(y, width, z_deck, z_keel, z_chine, sheer=0.0) -> np.ndarray:
 #: outboard) and a tall ship (high sides, a stern castle, two or three masts of square sails, a
 #: bowsprit). Photos of boats (Pascal3D+'s PASCAL VOC and ImageNet boats) show all three; the
 #: small boats' beam now reaches half their length, as dinghies' does.
-BOAT_KINDS = ["motorboat", "sailboat", "ship", "rowboat", "warship", "ferry", "inflatable", "tallship"]
+#: The warship is listed twice (stop 53): with it once, 6 of the 100 boats were carriers, 4 of
+#: them in training (about 200 of a boat's 4000 renders), and the development set's carrier
+#: was read from the wrong end in most of its back-quarter renders; twice, about 15 carriers
+#: of 100 (stop 43 drew this count with another deck outline at the same time:
+#: docs/synthetic-to-real.md).
+BOAT_KINDS = ["motorboat", "sailboat", "ship", "rowboat", "warship", "warship", "ferry", "inflatable", "tallship"]
 #: ships (a ship's hull: raked stem, deep forefoot, the run rising to a transom), not small boats
 SHIP_KINDS = ("ship", "warship", "ferry", "tallship")
 #: warship greys (the hull; the superstructure is the same grey a little lighter)
@@ -615,8 +620,11 @@ def sample_boat(rng) -> dict:
         # decks were 1/4-1/5 of the length wide and their hulls 1/6-1/8 deep (issue 23).
         deck_ratio, low = rng.uniform(4.3, 8.3), rng.uniform(0.65, 0.8)
         if params["form"] == "carrier":
+            # the depth at most 0.098 of the length, so that keel to flight deck (1.22 depths and
+            # the deck plate) stays within an eighth of it: with the warship listed twice a drawn
+            # carrier reached 0.136
             params |= {"deck_width": _r(1.0 / deck_ratio), "beam": _r(1.0 / deck_ratio / 1.18),
-                       "depth": _r(params["depth"] * low)}
+                       "depth": _r(min(params["depth"] * low, 0.098))}
     if kind == "ferry":  # 2-4 decks of windows, each deck 0.45-0.65 hull depths high; 1-2 funnels
         params |= {"decks": int(rng.integers(2, 5)), "deck_height": _r(rng.uniform(0.45, 0.65)),
                    "superstructure_from": _r(rng.uniform(0.12, 0.25)), "funnels": int(rng.integers(1, 3)),
