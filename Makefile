@@ -81,7 +81,7 @@ REAL_CAD := $(REFERENCE)/real_cad
 # 4000 training renders a category (48000 in all), not 2000: at the same steps each render is seen
 # about 1.6 times instead of 3. Over training seeds 0 and 1 each the four real-CAD means averaged
 # 29.2 against 34.0 with 2000 and 31.3 with 8000, the held-out library 12.1 against 12.7 and 11.6 (stop 48:
-# benchmarks/results/transfer.md, transfer_n4000_seed1.md and transfer_earlier/, docs/synthetic-to-real.md,
+# benchmarks/results/transfer_earlier/n4000_250steps.md, transfer_n4000_seed1.md and transfer_earlier/, docs/synthetic-to-real.md,
 # "Why 4000 renders a category"); the 24000 renders more take about a minute at 400-470 img/s, 2 at 229
 TRANSFER_N := 4000
 # 128 px at 6 a category, not 96 px at 8: the same steps and minutes, the held-out library 11.51
@@ -105,11 +105,15 @@ TRANSFER_REAL_N := 80
 # averaged 35.2 over two seeds against 33.8 (benchmarks/results/transfer_earlier/
 # lr3.5e-4_600+3x500steps_128px_batch36{,_seed1}.md, docs/synthetic-to-real.md): not adopted
 TRANSFER_PER_CATEGORY := 6
-# 250, not 333 (a third more main steps, 4-7 minutes more here): over training seeds 0-2 the held-out
-# library read 9.73 against 11.33 and six of the eight real categories gained, but the carrier got worse
-# (113.3 against 86.0), and the pooled real-CAD means averaged 27.94 against 26.83 (stop 52:
-# benchmarks/results/transfer_earlier/steps333{,_seed1,_seed2}.md, docs/synthetic-to-real.md): not adopted
-TRANSFER_STEPS := 250
+# 333, not 250 (a third more main steps: 300 + 999 of 72, 4-7 minutes more here), with the library's
+# warship listed twice among the boat kinds (assets/categories.py BOAT_KINDS). 333 alone (stop 52) gained
+# on the held-out library (9.73 against 11.33) and on six of the eight real categories, but read the
+# carrier worse (113.3 against 86.0) and averaged 27.94 against 26.83 over the pooled real-CAD means of
+# training seeds 0-2 (benchmarks/results/transfer_earlier/steps333{,_seed1,_seed2}.md); with 15 carriers
+# of 100 boats instead of 6 (stop 53) the same means averaged 23.11, the held-out library 9.65 (benchmarks/results/transfer.md,
+# transfer_carriers_seed1.md, transfer_carriers_seed2.md; docs/synthetic-to-real.md, "More carriers with
+# a third more steps")
+TRANSFER_STEPS := 333
 TRANSFER_INIT := 300
 TRANSFER_RAMP := 100
 TRANSFER_SEED := 0

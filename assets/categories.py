@@ -582,8 +582,11 @@ def _hull_ring(y, width, z_deck, z_keel, z_chine, sheer=0.0) -> np.ndarray:
 #: The warship is listed twice (stop 53): with it once, 6 of the 100 boats were carriers, 4 of
 #: them in training (about 200 of a boat's 4000 renders), and the development set's carrier
 #: was read from the wrong end in most of its back-quarter renders; twice, about 15 carriers
-#: of 100 (stop 43 drew this count with another deck outline at the same time:
-#: docs/synthetic-to-real.md).
+#: of 100, 11 in training (stop 43 drew this count with another deck outline at the same time).
+#: With make transfer's 3 x 333 main steps, over training seeds 0-2 the carrier read 78.5 / 76.0
+#: pooled at the prior / every azimuth against 123.7 / 102.9 with the warship once, and the
+#: real-CAD means 23.40 / 22.83 against 29.35 / 26.52 (benchmarks/results/transfer.md,
+#: transfer_carriers_seed{1,2}.md; docs/synthetic-to-real.md, "More carriers with a third more steps").
 BOAT_KINDS = ["motorboat", "sailboat", "ship", "rowboat", "warship", "warship", "ferry", "inflatable", "tallship"]
 #: ships (a ship's hull: raked stem, deep forefoot, the run rising to a transom), not small boats
 SHIP_KINDS = ("ship", "warship", "ferry", "tallship")
