@@ -419,7 +419,7 @@ AEROPLANE_KINDS = ["airliner", "airliner", "jet", "propeller", "glider", "bizjet
 
 def sample_aeroplane(rng) -> dict:
     kind = _pick(rng, AEROPLANE_KINDS)
-    p = {
+    return {
         "kind": kind,
         "fuselage_radius": _r({"jet": rng.uniform(0.035, 0.045), "glider": rng.uniform(0.028, 0.036)}.get(
             kind, rng.uniform(0.045, 0.06))),
@@ -444,42 +444,6 @@ def sample_aeroplane(rng) -> dict:
         "tail_colour": _r(list(_pick(rng, PAINTS))),
         "body_colour": _r(list(_pick(rng, [(0.93, 0.93, 0.93), (0.90, 0.90, 0.92), (0.7, 0.72, 0.75)]))),
     }
-    if kind == "biplane":  # drawn after the shared draws, so the library's other aeroplanes keep theirs
-        p.update(_sample_biplane(rng))
-    return p
-
-
-def _sample_biplane(rng) -> dict:
-    """A biplane's own proportions (stop 54). Before, every biplane had a chord of 0.18-0.24
-    of its length, the upper wing 0.3 chord ahead of the lower, the wings in one place, small
-    wheels and square tips, and the held-out library's biplanes were its best-read aeroplanes
-    (MedErr 13-21) while the development set's ShapeNet biplane, a stylised model (chord 0.37
-    of its length, wheels of radius 0.08, wings close behind the nose, rounded tailplane), was
-    read from the wrong end (48.3 at the prior, benchmarks/results/transfer.md). Our choice;
-    the paper and Render for CNN are silent on the library. Ranges:
-    - chord: mean chord = wing area / (2 span) over length in published specifications,
-      Curtiss JN-4 1.23/8.33 m = 0.15, Tiger Moth 1.24/7.29 = 0.17, Fokker D.VII 1.15/6.95 =
-      0.17, Stearman 75 1.41/7.54 = 0.19, Sopwith Camel 1.26/5.71 = 0.22; up to 0.36 for
-      stylised CAD models like that ShapeNet one (the upper end chosen after looking at it);
-    - stagger from none to 0.4 chord; the wings up to 0.08 nearer the nose; rounded wing tips
-      and tailplane on half (the Sopwith designs' are rounded, the Stearman's square);
-    - wheels 1-1.5x the old radius (0.047-0.063 of the length; the Camel's 700 mm wheels are
-      0.061 of its length, the ShapeNet model's 0.08)."""
-    return {"chord_scale": _r(rng.uniform(0.8, 1.5)), "stagger": _r(rng.uniform(0.0, 0.4)),
-            "wing_shift": _r(rng.uniform(0.0, 0.08)), "wheel_scale": _r(rng.uniform(1.0, 1.5)),
-            "round_tips": bool(rng.uniform() < 0.5)}
-
-
-def _wing_planform(root_le, chord, span, z, slope, round_tip) -> list:
-    """The corners of a straight wing's right half, counter-clockwise from above: root
-    trailing edge, root leading edge (at y = ``root_le``, the nose at -y), tip, over ``span``
-    to the right, rising ``slope`` per unit span. A rounded tip is a half circle of the chord."""
-    y0, y1 = root_le, root_le + chord
-    if not round_tip:
-        return [[0.0, y1, z], [0.0, y0, z], [span, y0, z + slope * span], [span, y1, z + slope * span]]
-    r = chord / 2
-    arc = [(span - r + r * np.cos(a), y0 + r + r * np.sin(a)) for a in np.linspace(-np.pi / 2, np.pi / 2, 9)]
-    return [[0.0, y1, z], [0.0, y0, z]] + [[x, y, z + slope * x] for x, y in arc]
 
 
 def build_aeroplane(p) -> Model:
@@ -546,8 +510,7 @@ def _biplane(p) -> Model:
     """A biplane, nose at -y: a short fuselage tapering to the tail, a radial engine cowl
     and two-blade propeller at the nose, two straight wings (the upper one ahead of the
     lower, stagger) joined by struts, an open cockpit behind the upper wing, fixed main
-    gear with wheels under the nose and a tail skid; chord, stagger, the wings' place,
-    wheels and tips as _sample_biplane draws them."""
+    gear with wheels under the nose and a tail skid."""
     m = Model("aeroplane", p)
     body = m.colour("body", p["body_colour"], 0.4, 40.0)
     tail = m.colour("tail", p["tail_colour"], 0.4, 40.0)
@@ -557,30 +520,28 @@ def _biplane(p) -> Model:
     m.add(cylinder([0.0, -0.45, 0.0], [0.0, -0.39, 0.0], rf * 1.05, "darkmetal", 16, rf * 0.95))  # engine cowl
     m.add(box([0.0, -0.46, 0.0], [rf * 3.6, 0.008, rf * 0.3], "black"))  # two-blade propeller
     m.add(ellipsoid([0.0, -0.465, 0.0], [rf * 0.25, 0.02, rf * 0.25], "metal"))
-    s, c = p["span"] / 2, p["root_chord"] * p["chord_scale"]
+    m.add(torus([0.0, -0.16, rf * 0.95], [0, 0, 1], rf * 0.45, rf * 0.1, "black", 16, 6))  # cockpit rim
+    s, c = p["span"] / 2, p["root_chord"]
     gap = rf * 2.6
-    y_low = p["wing_y"] - 0.1 - p["wing_shift"]
-    y_up = y_low - p["stagger"] * c
-    y_pit = float(np.clip(y_up + c + 0.04, -0.16, 0.12))  # the open cockpit behind the upper wing
-    m.add(torus([0.0, y_pit, rf * 0.95], [0, 0, 1], rf * 0.45, rf * 0.1, "black", 16, 6))  # cockpit rim
+    y_up, y_low = p["wing_y"] - 0.3 * c - 0.1, p["wing_y"] - 0.1
     for y, z, span in ((y_up, rf * 0.3 + gap, s), (y_low, -rf * 0.7, s * 0.92)):
-        m.add_pair(panel(_wing_planform(y, c, span, z, 0.02, p["round_tips"]), 0.016, body))
+        m.add_pair(panel([[0.0, y + c, z], [0.0, y, z], [span, y, z + 0.02 * span], [span, y + c, z + 0.02 * span]],
+                         0.016, body))
     for x in (s * 0.45, s * 0.85):  # interplane struts, leaning back from the upper wing's stagger
         for dy in (0.2 * c, 0.8 * c):
             m.add_pair(cylinder([x, y_low + dy, -rf * 0.7], [x, y_up + dy, rf * 0.3 + gap], 0.004, "darkmetal", 6))
     m.add_pair(cylinder([rf * 0.5, y_up + 0.5 * c, rf * 0.9], [rf * 1.4, y_up + 0.5 * c, rf * 0.3 + gap], 0.004,
                         "darkmetal", 6))  # cabane struts
     st = s * 0.4
-    tailplane = ([[st * np.sin(a), 0.44 - 0.11 * np.cos(a), rf * 0.6] for a in np.linspace(0, np.pi / 2, 7)]
-                 if p["round_tips"] else [[0.0, 0.33, rf * 0.6], [st, 0.37, rf * 0.6], [st, 0.44, rf * 0.6]])
-    m.add_pair(panel([[0.0, 0.44, rf * 0.6]] + tailplane, 0.01, body))
+    m.add_pair(panel([[0.0, 0.44, rf * 0.6], [0.0, 0.33, rf * 0.6], [st, 0.37, rf * 0.6], [st, 0.44, rf * 0.6]],
+                     0.01, body))
     m.add(panel([[0.0, 0.46, rf * 0.6], [0.0, 0.43, rf * 0.6 + 0.12], [0.0, 0.38, rf * 0.6 + 0.12],
                  [0.0, 0.32, rf * 0.6]], 0.01, tail))
     yg, zg = y_low - 0.02, -rf * 2.4
     m.add_pair(tube([[rf * 0.4, yg - 0.05, -rf * 0.8], [rf * 1.6, yg, zg], [rf * 0.4, yg + 0.06, -rf * 0.8]], 0.005,
                     "darkmetal", 6))
     m.add(cylinder([-rf * 1.6, yg, zg], [rf * 1.6, yg, zg], 0.004, "darkmetal", 6))  # axle
-    m.add_pair(wheel([rf * 1.75, yg, zg], rf * 0.7 * p["wheel_scale"], rf * 0.35, "rubber", "metal", 16))
+    m.add_pair(wheel([rf * 1.75, yg, zg], rf * 0.7, rf * 0.35, "rubber", "metal", 16))
     m.add(tube([[0.0, 0.4, rf * 0.2], [0.0, 0.43, -rf * 0.3]], 0.004, "darkmetal", 6))  # tail skid
     return m
 
