@@ -414,7 +414,7 @@ def build_train(p) -> Model:
 #: wings joined by struts, a radial engine and propeller in the nose, fixed gear, open
 #: cockpit): Pascal3D+'s aeroplane CAD subtypes span airliners, fighters, propeller planes
 #: and biplanes (issue 23)
-AEROPLANE_KINDS = ["airliner", "airliner", "jet", "propeller", "glider", "bizjet", "biplane", "biplane"]
+AEROPLANE_KINDS = ["airliner", "airliner", "jet", "propeller", "glider", "bizjet", "biplane"]
 
 
 def sample_aeroplane(rng) -> dict:
