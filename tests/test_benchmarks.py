@@ -115,3 +115,38 @@ def test_the_transfer_summary_sets_the_pooled_figures_beside_the_image_alone():
     assert "| car_x_coupe | 30.0 | 150.0 | 32.0 | 40.0 |" in md
     assert "held-out-library: 9.50 / 11.25" in md
     assert transfer_summary.tta_markdown(pooled, {}, "mirror") == []
+
+
+def test_a_lever_is_judged_over_the_seeds(tmp_path):
+    """benchmarks/transfer_seeds.py: the means over the seeds, the distinct-front cases above 45
+    (per model and distribution, the fronted categories and the ShapeNet chair; a bottle never
+    counts), and the rule's three tests against the recipe at the same seeds."""
+    import transfer_seeds
+
+    def summary(held, coupe, bottle, chair):
+        per = {"car_x_coupe": {"category": "car", "mederr_deg": coupe},
+               "bottle_x_wine": {"category": "bottle", "mederr_deg": bottle}}
+        real = {"mean": {"mederr_deg": (coupe + bottle) / 2}, "per_model": per}
+        r = {"held-out-library": {"mean": {"mederr_deg": held}}, "real-prior": real, "real-azimuth": real,
+             "real-chair-prior": {"mean": {"mederr_deg": chair}}}
+        return {"results": {"M_G+": {**r, "image_alone": r}}}
+
+    files = {"r0": summary(10.0, 50.0, 10.0, 20.0), "r1": summary(10.0, 20.0, 10.0, 60.0),
+             "l0": summary(10.2, 30.0, 90.0, 20.0), "l1": summary(10.4, 20.0, 10.0, 20.0)}
+    for name, d in files.items():
+        (tmp_path / f"{name}.json").write_text(json.dumps(d))
+    recipe = [transfer_seeds.read(f"{n}.json", tmp_path, "M_G+") for n in ("r0", "r1")]
+    lever = [transfer_seeds.read(f"{n}.json", tmp_path, "M_G+") for n in ("l0", "l1")]
+    assert [len(r["cases_above_45"]) for r in recipe] == [2, 1] and lever[0]["cases_above_45"] == []
+    verdict = transfer_seeds.judge(recipe, lever, real_margin=0.5, held_out_margin=0.3)
+    assert verdict["means"]["recipe"]["real_both"] == pytest.approx(22.5)
+    assert verdict["means"]["lever"]["real_both"] == pytest.approx(37.5) and verdict["means"]["lever"]["cases_above_45"] == 0
+    assert verdict["tests"] == {"fewer cases above 45": True, "real CAD within 0.5": False,
+                                "held-out library within 0.3": True} and not verdict["adopt"]
+    md = transfer_seeds.markdown("x", recipe, lever, verdict, "")
+    assert "| lever, mean over 2 seeds | | | 10.30 | 37.50 | 37.50 | 37.50 | 0 |" in md
+    assert "car_x_coupe (prior, 50.0)" in md and "the ShapeNet chair (prior, 60.0)" in md and "Verdict: not adopted" in md
+    with pytest.raises(SystemExit, match="no such summary"):
+        transfer_seeds.read("absent.json", tmp_path, "M_G+")
+    with pytest.raises(SystemExit, match="holds no results of C"):
+        transfer_seeds.read("r0.json", tmp_path, "C")
