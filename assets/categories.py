@@ -413,7 +413,10 @@ def build_train(p) -> Model:
 #: business jet (engines on the rear fuselage, T-tail) and a biplane (two stacked straight
 #: wings joined by struts, a radial engine and propeller in the nose, fixed gear, open
 #: cockpit): Pascal3D+'s aeroplane CAD subtypes span airliners, fighters, propeller planes
-#: and biplanes (issue 23)
+#: and biplanes (issue 23). The biplane once: listed twice it read the ShapeNet biplane better
+#: but the OpenMATERIAL coupe worse, 5 cases above 45 against 5 over training seeds 0-2, and the
+#: held-out library 10.26 against 9.65 (stops 55-56, not adopted:
+#: benchmarks/results/transfer_earlier/biplane_twice_seeds.md, docs/synthetic-to-real.md)
 AEROPLANE_KINDS = ["airliner", "airliner", "jet", "propeller", "glider", "bizjet", "biplane"]
 
 

@@ -49,7 +49,7 @@ def figures(r: dict) -> dict:
     cases += [f"the ShapeNet chair ({where}, {r[s]['mean']['mederr_deg']:.1f})" for s, where in CHAIR_SETS.items()
               if s in r and r[s]["mean"]["mederr_deg"] > TARGET_MODEL]
     out = {"held_out": r["held-out-library"]["mean"]["mederr_deg"], "real_prior": prior, "real_azimuth": azi,
-           "real_both": (prior + azi) / 2, "cases_above_45": cases}
+           "real_both": (prior + azi) / 2, "cases_above_45": cases, "n_cases_above_45": len(cases)}
     alone = r.get("image_alone")
     if alone:
         out["image_alone"] = {"held_out": alone["held-out-library"]["mean"]["mederr_deg"],
@@ -86,9 +86,10 @@ def judge(recipe: list[dict], lever: list[dict], real_margin: float, held_out_ma
     return {"means": sides, "tests": tests, "adopt": all(tests.values())}
 
 
-def markdown(name: str, recipe: list[dict], lever: list[dict], verdict: dict, note: str) -> str:
+def markdown(name: str, recipe: list[dict], lever: list[dict], verdict: dict, note: str,
+             command: str = "python benchmarks/transfer_seeds.py") -> str:
     """The per-seed table, the means, the rule's tests and the cases above 45."""
-    lines = [f"# A lever over training seeds: {name}", "", "Command: `python benchmarks/transfer_seeds.py`", ""]
+    lines = [f"# A lever over training seeds: {name}", "", f"Command: `{command}`", ""]
     lines += ([note, ""] if note else []) + [
         "Mean MedErr in degrees from each summary's tables (with --tta mirror: pooled); image alone in brackets.", "",
         "| run | seed | summary | held-out library | real CAD, prior | real CAD, every azimuth | mean of the two | "
@@ -128,11 +129,15 @@ def main() -> None:
     recipe = [read(f, results, args.model) for f in args.recipe]
     lever = [read(f, results, args.model) for f in args.lever]
     verdict = judge(recipe, lever, args.real_margin, args.held_out_margin)
-    md = markdown(args.name, recipe, lever, verdict, args.note)
+    command = "python benchmarks/transfer_seeds.py " + " ".join(
+        f"{k} {' '.join(v) if isinstance(v, list) else v}" for k, v in (
+            ("--name", args.name), ("--recipe", args.recipe), ("--lever", args.lever), ("--model", args.model),
+            ("--real-margin", args.real_margin), ("--held-out-margin", args.held_out_margin)))
+    md = markdown(args.name, recipe, lever, verdict, args.note, command)
     results.mkdir(parents=True, exist_ok=True)
     (results / f"{args.name}.md").write_text(md)
     (results / f"{args.name}.json").write_text(json.dumps(
-        {"command": "python benchmarks/transfer_seeds.py", "note": args.note, "model": args.model,
+        {"command": command, "note": args.note, "model": args.model,
          "margins": {"real": args.real_margin, "held_out": args.held_out_margin},
          "recipe": recipe, "lever": lever, **verdict}, indent=1) + "\n")
     print(md + f"wrote {results / args.name}.md and .json")
