@@ -66,6 +66,10 @@ def read(name: str, results: Path, model: str) -> dict:
     d = json.loads(path.read_text())
     if model not in d.get("results", {}):
         sys.exit(f"{path}: holds no results of {model} (its models: {', '.join(d.get('results', {})) or 'none'})")
+    missing = [t for t in ("held-out-library", "real-prior", "real-azimuth") if t not in d["results"][model]]
+    if missing:
+        sys.exit(f"{path}: has no {', '.join(missing)} figures (make transfer without ../shared/reference?): "
+                 f"give summaries of runs with the real-CAD sets")
     return {"file": str(path.relative_to(results)) if path.is_relative_to(results) else str(path),
             **figures(d["results"][model])}
 

@@ -150,3 +150,7 @@ def test_a_lever_is_judged_over_the_seeds(tmp_path):
         transfer_seeds.read("absent.json", tmp_path, "M_G+")
     with pytest.raises(SystemExit, match="holds no results of C"):
         transfer_seeds.read("r0.json", tmp_path, "C")
+    del files["r0"]["results"]["M_G+"]["real-azimuth"]
+    (tmp_path / "bare.json").write_text(json.dumps(files["r0"]))
+    with pytest.raises(SystemExit, match="has no real-azimuth figures"):
+        transfer_seeds.read("bare.json", tmp_path, "M_G+")
