@@ -29,32 +29,37 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+from provenance import commit  # noqa: E402
 from transfer_summary import FRONTED, TARGET_MODEL  # noqa: E402
 
 CHAIR_SETS = {"real-chair-prior": "prior", "real-chair-azimuth": "every azimuth"}
+#: the figures averaged over the seeds: {key: the summary's set whose mean MedErr it is}
+MEANS = {"held_out": "held-out-library", "real_prior": "real-prior", "real_azimuth": "real-azimuth"}
+
+
+def means(sets: dict) -> dict:
+    """The held-out library's and the two real-CAD sets' mean MedErr of one evaluation's sets."""
+    return {key: sets[s]["mean"]["mederr_deg"] for key, s in MEANS.items()}
 
 
 def figures(r: dict) -> dict:
     """One model's figures from a summary's ``results[model]`` (its sets, as the tables give them)."""
-    prior, azi = r["real-prior"]["mean"]["mederr_deg"], r["real-azimuth"]["mean"]["mederr_deg"]
+    out = means(r)
     cases = []
     for s, where in (("real-prior", "prior"), ("real-azimuth", "every azimuth")):
         cases += [f"{m} ({where}, {v['mederr_deg']:.1f})" for m, v in sorted(r[s]["per_model"].items())
                   if v["category"] in FRONTED and v["mederr_deg"] > TARGET_MODEL]
     cases += [f"the ShapeNet chair ({where}, {r[s]['mean']['mederr_deg']:.1f})" for s, where in CHAIR_SETS.items()
               if s in r and r[s]["mean"]["mederr_deg"] > TARGET_MODEL]
-    out = {"held_out": r["held-out-library"]["mean"]["mederr_deg"], "real_prior": prior, "real_azimuth": azi,
-           "real_both": (prior + azi) / 2, "cases_above_45": cases, "n_cases_above_45": len(cases)}
-    alone = r.get("image_alone")
-    if alone:
-        out["image_alone"] = {"held_out": alone["held-out-library"]["mean"]["mederr_deg"],
-                              "real_prior": alone["real-prior"]["mean"]["mederr_deg"],
-                              "real_azimuth": alone["real-azimuth"]["mean"]["mederr_deg"]}
+    out.update(real_both=(out["real_prior"] + out["real_azimuth"]) / 2, cases_above_45=cases)
+    if r.get("image_alone"):
+        out["image_alone"] = means(r["image_alone"])
     return out
 
 
@@ -66,7 +71,7 @@ def read(name: str, results: Path, model: str) -> dict:
     d = json.loads(path.read_text())
     if model not in d.get("results", {}):
         sys.exit(f"{path}: holds no results of {model} (its models: {', '.join(d.get('results', {})) or 'none'})")
-    missing = [t for t in ("held-out-library", "real-prior", "real-azimuth") if t not in d["results"][model]]
+    missing = [t for t in MEANS.values() if t not in d["results"][model]]
     if missing:
         sys.exit(f"{path}: has no {', '.join(missing)} figures (make transfer without ../shared/reference?): "
                  f"give summaries of runs with the real-CAD sets")
@@ -79,8 +84,7 @@ def judge(recipe: list[dict], lever: list[dict], real_margin: float, held_out_ma
     def mean(runs, key):
         return sum(r[key] for r in runs) / len(runs)
 
-    sides = {side: {"held_out": mean(runs, "held_out"), "real_prior": mean(runs, "real_prior"),
-                    "real_azimuth": mean(runs, "real_azimuth"), "real_both": mean(runs, "real_both"),
+    sides = {side: {**{k: mean(runs, k) for k in (*MEANS, "real_both")},
                     "cases_above_45": sum(len(r["cases_above_45"]) for r in runs)}
              for side, runs in (("recipe", recipe), ("lever", lever))}
     rec, lev = sides["recipe"], sides["lever"]
@@ -101,7 +105,7 @@ def markdown(name: str, recipe: list[dict], lever: list[dict], verdict: dict, no
     for side, runs in (("recipe", recipe), ("lever", lever)):
         for seed, r in enumerate(runs):
             a = r.get("image_alone", {})
-            br = {k: f" ({a[k]:.2f})" if k in a else "" for k in ("held_out", "real_prior", "real_azimuth")}
+            br = {k: f" ({a[k]:.2f})" if k in a else "" for k in MEANS}
             lines.append(f"| {side} | {seed} | {r['file']} | {r['held_out']:.2f}{br['held_out']} | "
                          f"{r['real_prior']:.2f}{br['real_prior']} | {r['real_azimuth']:.2f}{br['real_azimuth']} | "
                          f"{r['real_both']:.2f} | {len(r['cases_above_45'])} |")
@@ -133,10 +137,7 @@ def main() -> None:
     recipe = [read(f, results, args.model) for f in args.recipe]
     lever = [read(f, results, args.model) for f in args.lever]
     verdict = judge(recipe, lever, args.real_margin, args.held_out_margin)
-    command = "python benchmarks/transfer_seeds.py " + " ".join(
-        f"{k} {' '.join(v) if isinstance(v, list) else v}" for k, v in (
-            ("--name", args.name), ("--recipe", args.recipe), ("--lever", args.lever), ("--model", args.model),
-            ("--real-margin", args.real_margin), ("--held-out-margin", args.held_out_margin)))
+    command = shlex.join(["python", "benchmarks/" + Path(sys.argv[0]).name, *sys.argv[1:]]) + f" (at {commit()})"
     md = markdown(args.name, recipe, lever, verdict, args.note, command)
     results.mkdir(parents=True, exist_ok=True)
     (results / f"{args.name}.md").write_text(md)
