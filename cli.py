@@ -591,6 +591,9 @@ def eval_(
     top_k: int = typer.Option(3, help="Bins with probabilities per prediction (bin models)."),
     tta: str = typer.Option("none", help="none (the paper's prediction) or mirror: also predict on the image "
                                          "flipped left-right and pool the two answers (bin models; not for boats)."),
+    ensemble: list[Path] = typer.Option([], help="Another run folder of the same model (e.g. another training "
+                                                 "seed), repeatable: its answers are pooled with the run's (bin "
+                                                 "models; not the paper's)."),
     batch: int = typer.Option(64, help="Batch size."),
     pictures: bool = typer.Option(True, help="Write the PNGs."),
     as_json: bool = typer.Option(False, "--json", help="Print metrics.json to stdout."),
@@ -604,7 +607,7 @@ def eval_(
 
     m = evaluate_run(checkpoint, split, root, out, models=None if models == "all" else models,
                      keep_difficult=keep_difficult, batch=batch, top_k=top_k, device=device, pictures=pictures,
-                     overwrite=overwrite, which=which, tta=tta)
+                     overwrite=overwrite, which=which, tta=tta, ensemble=ensemble)
     table = m.pop("table")
     if as_json:
         typer.echo(_json.dumps(m))

@@ -3,10 +3,13 @@ change to it, seed by seed, with the means over the seeds and a rule's verdict.
 
     .venv/bin/python benchmarks/transfer_seeds.py --name NAME \\
         --recipe transfer.json transfer_seed1.json ... --lever lever.json lever_seed1.json ... \\
-        [--real-margin 0.5] [--held-out-margin 0.3] [--note "..."] [--results benchmarks/results]
+        [--real-margin 0.5] [--held-out-margin 0.3] [--note "..."] [--results benchmarks/results] \
+        [--recipe-labels 0 1 ... --lever-labels 0 1 ...]
 
 Each file is a ``benchmarks/transfer_summary.py`` JSON (a path, or a name under --results),
-the i-th of --recipe and of --lever at the same training seed. A single run's figure for one
+the i-th of --recipe and of --lever at the same training seed (or, with the labels, any
+pairing the rule is written for: an ensemble of seeds 0 and 1 twice as the lever, against
+seed 0 and seed 1 as the recipe, judges the ensemble against its members' mean). A single run's figure for one
 real model moves by tens of degrees between seeds (docs/synthetic-to-real.md), so a lever is
 judged here on all of them. Per run, from the evaluations the summary's tables give (with
 ``--tta mirror``: the pooled ones), and the image alone beside them:
@@ -95,27 +98,32 @@ def judge(recipe: list[dict], lever: list[dict], real_margin: float, held_out_ma
 
 
 def markdown(name: str, recipe: list[dict], lever: list[dict], verdict: dict, note: str,
-             command: str = "python benchmarks/transfer_seeds.py") -> str:
-    """The per-seed table, the means, the rule's tests and the cases above 45."""
+             command: str = "python benchmarks/transfer_seeds.py", labels: dict | None = None) -> str:
+    """The per-seed table, the means, the rule's tests and the cases above 45 (``labels``: per
+    side, each row's seed label; the row's index by default)."""
+    labels = labels or {}
+    rows = {side: list(zip(labels.get(side) or [str(i) for i in range(len(runs))], runs))
+            for side, runs in (("recipe", recipe), ("lever", lever))}
     lines = [f"# A lever over training seeds: {name}", "", f"Command: `{command}`", ""]
     lines += ([note, ""] if note else []) + [
         "Mean MedErr in degrees from each summary's tables (with --tta mirror: pooled); image alone in brackets.", "",
         "| run | seed | summary | held-out library | real CAD, prior | real CAD, every azimuth | mean of the two | "
         f"distinct-front cases above {TARGET_MODEL:g} |", "|---|---|---|---|---|---|---|---|"]
-    for side, runs in (("recipe", recipe), ("lever", lever)):
-        for seed, r in enumerate(runs):
+    for side, runs in rows.items():
+        for seed, r in runs:
             a = r.get("image_alone", {})
             br = {k: f" ({a[k]:.2f})" if k in a else "" for k in MEANS}
             lines.append(f"| {side} | {seed} | {r['file']} | {r['held_out']:.2f}{br['held_out']} | "
                          f"{r['real_prior']:.2f}{br['real_prior']} | {r['real_azimuth']:.2f}{br['real_azimuth']} | "
                          f"{r['real_both']:.2f} | {len(r['cases_above_45'])} |")
     for side, m in verdict["means"].items():
-        lines.append(f"| {side}, mean over {len(recipe)} seeds | | | {m['held_out']:.2f} | {m['real_prior']:.2f} | "
+        over = f"{len(recipe)} {'runs' if labels else 'seeds'}"
+        lines.append(f"| {side}, mean over {over} | | | {m['held_out']:.2f} | {m['real_prior']:.2f} | "
                      f"{m['real_azimuth']:.2f} | {m['real_both']:.2f} | {m['cases_above_45']} |")
     lines += ["", "The rule: " + "; ".join(f"{t}: {'yes' if ok else 'no'}" for t, ok in verdict["tests"].items())
               + f". Verdict: {'adopt' if verdict['adopt'] else 'not adopted'}.", "", "The cases above 45:", ""]
-    for side, runs in (("recipe", recipe), ("lever", lever)):
-        for seed, r in enumerate(runs):
+    for side, runs in rows.items():
+        for seed, r in runs:
             lines.append(f"- {side}, seed {seed}: {', '.join(r['cases_above_45']) or 'none'}")
     return "\n".join(lines) + "\n"
 
@@ -130,21 +138,28 @@ def main() -> None:
     ap.add_argument("--held-out-margin", type=float, default=0.3)
     ap.add_argument("--note", default="")
     ap.add_argument("--results", default=str(HERE / "results"))
+    ap.add_argument("--recipe-labels", nargs="+", help="each --recipe row's seed label (default: its index)")
+    ap.add_argument("--lever-labels", nargs="+", help="each --lever row's seed label, e.g. 0+1 for an ensemble")
     args = ap.parse_args()
     if len(args.recipe) != len(args.lever):
         sys.exit(f"--recipe has {len(args.recipe)} summaries and --lever {len(args.lever)}: give one of each a seed")
+    for flag, given, n in (("--recipe-labels", args.recipe_labels, len(args.recipe)),
+                           ("--lever-labels", args.lever_labels, len(args.lever))):
+        if given is not None and len(given) != n:
+            sys.exit(f"{flag} has {len(given)} labels for {n} summaries: give one a summary")
     results = Path(args.results).resolve()
     recipe = [read(f, results, args.model) for f in args.recipe]
     lever = [read(f, results, args.model) for f in args.lever]
     verdict = judge(recipe, lever, args.real_margin, args.held_out_margin)
     command = shlex.join(["python", "benchmarks/" + Path(sys.argv[0]).name, *sys.argv[1:]]) + f" (at {commit()})"
-    md = markdown(args.name, recipe, lever, verdict, args.note, command)
+    labels = {side: v for side, v in (("recipe", args.recipe_labels), ("lever", args.lever_labels)) if v}
+    md = markdown(args.name, recipe, lever, verdict, args.note, command, labels)
     results.mkdir(parents=True, exist_ok=True)
     (results / f"{args.name}.md").write_text(md)
     (results / f"{args.name}.json").write_text(json.dumps(
         {"command": command, "note": args.note, "model": args.model,
          "margins": {"real": args.real_margin, "held_out": args.held_out_margin},
-         "recipe": recipe, "lever": lever, **verdict}, indent=1) + "\n")
+         "labels": labels, "recipe": recipe, "lever": lever, **verdict}, indent=1) + "\n")
     print(md + f"wrote {results / args.name}.md and .json")
 
 

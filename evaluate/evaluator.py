@@ -125,13 +125,15 @@ def test_set(split: str, root, size: int, models: str = "test", keep_difficult: 
     raise EvaluationError(f"unknown --split {split!r}; use pascal-val or rendered")
 
 
-def run_inference(net, spec, dic, dataset, batch: int = 64, top_k: int = 3, device: str = "cpu", tta: str = "none"):
+def run_inference(net, spec, dic, dataset, batch: int = 64, top_k: int = 3, device: str = "cpu", tta: str = "none",
+                  members: tuple = ()):
     """(R_pred (N, 3, 3), R_true (N, 3, 3), top-k list or None) over the dataset (the same
     inference as validation during training: :func:`bindelta.train.validation.predict_all`;
-    ``tta`` one of TTA)."""
+    ``tta`` one of TTA; ``members`` an ensemble's other (net, dic) pairs, pooled)."""
     from bindelta.train.validation import predict_all
 
-    R_pred, R_true, _, tops = predict_all(net, spec, dic, dataset, batch, device, top_k, mirror=tta == "mirror")
+    R_pred, R_true, _, tops = predict_all(net, spec, dic, dataset, batch, device, top_k, mirror=tta == "mirror",
+                                          members=members)
     return R_pred, R_true, tops
 
 
@@ -183,13 +185,15 @@ def _write(path: Path, text: str) -> None:
 
 def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_difficult: bool = False,
                  batch: int = 64, top_k: int = 3, device: str | None = None, pictures: bool = True,
-                 overwrite: bool = False, which: str = "last", tta: str = "none") -> dict:
+                 overwrite: bool = False, which: str = "last", tta: str = "none", ensemble=()) -> dict:
     """Evaluate every trial of ``run``; returns the metrics dict (also written to ``out``).
     Each trial's mean line and the test set's left-out counts are logged (INFO).
 
     overwrite: replace files in ``out`` that bindelta did not write (refused otherwise).
     which: last (checkpoint.pt) or best (best.pt), :func:`find_trials`.
-    tta: none (the paper's prediction) or mirror (TTA: the image and its mirror image pooled)."""
+    tta: none (the paper's prediction) or mirror (TTA: the image and its mirror image pooled).
+    ensemble: other run folders of the same model (e.g. other training seeds): each trial's
+    answers are pooled with all of theirs (:func:`ensemble_members`; not the paper's)."""
     device = device or ("cuda" if torch.cuda.is_available() else "cpu")
     models = None if models == "all" else models
     if batch < 1 or top_k < 1:
@@ -203,13 +207,16 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
     trials = find_trials(run, which)
     out = Path(out) if out else Path(run) / (f"eval-{split}" + ("-best" if which == "best" else ""))
     _prepare_out(out, overwrite)
+    members, member_files = ensemble_members(ensemble, which, device)
     per_trial, pred_lines, model_name, gallery_rows, resolved = [], [], None, None, {}
     sets: dict = {}  # trials of one run share their test set: read once
     for k, trial in enumerate(trials):
         net, dic, cfg = _load_trial(trial, device)
         model_name, resolved = cfg["model"], cfg.get("resolved") or {}
+        check_members(trial, cfg, members)
         summary, lines, rows, left_out = _evaluate_trial(k, net, dic, cfg, sets, split, root, models,
-                                                         keep_difficult, batch, top_k, device, tta)
+                                                         keep_difficult, batch, top_k, device, tta,
+                                                         tuple((m, d) for m, d, _ in members))
         per_trial.append({"run": str(trial.parent), **summary})
         pred_lines += lines
         gallery_rows = gallery_rows or rows
@@ -217,12 +224,38 @@ def evaluate_run(run, split: str, root, out=None, models: str = "test", keep_dif
                  summary["mean"]["mederr_deg"], summary["mean"]["acc"], len(rows[4]), split)
     metrics, combined = _combine(per_trial, split, model_name, run, resolved, left_out)
     metrics["tta"] = tta
+    if member_files:
+        metrics["ensemble"] = member_files
     _write_results(out, metrics, combined, pred_lines, split, model_name, len(per_trial), left_out)
     metrics["table"] = format_table(*table_rows(combined, metrics["paper"],
                                                 combined["authors_convention"] if split == "pascal-val" else None))
     if pictures:
         _pictures(out, model_name, split, combined, gallery_rows, trials[0].parent)
     return metrics
+
+
+def ensemble_members(runs, which: str, device: str) -> tuple[list, list[str]]:
+    """([(net, dic, cfg)], their checkpoint files) of ``eval --ensemble``: every trial of each
+    run folder (:func:`find_trials`), loaded as the evaluated run's own."""
+    members, files = [], []
+    for run in runs:
+        for trial in find_trials(run, which):
+            members.append(_load_trial(trial, device))
+            files.append(str(trial))
+    return members, files
+
+
+def check_members(trial: Path, cfg: dict, members: list) -> None:
+    """EvaluationError (one line) unless every ensemble member is the trial's model, trained
+    at its input size on its categories (their answers are pooled image by image)."""
+    def key(c: dict) -> tuple:
+        return c["model"], c["size"], tuple(c.get("categories", CATEGORIES))
+
+    for _, _, c in members:
+        if key(c) != key(cfg):
+            raise EvaluationError(f"--ensemble: a {c['model']} at {c['size']} px on {len(key(c)[2])} categories "
+                                  f"cannot be pooled with {trial} ({cfg['model']} at {cfg['size']} px on "
+                                  f"{len(key(cfg)[2])}); give runs of the same model, size and categories")
 
 
 def _prepare_out(out: Path, overwrite: bool) -> None:
@@ -251,7 +284,8 @@ def _load_trial(trial: Path, device: str):
 
 
 def _evaluate_trial(k: int, net, dic, cfg: dict, sets: dict, split: str, root, models, keep_difficult: bool,
-                    batch: int, top_k: int, device: str, tta: str = "none") -> tuple[dict, list[str], tuple, dict]:
+                    batch: int, top_k: int, device: str, tta: str = "none",
+                    members: tuple = ()) -> tuple[dict, list[str], tuple, dict]:
     """(summary, prediction lines, gallery rows, left-out counts) of trial ``k`` on its test
     set (read into ``sets`` the first time its size and categories are met)."""
     key = (cfg["size"], tuple(cfg.get("categories", CATEGORIES)))
@@ -262,7 +296,7 @@ def _evaluate_trial(k: int, net, dic, cfg: dict, sets: dict, split: str, root, m
     dataset, info, left_out = sets[key]
     if len(dataset) == 0:
         raise EvaluationError(f"no {split} test samples for the checkpoint's categories")
-    R_pred, R_true, tops = run_inference(net, net.spec, dic, dataset, batch, top_k, device, tta)
+    R_pred, R_true, tops = run_inference(net, net.spec, dic, dataset, batch, top_k, device, tta, members)
     errors = angle_errors_deg(R_pred, R_true)
     cats = [i["category"] for i in info]
     # rendered test sets also per model (the real-CAD development set is read per model)
@@ -304,6 +338,8 @@ def _write_results(out: Path, metrics: dict, combined: dict, pred_lines: list[st
     notes = "".join(f"\n{line}.\n" for line in [flip_note(combined)] + left_out_lines(left_out) if line)
     tta = " with --tta mirror (the image and its mirror image pooled; not the paper's prediction)" \
         if metrics.get("tta") == "mirror" else ""
+    if metrics.get("ensemble"):
+        tta += f", pooled with {len(metrics['ensemble'])} more model(s) (--ensemble: {', '.join(metrics['ensemble'])})"
     _write(out / "table.md", f"{model_name} on {split} ({trials} trial(s)){tta}\n\n"
            + format_table(header, rows, markdown=True) + notes)
     buf = io.StringIO()

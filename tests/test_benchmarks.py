@@ -146,6 +146,10 @@ def test_a_lever_is_judged_over_the_seeds(tmp_path):
     md = transfer_seeds.markdown("x", recipe, lever, verdict, "")
     assert "| lever, mean over 2 seeds | | | 10.30 | 37.50 | 37.50 | 37.50 | 0 |" in md
     assert "car_x_coupe (prior, 50.0)" in md and "the ShapeNet chair (prior, 60.0)" in md and "Verdict: not adopted" in md
+    # an ensemble judged against its members: its rows labelled by the seeds it pools
+    md = transfer_seeds.markdown("x", recipe, lever, verdict, "", labels={"lever": ["0+1", "0+1"]})
+    assert "| lever | 0+1 | l0.json |" in md and "| recipe | 1 | r1.json |" in md and "mean over 2 runs" in md
+    assert "- lever, seed 0+1: none" in md
     with pytest.raises(SystemExit, match="no such summary"):
         transfer_seeds.read("absent.json", tmp_path, "M_G+")
     with pytest.raises(SystemExit, match="holds no results of C"):

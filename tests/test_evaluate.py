@@ -89,6 +89,19 @@ def test_compare_and_bad_eval_input(trained, tmp_path):
     assert out.returncode == 2 and "no checkpoint.pt" in out.stderr
 
 
+class Mirrored:
+    """A test set with its images flipped left-right."""
+
+    def __init__(self, d):
+        self.d = d
+
+    def __len__(self):
+        return len(self.d)
+
+    def __getitem__(self, i):
+        return {**self.d[i], "image": self.d[i]["image"].flip(-1)}
+
+
 def test_eval_and_predict_with_mirror_pooling(trained, tmp_path):
     """--tta mirror: the image and its mirror image pooled (bin models), said in metrics.json
     and the table. Pooled, the answer on a mirror image is the mirror of the answer on the
@@ -109,16 +122,6 @@ def test_eval_and_predict_with_mirror_pooling(trained, tmp_path):
     plain_lines = [json.loads(l) for l in (tmp_path / "p" / "predictions.jsonl").read_text().splitlines()]
     assert [l["id"] for l in lines] == [l["id"] for l in plain_lines]
     assert all(l["top_k"] == p["top_k"] for l, p in zip(lines, plain_lines))  # the image's own hypotheses
-
-    class Mirrored:  # the test set with its images flipped left-right
-        def __init__(self, d):
-            self.d = d
-
-        def __len__(self):
-            return len(self.d)
-
-        def __getitem__(self, i):
-            return {**self.d[i], "image": self.d[i]["image"].flip(-1)}
 
     net, dic, cfg = _load_trial(base / "mp" / "trial-0" / "checkpoint.pt", "cpu")
     dataset = test_set("rendered", data, cfg["size"], categories=cfg["categories"])[0]
@@ -148,6 +151,44 @@ def test_eval_and_predict_with_mirror_pooling(trained, tmp_path):
     r = json.loads(out.stdout)
     assert r["tta"] == "mirror"
     np.testing.assert_allclose(g.viewpoint_to_rotation(r["azimuth"], r["elevation"], r["theta"]), r["rotation"], atol=1e-6)
+
+
+def test_eval_pools_an_ensemble_of_runs(trained, tmp_path):
+    """eval --ensemble: the trials of other runs of the same model pooled with the run's, said
+    in metrics.json and the table. An ensemble of a model with itself answers as the model
+    alone (every pass twice: the same pool); the pool does not depend on which member comes
+    first, and with --tta mirror it stays mirror-consistent; a member of another model is
+    refused in one line."""
+    from bindelta.evaluate.evaluator import _load_trial, evaluate_run, test_set
+    from bindelta.geometry import flip_rotation
+    from bindelta.train.validation import predict_all
+
+    base, data = trained
+    t0, t1 = base / "mp" / "trial-0", base / "mp" / "trial-1"
+
+    def rotations(folder):
+        return np.array([json.loads(l)["rotation"] for l in (folder / "predictions.jsonl").read_text().splitlines()])
+
+    m = evaluate_run(t0, "rendered", data, out=tmp_path / "e01", pictures=False, tta="mirror", ensemble=[t1])
+    assert m["ensemble"] == [str(t1 / "checkpoint.pt")] and "--ensemble" in (tmp_path / "e01" / "table.md").read_text()
+    evaluate_run(t1, "rendered", data, out=tmp_path / "e10", pictures=False, tta="mirror", ensemble=[t0])
+    np.testing.assert_allclose(rotations(tmp_path / "e01"), rotations(tmp_path / "e10"), atol=1e-5)
+    evaluate_run(t0, "rendered", data, out=tmp_path / "self", pictures=False, tta="mirror", ensemble=[t0])
+    evaluate_run(t0, "rendered", data, out=tmp_path / "m0", pictures=False, tta="mirror")
+    np.testing.assert_allclose(rotations(tmp_path / "self"), rotations(tmp_path / "m0"), atol=1e-6)
+    assert np.abs(rotations(tmp_path / "e01") - rotations(tmp_path / "m0")).max() > 0.1  # the member counts
+
+    net, dic, cfg = _load_trial(t0 / "checkpoint.pt", "cpu")
+    other = _load_trial(t1 / "checkpoint.pt", "cpu")[:2]
+    dataset = test_set("rendered", data, cfg["size"], categories=cfg["categories"])[0]
+
+    R = predict_all(net, net.spec, dic, dataset, mirror=True, members=(other,))[0]
+    np.testing.assert_allclose(R, rotations(tmp_path / "e01"), atol=1e-5)
+    R_m = predict_all(net, net.spec, dic, Mirrored(dataset), mirror=True, members=(other,))[0]
+    np.testing.assert_allclose(flip_rotation(R_m), R, atol=1e-5)
+    out = run_cli(["eval", "--split", "rendered", "--root", str(data), "--checkpoint", str(t0),
+                   "--ensemble", str(base / "rg"), "--out", str(tmp_path / "x"), "--no-pictures"])
+    assert out.returncode == 2 and "--ensemble: a R_G" in out.stderr and out.stderr.count("\n") == 1
 
 
 def test_predict_with_top_k_and_overlay(trained, tmp_path):

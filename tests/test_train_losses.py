@@ -255,3 +255,33 @@ def test_mirror_pooling_maps_the_mirror_pass_back(dic):
     np.testing.assert_allclose(R_fused.numpy()[1], R[1, 1].numpy(), atol=1e-12)  # not pooled: the argmax
     # unmapped, the mirror pass's bin 2 would be S R_2 S, far from both of the image's answers
     assert angle(flip_rotation(R2), R2) > 0.5
+
+
+def test_ensemble_pools_every_members_passes(dic):
+    """predict_mirrored with ``members`` (eval --ensemble): another network's answers are pooled
+    with the image's and the mirror's, and rows that do not use the mirror pool the networks'
+    image passes (not the first network's argmax alone)."""
+    from bindelta.train.predict import hypotheses, predict_mirrored
+
+    spec = MODELS["M_G+"]
+    out = {"logits": torch.tensor([[0.0, 2.0, 1.9]] * 2, dtype=torch.float64),  # argmax bin 1, bin 2 close
+           "delta": torch.tensor(DELTAS)[None].repeat(2, 1, 1)}
+    R = hypotheses(spec, out, dic)[1]
+    sure = {"logits": torch.tensor([[0.0, 0.0, 9.0]] * 2, dtype=torch.float64),  # a member sure of bin 2
+            "delta": torch.tensor(DELTAS)[None].repeat(2, 1, 1)}
+    use = torch.tensor([True, False])
+    alone = predict_mirrored(spec, out, None, dic, use)  # no mirror, no member: the argmax
+    np.testing.assert_allclose(alone.numpy(), R[:, 1].numpy(), atol=1e-12)
+    pooled = predict_mirrored(spec, out, None, dic, use, members=((sure, None, dic),))
+    np.testing.assert_allclose(pooled.numpy(), R[:, 2].numpy(), atol=1e-12)  # both rows: bin 2, held by both
+    # with mirror passes that both read bin 1's mirror image (taken back: bin 1): row 0 pools four passes,
+    # three of them at bin 1; row 1 (no mirror) still pools the two image passes
+    from bindelta.geometry import flip_rotation, so3_log
+
+    d1 = so3_log(flip_rotation(R[0, 1].numpy())) - Z[0]
+    delta_m = torch.zeros(2, 3, 3, dtype=torch.float64)
+    delta_m[:, 0] = torch.tensor(d1)
+    mirror_out = {"logits": torch.tensor([[9.0, 0.0, 0.0]] * 2, dtype=torch.float64), "delta": delta_m}
+    both = predict_mirrored(spec, out, mirror_out, dic, use, members=((sure, mirror_out, dic),))
+    np.testing.assert_allclose(both.numpy()[0], R[0, 1].numpy(), atol=1e-9)
+    np.testing.assert_allclose(both.numpy()[1], R[1, 2].numpy(), atol=1e-12)

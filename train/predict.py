@@ -103,17 +103,25 @@ def fuse_hypotheses(passes: list[tuple[torch.Tensor, torch.Tensor]], sigma_deg: 
     return cands[torch.arange(len(cands), device=cands.device), score.argmax(1)]
 
 
-def predict_mirrored(spec: ModelSpec, out: dict, out_mirror: dict, dic: DictionaryTensors | None,
-                     use_mirror: torch.Tensor) -> torch.Tensor:
+def predict_mirrored(spec: ModelSpec, out: dict, out_mirror: dict | None, dic: DictionaryTensors | None,
+                     use_mirror: torch.Tensor, members: tuple = ()) -> torch.Tensor:
     """(B, 3, 3): the pose from an image and its left-right mirror image (``out_mirror``:
     the network's outputs on ``image.flip(-1)``), the mirror pass's poses taken back by
     S R S (geometry.flip_rotation: (a, e, theta) -> (-a, e, -theta)) and the two pooled by
-    :func:`fuse_hypotheses`. Where ``use_mirror`` (B,) is False (MIRROR_ASYMMETRIC), the
-    image's own prediction (:func:`predict`)."""
+    :func:`fuse_hypotheses`. Where ``use_mirror`` (B,) is False (MIRROR_ASYMMETRIC), or
+    ``out_mirror`` is None, the image's own prediction (:func:`predict`).
+
+    ``members``: an ensemble's other networks (eval --ensemble), each ``(out, out_mirror,
+    dic)`` on the same images (``out_mirror`` None without the mirror pass); every network's
+    passes are pooled alike, and where the mirror is not used its networks' image passes."""
     from bindelta.geometry import flip_rotation
 
-    plain = predict(spec, out, dic)[0]
-    p, R = hypotheses(spec, out, dic)
-    pm, Rm = hypotheses(spec, out_mirror, dic)
-    fused = fuse_hypotheses([(p, R), (pm, flip_rotation(Rm.clone()))])
-    return torch.where(use_mirror.to(fused.device)[:, None, None], fused, plain)
+    answers = [(out, out_mirror, dic), *members]
+    plain = [hypotheses(spec, o, d) for o, _, d in answers]
+    mirrored = [(pm, flip_rotation(Rm.clone())) for pm, Rm in
+                (hypotheses(spec, om, d) for _, om, d in answers if om is not None)]
+    alone = fuse_hypotheses(plain) if members else predict(spec, out, dic)[0]
+    if not mirrored:
+        return alone
+    fused = fuse_hypotheses(plain + mirrored)
+    return torch.where(use_mirror.to(fused.device)[:, None, None], fused, alone)

@@ -84,7 +84,7 @@ def validation_set(val: str, rendered, pascal3d, categories, size: int, limit: i
 
 @torch.no_grad()
 def predict_all(net, spec, dic, dataset, batch: int = 64, device="cpu", top_k: int = 0, mirror: bool = False,
-                mirror_asymmetric: tuple[str, ...] | None = None):
+                mirror_asymmetric: tuple[str, ...] | None = None, members: tuple = ()):
     """(R_pred (N, 3, 3), R_true (N, 3, 3), categories (N,), top-k list or None) of the
     network over ``dataset`` in its order (the network in eval mode; its mode and torch's
     random state are restored, so a validation leaves training exactly as it was).
@@ -92,7 +92,11 @@ def predict_all(net, spec, dic, dataset, batch: int = 64, device="cpu", top_k: i
     mirror: also forward each image flipped left-right and pool the two answers
     (:func:`bindelta.train.predict.predict_mirrored`; bin models; not for the categories of
     MIRROR_ASYMMETRIC, or ``mirror_asymmetric`` when given); the top-k hypotheses stay the
-    image's own."""
+    image's own.
+
+    members: an ensemble's other networks, ``(net, dic)`` pairs of the same model (eval
+    --ensemble): each forwards the same images (and mirror images) and every answer is pooled
+    (:func:`~bindelta.train.predict.predict_mirrored`); the top-k stay ``net``'s."""
     from torch.utils.data import DataLoader
 
     from bindelta.train.predict import MIRROR_ASYMMETRIC, predict, predict_mirrored, top_k_poses
@@ -100,20 +104,30 @@ def predict_all(net, spec, dic, dataset, batch: int = 64, device="cpu", top_k: i
     if mirror and spec.head == "regression":
         raise ValidationError(f"--tta mirror pools the bins of a bin model's two answers; {spec.name} regresses "
                               f"one pose (evaluate it without --tta)")
+    if members and spec.head == "regression":
+        raise ValidationError(f"--ensemble pools the bins of bin models' answers; {spec.name} regresses one pose")
     left_alone = MIRROR_ASYMMETRIC if mirror_asymmetric is None else mirror_asymmetric
     asymmetric = torch.tensor([c in left_alone for c in CATEGORIES])
 
     was_training = net.training
     net.eval()
+    for m, _ in members:
+        m.eval()
     rng = torch.random.get_rng_state()  # a DataLoader draws its base seed from it: training must not notice
     preds, truths, cats, tops = [], [], [], []
+
+    def answer(model, images, category):  # (out, out_mirror or None) of one network
+        out = _float(model(images.contiguous(memory_format=torch.channels_last), category))
+        return out, (_float(model(images.flip(-1).contiguous(memory_format=torch.channels_last), category))
+                     if mirror else None)
+
     try:
         for b in DataLoader(dataset, batch_size=batch, shuffle=False, num_workers=0):
             images, category = b["image"].to(device), b["category"].to(device)
-            out = _float(net(images.contiguous(memory_format=torch.channels_last), category))
-            if mirror:
-                out_mirror = _float(net(images.flip(-1).contiguous(memory_format=torch.channels_last), category))
-                R = predict_mirrored(spec, out, out_mirror, dic, ~asymmetric[b["category"]])
+            out, out_mirror = answer(net, images, category)
+            if mirror or members:
+                R = predict_mirrored(spec, out, out_mirror, dic, ~asymmetric[b["category"]],
+                                     tuple((*answer(m, images, category), d) for m, d in members))
             else:
                 R, _ = predict(spec, out, dic)
             preds.append(R.cpu().double().numpy())
