@@ -158,3 +158,18 @@ def test_a_lever_is_judged_over_the_seeds(tmp_path):
     (tmp_path / "bare.json").write_text(json.dumps(files["r0"]))
     with pytest.raises(SystemExit, match="has no real-azimuth figures"):
         transfer_seeds.read("bare.json", tmp_path, "M_G+")
+
+
+def test_ensemble_agreement_groups_renders_by_the_members_that_miss():
+    """benchmarks/ensemble_agreement.py: each render grouped by how many of the two members read
+    it above 45 degrees, and of each group how many the ensemble reads above 45; renders one of
+    them did not answer, or of no known model, are left out."""
+    import ensemble_agreement
+
+    a = {"r1": 170.0, "r2": 10.0, "r3": 60.0, "r4": 5.0, "r5": 90.0}
+    b = {"r1": 160.0, "r2": 100.0, "r3": 20.0, "r4": 4.0}
+    ens = {"r1": 150.0, "r2": 12.0, "r3": 70.0, "r4": 3.0, "r5": 80.0, "r6": 1.0}
+    model_of = {"r1": "x", "r2": "x", "r3": "x", "r4": "y", "r5": "y"}
+    got = ensemble_agreement.agreement([a, b], ens, model_of)
+    assert got == {"x": {"both": [1, 1], "one": [2, 1], "neither": [0, 0]},
+                   "y": {"both": [0, 0], "one": [0, 0], "neither": [1, 0]}}
