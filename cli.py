@@ -665,6 +665,9 @@ def predict_(
     top_k: int = typer.Option(3, help="Hypotheses to print (bin models)."),
     tta: str = typer.Option("none", help="none, or mirror: also predict on the crop flipped left-right and pool "
                                          "the two answers (bin models; not for boats)."),
+    ensemble: list[Path] = typer.Option([], help="Another run folder of the same model (e.g. another training "
+                                                 "seed), repeatable: its answers are pooled with the checkpoint's, "
+                                                 "as eval --ensemble (bin models; not the paper's)."),
     overlay: Optional[Path] = typer.Option(None, help="Write the photo with the CAD model drawn at the predicted pose."),
     as_json: bool = typer.Option(False, "--json", help="Print the prediction as JSON."),
     overwrite: bool = _OVERWRITE,
@@ -676,7 +679,7 @@ def predict_(
     from bindelta.evaluate.predict import predict_image
 
     _image_file("--overlay", overlay, overwrite, inputs=(image,))
-    result = predict_image(image, category, checkpoint, bbox, top_k, tta=tta)
+    result = predict_image(image, category, checkpoint, bbox, top_k, tta=tta, ensemble=ensemble)
     if overlay is not None:
         draw_overlay(image, result, overlay)
         _written(overlay)
@@ -686,6 +689,9 @@ def predict_(
     typer.echo(f"{result['model']} {category}: azimuth {result['azimuth']:.1f}  elevation {result['elevation']:.1f}  "
                f"theta {result['theta']:.1f} (degrees)")
     typer.echo("axis-angle " + " ".join(f"{v:.4f}" for v in result["axis_angle"]))
+    if result.get("ensemble"):
+        typer.echo(f"pooled with {len(result['ensemble'])} more model(s): {', '.join(result['ensemble'])} "
+                   f"(the hypotheses below are the checkpoint's own)")
     for row in result["rotation"]:
         typer.echo("R  " + " ".join(f"{v:8.4f}" for v in row))
     for j, h in enumerate(result.get("top_k", [])):

@@ -5,6 +5,8 @@ input size as in training. For bin models the top-k bins come with their
 probabilities and refined poses: for a symmetric object several bins are likely, and
 that multimodal answer is printed, not hidden. ``--overlay`` draws the category's CAD
 model (the bundled library's first model) at the predicted pose over the box.
+``--tta mirror`` and ``--ensemble RUN`` pool answers as ``eval`` does (the crop's mirror
+image; other runs of the same model), not the paper's prediction.
 """
 from __future__ import annotations
 
@@ -81,13 +83,17 @@ def open_photo(image_path) -> Image.Image:
 
 
 def predict_image(image_path, category: str, checkpoint, bbox: str | None = None, top_k: int = 3,
-                  device: str = "cpu", tta: str = "none") -> dict:
+                  device: str = "cpu", tta: str = "none", ensemble=()) -> dict:
     """The prediction as a JSON-able dict. tta: none, or mirror (the crop and its left-right
     mirror image pooled, :func:`bindelta.train.predict.predict_mirrored`; bin models; a
-    category of MIRROR_ASYMMETRIC keeps the crop's own answer); the top-k stay the crop's."""
-    from bindelta.data.datasets import to_tensor
+    category of MIRROR_ASYMMETRIC keeps the crop's own answer); the top-k stay the crop's.
+
+    ensemble: other run folders of the checkpoint's model (e.g. other training seeds), as
+    ``eval --ensemble``: every trial's answers on the crop (and, with tta mirror, on its
+    mirror image) pooled with the checkpoint's (bin models; not the paper's); the top-k stay
+    the checkpoint's own. The result's ``ensemble`` lists the members' checkpoint files."""
     from bindelta.train.checkpoint import load_model
-    from bindelta.train.predict import MIRROR_ASYMMETRIC, predict, predict_mirrored, top_k_poses
+    from bindelta.train.predict import top_k_poses
 
     if top_k < 1:
         raise PredictInputError(f"--top-k must be at least 1 (got {top_k})")
@@ -98,29 +104,20 @@ def predict_image(image_path, category: str, checkpoint, bbox: str | None = None
     trained = cfg.get("categories", list(CATEGORIES))
     if category not in trained:
         raise PredictInputError(f"--category {category!r}: the checkpoint was trained on {', '.join(trained)}")
+    members, member_files = _members(checkpoint, cfg, ensemble, device)
     box = read_box(bbox, image.size)
-    try:
-        if image.mode not in ("RGB", "L"):
-            image = image.convert("RGB")
-        crop = image.resize((cfg["size"], cfg["size"]), Image.BILINEAR, box=box).convert("RGB")
-    except Exception as exc:  # noqa: BLE001 - a truncated file fails only when decoded
-        raise PredictInputError(f"{image_path}: the image data is damaged ({type(exc).__name__})") from None
+    crop = _crop(image, image_path, box, cfg["size"])
     spec = net.spec
-    if tta == "mirror" and spec.head == "regression":
-        raise PredictInputError(f"--tta mirror pools the bins of a bin model's two answers; {spec.name} regresses "
-                                f"one pose (predict without --tta)")
-    with torch.no_grad():
-        x, c = to_tensor(crop)[None].to(device), torch.tensor([CATEGORIES.index(category)], device=device)
-        out = {k: v.float() for k, v in net(x, c).items()}
-        if tta == "mirror":
-            out_mirror = {k: v.float() for k, v in net(x.flip(-1), c).items()}
-            R = predict_mirrored(spec, out, out_mirror, dic, torch.tensor([category not in MIRROR_ASYMMETRIC]))
-        else:
-            R, _ = predict(spec, out, dic)
+    if spec.head == "regression" and (tta == "mirror" or members):
+        raise PredictInputError(f"--{'tta mirror' if tta == 'mirror' else 'ensemble'} pools the bins of bin models' "
+                                f"answers; {spec.name} regresses one pose (predict without it)")
+    R, out = _pose(net, dic, members, crop, category, tta == "mirror", device)
     R = R[0].double().cpu().numpy()
     a, e, t = (float(v) for v in rotation_to_viewpoint(R))
     result = {"image": str(image_path), "category": category, "model": cfg["model"], "bbox": list(box),
               "tta": tta, "azimuth": a, "elevation": e, "theta": t, "axis_angle": so3_log(R).tolist(), "rotation": R.tolist()}
+    if member_files:
+        result["ensemble"] = member_files
     if spec.head != "regression":
         bins, p, Rk = top_k_poses(spec, out, dic, top_k)
         result["top_k"] = []
@@ -130,6 +127,51 @@ def predict_image(image_path, category: str, checkpoint, bbox: str | None = None
             result["top_k"].append({"bin": int(bins[0, j]), "probability": float(p[0, j]),
                                     "azimuth": aj, "elevation": ej, "theta": tj, "rotation": Rj.tolist()})
     return result
+
+
+def _members(checkpoint, cfg: dict, ensemble, device: str) -> tuple[list, list[str]]:
+    """([(net, dic)], checkpoint files) of ``--ensemble``'s run folders, each checked to be the
+    checkpoint's model at its size on its categories (one line otherwise, as eval says it)."""
+    from pathlib import Path
+
+    from bindelta.evaluate.evaluator import check_members, ensemble_members
+
+    if not ensemble:
+        return [], []
+    members, files = ensemble_members(ensemble, "last", device)
+    check_members(Path(checkpoint), cfg, members)
+    return [(m, d) for m, d, _ in members], files
+
+
+def _crop(image: Image.Image, image_path, box, size: int) -> Image.Image:
+    """The box of the photo resized to the network's input (size x size, RGB), as in training."""
+    try:
+        if image.mode not in ("RGB", "L"):
+            image = image.convert("RGB")
+        return image.resize((size, size), Image.BILINEAR, box=box).convert("RGB")
+    except Exception as exc:  # noqa: BLE001 - a truncated file fails only when decoded
+        raise PredictInputError(f"{image_path}: the image data is damaged ({type(exc).__name__})") from None
+
+
+@torch.no_grad()
+def _pose(net, dic, members: list, crop: Image.Image, category: str, mirror: bool, device: str):
+    """((1, 3, 3) pose, the checkpoint's own outputs on the crop): the paper's prediction, or,
+    with ``mirror`` or ``members``, every network's passes pooled (predict_mirrored)."""
+    from bindelta.data.datasets import to_tensor
+    from bindelta.train.predict import MIRROR_ASYMMETRIC, predict, predict_mirrored
+
+    x, c = to_tensor(crop)[None].to(device), torch.tensor([CATEGORIES.index(category)], device=device)
+
+    def answer(model):  # (out, out_mirror or None) of one network
+        out = {k: v.float() for k, v in model(x, c).items()}
+        return out, ({k: v.float() for k, v in model(x.flip(-1), c).items()} if mirror else None)
+
+    out, out_mirror = answer(net)
+    if not (mirror or members):
+        return predict(net.spec, out, dic)[0], out
+    use_mirror = torch.tensor([category not in MIRROR_ASYMMETRIC])
+    return predict_mirrored(net.spec, out, out_mirror, dic, use_mirror,
+                            tuple((*answer(m), d) for m, d in members)), out
 
 
 def overlay(image_path, result: dict, out_path, backend: str | None = None) -> None:

@@ -191,6 +191,43 @@ def test_eval_pools_an_ensemble_of_runs(trained, tmp_path):
     assert out.returncode == 2 and "--ensemble: a R_G" in out.stderr and out.stderr.count("\n") == 1
 
 
+def test_predict_pools_an_ensemble_as_eval_does(trained, tmp_path):
+    """predict --ensemble: one photo's answer is the pool eval --ensemble gives the same image
+    (over members and, with --tta mirror, mirror images), whichever member comes first; an
+    ensemble of a model with itself answers as the model alone; the top-k stay the
+    checkpoint's own and the members are named; a member of another model and a regression
+    model are refused in one line."""
+    from bindelta.data.rendered import load_rendered
+    from bindelta.evaluate.evaluator import evaluate_run
+    from bindelta.evaluate.predict import predict_image
+
+    base, data = trained
+    t0, t1 = base / "mp" / "trial-0", base / "mp" / "trial-1"
+    evaluate_run(t0, "rendered", data, out=tmp_path / "e01", pictures=False, tta="mirror", ensemble=[t1])
+    pooled = {l["id"]: l["rotation"] for l in map(json.loads, (tmp_path / "e01" / "predictions.jsonl").read_text().splitlines())}
+    cars = load_rendered(data, ["car"], models="test")
+    for s in cars[:3]:
+        photo = tmp_path / f"{s.id}.jpg"
+        photo.write_bytes(s.read_image_bytes())
+        r01 = predict_image(photo, "car", t0, tta="mirror", ensemble=[t1])
+        np.testing.assert_allclose(r01["rotation"], pooled[s.id], atol=1e-5)
+        np.testing.assert_allclose(predict_image(photo, "car", t1, tta="mirror", ensemble=[t0])["rotation"],
+                                   r01["rotation"], atol=1e-5)
+    alone = predict_image(photo, "car", t0, tta="mirror")
+    np.testing.assert_allclose(predict_image(photo, "car", t0, tta="mirror", ensemble=[t0])["rotation"],
+                               alone["rotation"], atol=1e-6)  # every pass twice: the same pool
+    assert r01["ensemble"] == [str(t1 / "checkpoint.pt")] and r01["top_k"] == alone["top_k"] and "ensemble" not in alone
+    images_only = predict_image(photo, "car", t0, ensemble=[t1])  # no mirror pass: the two networks' image passes
+    assert images_only["tta"] == "none" and np.isfinite(images_only["rotation"]).all()
+    out = run_cli(["predict", str(photo), "--category", "car", "--checkpoint", str(t0), "--ensemble", str(t1)])
+    assert out.returncode == 0 and "pooled with 1 more model(s)" in out.stdout, out.stderr
+    out = run_cli(["predict", str(photo), "--category", "car", "--checkpoint", str(t0), "--ensemble", str(base / "rg")])
+    assert out.returncode == 2 and "--ensemble: a R_G" in out.stderr and out.stderr.count("\n") == 1
+    out = run_cli(["predict", str(photo), "--category", "car", "--checkpoint", str(base / "rg"),
+                   "--ensemble", str(base / "rg")])
+    assert out.returncode == 2 and "regresses one pose" in out.stderr and out.stderr.count("\n") == 1
+
+
 def test_predict_with_top_k_and_overlay(trained, tmp_path):
     from bindelta.data.rendered import load_rendered
 
