@@ -422,7 +422,7 @@ AEROPLANE_KINDS = ["airliner", "airliner", "jet", "propeller", "glider", "bizjet
 
 def sample_aeroplane(rng) -> dict:
     kind = _pick(rng, AEROPLANE_KINDS)
-    p = {
+    return {
         "kind": kind,
         "fuselage_radius": _r({"jet": rng.uniform(0.035, 0.045), "glider": rng.uniform(0.028, 0.036)}.get(
             kind, rng.uniform(0.045, 0.06))),
@@ -447,17 +447,6 @@ def sample_aeroplane(rng) -> dict:
         "tail_colour": _r(list(_pick(rng, PAINTS))),
         "body_colour": _r(list(_pick(rng, [(0.93, 0.93, 0.93), (0.90, 0.90, 0.92), (0.7, 0.72, 0.75)]))),
     }
-    if kind == "biplane":  # drawn after the shared draws, so the library's other aeroplanes keep theirs
-        # The fuselage's girth (stop 59). Before, every biplane's fuselage was 0.135-0.18 of its
-        # length across at the cowl, and the development set's ShapeNet biplane, a stylised model
-        # whose fuselage is about 0.25-0.3 of its length across (measured on its mesh), was read
-        # from the front when seen from behind (7 of 12 back-quarter renders, transfer.md): from
-        # behind its broad fuselage fills the middle as only the library's cowl did from the
-        # front. Real rotary-engined biplanes are about 0.16-0.18 across (a cowl of about 0.9-1.0
-        # m on a 5.7-5.9 m Sopwith Camel or Pup); the upper end is the stylised model's, chosen
-        # after looking at it. Our choice; the paper and Render for CNN are silent on the library.
-        p["body_scale"] = _r(rng.uniform(1.0, 1.7))
-    return p
 
 
 def build_aeroplane(p) -> Model:
@@ -524,42 +513,39 @@ def _biplane(p) -> Model:
     """A biplane, nose at -y: a short fuselage tapering to the tail, a radial engine cowl
     and two-blade propeller at the nose, two straight wings (the upper one ahead of the
     lower, stagger) joined by struts, an open cockpit behind the upper wing, fixed main
-    gear with wheels under the nose and a tail skid. The fuselage, cowl, propeller, lower
-    wing and tail follow the fuselage's girth (``body_scale`` x the wings' and wheels' radius
-    unit ``rf``)."""
+    gear with wheels under the nose and a tail skid."""
     m = Model("aeroplane", p)
     body = m.colour("body", p["body_colour"], 0.4, 40.0)
     tail = m.colour("tail", p["tail_colour"], 0.4, 40.0)
     rf = p["fuselage_radius"] * 1.5
-    rb = rf * p.get("body_scale", 1.0)
     profile = [(-0.42, 0.75, 0.0), (-0.38, 1.0, 0.0), (-0.1, 1.0, 0.1), (0.2, 0.6, 0.35), (0.42, 0.2, 0.6)]
-    m.add(loft([circle([0.0, y, z * rb], [0.0, 1.0, 0.0], f * rb, 16) for y, f, z in profile], body, smooth_along=True))
-    m.add(cylinder([0.0, -0.45, 0.0], [0.0, -0.39, 0.0], rb * 1.05, "darkmetal", 16, rb * 0.95))  # engine cowl
-    m.add(box([0.0, -0.46, 0.0], [rb * 3.6, 0.008, rb * 0.3], "black"))  # two-blade propeller
-    m.add(ellipsoid([0.0, -0.465, 0.0], [rb * 0.25, 0.02, rb * 0.25], "metal"))
-    m.add(torus([0.0, -0.16, rb * 0.95], [0, 0, 1], rf * 0.45, rf * 0.1, "black", 16, 6))  # cockpit rim
+    m.add(loft([circle([0.0, y, z * rf], [0.0, 1.0, 0.0], f * rf, 16) for y, f, z in profile], body, smooth_along=True))
+    m.add(cylinder([0.0, -0.45, 0.0], [0.0, -0.39, 0.0], rf * 1.05, "darkmetal", 16, rf * 0.95))  # engine cowl
+    m.add(box([0.0, -0.46, 0.0], [rf * 3.6, 0.008, rf * 0.3], "black"))  # two-blade propeller
+    m.add(ellipsoid([0.0, -0.465, 0.0], [rf * 0.25, 0.02, rf * 0.25], "metal"))
+    m.add(torus([0.0, -0.16, rf * 0.95], [0, 0, 1], rf * 0.45, rf * 0.1, "black", 16, 6))  # cockpit rim
     s, c = p["span"] / 2, p["root_chord"]
-    z_up, z_low = rf * 0.3 + rf * 2.6 + (rb - rf) * 1.1, -rb * 0.7  # the upper wing clears the fuselage by as much
+    gap = rf * 2.6
     y_up, y_low = p["wing_y"] - 0.3 * c - 0.1, p["wing_y"] - 0.1
-    for y, z, span in ((y_up, z_up, s), (y_low, z_low, s * 0.92)):
+    for y, z, span in ((y_up, rf * 0.3 + gap, s), (y_low, -rf * 0.7, s * 0.92)):
         m.add_pair(panel([[0.0, y + c, z], [0.0, y, z], [span, y, z + 0.02 * span], [span, y + c, z + 0.02 * span]],
                          0.016, body))
     for x in (s * 0.45, s * 0.85):  # interplane struts, leaning back from the upper wing's stagger
         for dy in (0.2 * c, 0.8 * c):
-            m.add_pair(cylinder([x, y_low + dy, z_low], [x, y_up + dy, z_up], 0.004, "darkmetal", 6))
-    m.add_pair(cylinder([rb * 0.5, y_up + 0.5 * c, rb * 0.9], [rb * 0.5 + rf * 0.9, y_up + 0.5 * c, z_up], 0.004,
+            m.add_pair(cylinder([x, y_low + dy, -rf * 0.7], [x, y_up + dy, rf * 0.3 + gap], 0.004, "darkmetal", 6))
+    m.add_pair(cylinder([rf * 0.5, y_up + 0.5 * c, rf * 0.9], [rf * 1.4, y_up + 0.5 * c, rf * 0.3 + gap], 0.004,
                         "darkmetal", 6))  # cabane struts
     st = s * 0.4
-    m.add_pair(panel([[0.0, 0.44, rb * 0.6], [0.0, 0.33, rb * 0.6], [st, 0.37, rb * 0.6], [st, 0.44, rb * 0.6]],
+    m.add_pair(panel([[0.0, 0.44, rf * 0.6], [0.0, 0.33, rf * 0.6], [st, 0.37, rf * 0.6], [st, 0.44, rf * 0.6]],
                      0.01, body))
-    m.add(panel([[0.0, 0.46, rb * 0.6], [0.0, 0.43, rb * 0.6 + 0.12], [0.0, 0.38, rb * 0.6 + 0.12],
-                 [0.0, 0.32, rb * 0.6]], 0.01, tail))
-    yg, zg = y_low - 0.02, -rb * 0.8 - rf * 1.6
-    m.add_pair(tube([[rb * 0.4, yg - 0.05, -rb * 0.8], [rf * 1.6, yg, zg], [rb * 0.4, yg + 0.06, -rb * 0.8]], 0.005,
+    m.add(panel([[0.0, 0.46, rf * 0.6], [0.0, 0.43, rf * 0.6 + 0.12], [0.0, 0.38, rf * 0.6 + 0.12],
+                 [0.0, 0.32, rf * 0.6]], 0.01, tail))
+    yg, zg = y_low - 0.02, -rf * 2.4
+    m.add_pair(tube([[rf * 0.4, yg - 0.05, -rf * 0.8], [rf * 1.6, yg, zg], [rf * 0.4, yg + 0.06, -rf * 0.8]], 0.005,
                     "darkmetal", 6))
     m.add(cylinder([-rf * 1.6, yg, zg], [rf * 1.6, yg, zg], 0.004, "darkmetal", 6))  # axle
     m.add_pair(wheel([rf * 1.75, yg, zg], rf * 0.7, rf * 0.35, "rubber", "metal", 16))
-    m.add(tube([[0.0, 0.4, rb * 0.2], [0.0, 0.43, -rb * 0.3]], 0.004, "darkmetal", 6))  # tail skid
+    m.add(tube([[0.0, 0.4, rf * 0.2], [0.0, 0.43, -rf * 0.3]], 0.004, "darkmetal", 6))  # tail skid
     return m
 
 
