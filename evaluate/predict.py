@@ -11,6 +11,7 @@ image; other runs of the same model), not the paper's prediction.
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -57,8 +58,6 @@ def read_box(spec: str | None, size: tuple[int, int]) -> tuple[float, float, flo
 
 def check_image_out(option: str, path) -> None:
     """PredictInputError unless ``path`` names a PNG or JPEG file to write."""
-    from pathlib import Path
-
     if Path(path).suffix.lower() not in IMAGE_SUFFIXES:
         raise PredictInputError(f"{option} {path}: give a .png or .jpg file name")
 
@@ -104,13 +103,13 @@ def predict_image(image_path, category: str, checkpoint, bbox: str | None = None
     trained = cfg.get("categories", list(CATEGORIES))
     if category not in trained:
         raise PredictInputError(f"--category {category!r}: the checkpoint was trained on {', '.join(trained)}")
+    spec = net.spec
+    if spec.head == "regression" and (tta == "mirror" or ensemble):
+        raise PredictInputError(f"--{'tta mirror' if tta == 'mirror' else 'ensemble'} pools the bins of bin models' "
+                                f"answers; {spec.name} regresses one pose (predict without it)")
     members, member_files = _members(checkpoint, cfg, ensemble, device)
     box = read_box(bbox, image.size)
     crop = _crop(image, image_path, box, cfg["size"])
-    spec = net.spec
-    if spec.head == "regression" and (tta == "mirror" or members):
-        raise PredictInputError(f"--{'tta mirror' if tta == 'mirror' else 'ensemble'} pools the bins of bin models' "
-                                f"answers; {spec.name} regresses one pose (predict without it)")
     R, out = _pose(net, dic, members, crop, category, tta == "mirror", device)
     R = R[0].double().cpu().numpy()
     a, e, t = (float(v) for v in rotation_to_viewpoint(R))
@@ -132,8 +131,6 @@ def predict_image(image_path, category: str, checkpoint, bbox: str | None = None
 def _members(checkpoint, cfg: dict, ensemble, device: str) -> tuple[list, list[str]]:
     """([(net, dic)], checkpoint files) of ``--ensemble``'s run folders, each checked to be the
     checkpoint's model at its size on its categories (one line otherwise, as eval says it)."""
-    from pathlib import Path
-
     from bindelta.evaluate.evaluator import check_members, ensemble_members
 
     if not ensemble:
