@@ -15,13 +15,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
 import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from provenance import commit  # noqa: E402
+from provenance import command_line  # noqa: E402
 from transfer_summary import FRONTED, TARGET_MODEL, first_trial  # noqa: E402
 
 GROUPS = ("both", "one", "neither")  # how many of the two members read a render above TARGET_MODEL
@@ -61,7 +60,7 @@ def main() -> None:
     ap.add_argument("--name", required=True)
     ap.add_argument("--results", default=str(HERE / "results"))
     args = ap.parse_args()
-    command = shlex.join(["python", "benchmarks/" + Path(sys.argv[0]).name, *sys.argv[1:]]) + f" (at {commit()})"
+    command = command_line()
     lines = [f"# Where two members disagree, which one the ensemble follows: {args.name}", "",
              f"Command: `{command}`", "",
              f"Renders of each real model with a distinct front: read above {TARGET_MODEL:g} degrees by both members, "

@@ -25,6 +25,14 @@ def commit(where: Path | None = None) -> str:
         return "unknown"
 
 
+def command_line() -> str:
+    """This run's command as a shell line, ``python benchmarks/NAME.py ARGS (at COMMIT)``."""
+    import shlex
+    import sys
+
+    return shlex.join(["python", "benchmarks/" + Path(sys.argv[0]).name, *sys.argv[1:]]) + f" (at {commit()})"
+
+
 def machine() -> str:
     """The machine in a few words: CPU model, cores, memory, GPU (e.g. '2-core Intel Xeon ..., 24 GB, no GPU')."""
     import os

@@ -32,13 +32,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import shlex
 import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from provenance import commit  # noqa: E402
+from provenance import command_line  # noqa: E402
 from transfer_summary import FRONTED, TARGET_MODEL  # noqa: E402
 
 CHAIR_SETS = {"real-chair-prior": "prior", "real-chair-azimuth": "every azimuth"}
@@ -151,7 +150,7 @@ def main() -> None:
     recipe = [read(f, results, args.model) for f in args.recipe]
     lever = [read(f, results, args.model) for f in args.lever]
     verdict = judge(recipe, lever, args.real_margin, args.held_out_margin)
-    command = shlex.join(["python", "benchmarks/" + Path(sys.argv[0]).name, *sys.argv[1:]]) + f" (at {commit()})"
+    command = command_line()
     labels = {side: v for side, v in (("recipe", args.recipe_labels), ("lever", args.lever_labels)) if v}
     md = markdown(args.name, recipe, lever, verdict, args.note, command, labels)
     results.mkdir(parents=True, exist_ok=True)
